@@ -1,0 +1,127 @@
+//! Command-line flags, one definition per flag.
+
+use albedo::io::{Encoding, Format, ReadOptions};
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "albedo",
+    version,
+    about = "Turn a LiDAR scan into a map of what its surfaces are made of",
+    long_about = "albedo removes the range and incidence-angle effects from LiDAR intensity to recover \
+each surface's diffuse reflectance k_d, and segments scans by it.\n\n\
+Formats: LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes .pcd.bin (read), CSV/XYZ."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Describe a point cloud: format, counts, fields, bounds, origin, grid.
+    #[command(
+        after_help = "Examples:\n  albedo info scan.e57\n  albedo info frame.pcd --json | jq .points"
+    )]
+    Info(InfoArgs),
+    /// Convert between formats, keeping every point and every field the target can hold.
+    #[command(
+        after_help = "Examples:\n  albedo convert scan.e57 scan.laz\n  albedo convert 000000.bin frame.ply --encoding ascii\n  albedo convert points.xyz points.las --origin 0,0,1.7"
+    )]
+    Convert(ConvertArgs),
+}
+
+/// Flags shared by every command that reads a cloud.
+#[derive(Args, Clone, Debug)]
+pub struct InputArgs {
+    /// Input format, overriding the file extension (las, laz, e57, ply, pcd, kitti, nuscenes, csv).
+    #[arg(long, value_parser = parse_format)]
+    pub format: Option<Format>,
+    /// The channel to use as intensity (default: intensity, signal, remission or reflectance).
+    #[arg(long, value_name = "NAME")]
+    pub intensity_field: Option<String>,
+    /// Sensor origin x,y,z in the cloud's frame, overriding what the file says.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_origin, allow_hyphen_values = true)]
+    pub origin: Option<[f64; 3]>,
+}
+
+impl InputArgs {
+    pub fn read_options(&self) -> ReadOptions {
+        ReadOptions {
+            format: self.format,
+            intensity_field: self.intensity_field.clone(),
+            origin: self.origin,
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct InfoArgs {
+    /// The point cloud to describe.
+    pub file: std::path::PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+#[derive(Args)]
+pub struct ConvertArgs {
+    /// The cloud to read.
+    pub input_file: std::path::PathBuf,
+    /// The file to write; its extension picks the format unless --to is given.
+    pub output_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output format, overriding the output extension.
+    #[arg(long, value_parser = parse_format)]
+    pub to: Option<Format>,
+    /// PLY: ascii, binary or binary_big_endian. PCD: ascii, binary or binary_compressed.
+    #[arg(long, value_parser = parse_encoding)]
+    pub encoding: Option<Encoding>,
+    /// Print a JSON summary of what was written.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn parse_format(s: &str) -> Result<Format, String> {
+    Format::from_name(s).ok_or_else(|| {
+        format!("unknown format '{s}' (las, laz, e57, ply, pcd, kitti, nuscenes, csv)")
+    })
+}
+
+pub fn parse_encoding(s: &str) -> Result<Encoding, String> {
+    Encoding::from_name(s).ok_or_else(|| {
+        format!("unknown encoding '{s}' (ascii, binary, binary_big_endian, binary_compressed)")
+    })
+}
+
+pub fn parse_origin(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let values: Vec<f64> = parts.iter().filter_map(|p| p.parse::<f64>().ok()).collect();
+    match values.as_slice() {
+        [x, y, z] if values.iter().all(|v| v.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!(
+            "'{s}' is not x,y,z (three finite numbers separated by commas)"
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn flags_are_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn origin_parses_three_numbers_only() {
+        assert_eq!(parse_origin("1,-2.5, 3").unwrap(), [1.0, -2.5, 3.0]);
+        assert!(parse_origin("1,2").is_err());
+        assert!(parse_origin("1,2,nan").is_err());
+    }
+}

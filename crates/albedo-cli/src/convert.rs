@@ -1,0 +1,41 @@
+//! `albedo convert`: any readable format to any writable one.
+
+use crate::cli::ConvertArgs;
+use crate::output::{read_cloud, warn};
+use albedo::io::WriteOptions;
+use serde_json::json;
+
+pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
+    let read = read_cloud(&args.input_file, &args.input)?;
+    let cloud = &read.cloud;
+    let options = WriteOptions {
+        format: args.to,
+        encoding: args.encoding,
+    };
+    let lost = albedo::io::write(&args.output_file, cloud, &options)?;
+    for l in &lost {
+        warn(&format!(
+            "{}: the target cannot hold {l}",
+            args.output_file.display()
+        ));
+    }
+    if args.json {
+        let value = json!({
+            "input": args.input_file.display().to_string(),
+            "output": args.output_file.display().to_string(),
+            "input_format": read.format.name(),
+            "points": cloud.len(),
+            "fields": cloud.field_names(),
+            "not_kept": lost,
+        });
+        println!("{}", serde_json::to_string_pretty(&value)?);
+    } else {
+        eprintln!(
+            "wrote {} points ({} fields) to {}",
+            cloud.len(),
+            cloud.field_names().len(),
+            args.output_file.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,27 @@
+//! `albedo`: material reflectance from LiDAR intensity.
+//!
+//! The binary is glue: every command parses its flags, calls the library and
+//! prints. Errors go to stderr with the file named, and exit with status 2.
+
+mod cli;
+mod convert;
+mod info;
+mod output;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    let result = match args.command {
+        cli::Command::Info(a) => info::run(a),
+        cli::Command::Convert(a) => convert::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            output::print_error(&e);
+            ExitCode::from(2)
+        }
+    }
+}

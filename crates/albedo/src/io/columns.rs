@@ -1,0 +1,180 @@
+//! The cloud seen as a flat list of typed columns, for the writers of
+//! self-describing formats (PLY, PCD, CSV).
+
+use crate::cloud::{FieldData, PointCloud, ScalarType};
+use std::borrow::Cow;
+
+pub(crate) struct Column<'a> {
+    pub name: String,
+    pub data: Cow<'a, FieldData>,
+}
+
+impl Column<'_> {
+    pub fn scalar_type(&self) -> ScalarType {
+        self.data.scalar_type()
+    }
+}
+
+/// Largest |coordinate| that is still written as f32: its quantum there is
+/// 0.5 mm, below the noise of any scanner.
+const F32_COORDINATE_LIMIT: f64 = 1.0e4;
+
+/// F32 for sensor-frame clouds, F64 for georeferenced ones.
+pub(crate) fn coordinate_type(cloud: &PointCloud) -> ScalarType {
+    let far = [&cloud.x, &cloud.y, &cloud.z].iter().any(|c| {
+        c.iter()
+            .any(|v| v.is_finite() && v.abs() > F32_COORDINATE_LIMIT)
+    });
+    if far {
+        ScalarType::F64
+    } else {
+        ScalarType::F32
+    }
+}
+
+fn coordinate_column<'a>(name: &str, values: &'a [f64], ty: ScalarType) -> Column<'a> {
+    let data = if ty == ScalarType::F32 {
+        Cow::Owned(FieldData::F32(values.iter().map(|&v| v as f32).collect()))
+    } else {
+        Cow::Owned(FieldData::F64(values.to_vec()))
+    };
+    Column {
+        name: name.to_string(),
+        data,
+    }
+}
+
+/// How colour is laid out in the output.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(crate) enum ColourLayout {
+    /// `red green blue` columns of u8 (or u16 for 16-bit colour).
+    Separate,
+    /// PCL's packed `rgb` float for 8-bit colour.
+    PackedPcl,
+}
+
+/// Every channel of the cloud, in a stable order: x y z, intensity (in its
+/// source type and name), colour, grid, scan index, then the extra fields.
+/// `grid_as_fields` is false for a format that holds the grid itself.
+pub(crate) fn columns(
+    cloud: &PointCloud,
+    colour: ColourLayout,
+    grid_as_fields: bool,
+) -> Vec<Column<'_>> {
+    let ty = coordinate_type(cloud);
+    let mut out = vec![
+        coordinate_column("x", &cloud.x, ty),
+        coordinate_column("y", &cloud.y, ty),
+        coordinate_column("z", &cloud.z, ty),
+    ];
+    if let Some(i) = &cloud.intensity {
+        out.push(Column {
+            name: i.source_name.clone(),
+            data: Cow::Owned(i.to_raw()),
+        });
+    }
+    if let Some(c) = &cloud.rgb {
+        if c.bits <= 8 && colour == ColourLayout::PackedPcl {
+            let packed = (0..c.r.len())
+                .map(|i| {
+                    let [r, g, b] = c.rgb8(i);
+                    f32::from_bits(((r as u32) << 16) | ((g as u32) << 8) | b as u32)
+                })
+                .collect();
+            out.push(Column {
+                name: "rgb".into(),
+                data: Cow::Owned(FieldData::F32(packed)),
+            });
+        } else {
+            let make = |v: &Vec<u16>| {
+                if c.bits <= 8 {
+                    FieldData::U8(v.iter().map(|&x| x as u8).collect())
+                } else {
+                    FieldData::U16(v.clone())
+                }
+            };
+            for (name, v) in [("red", &c.r), ("green", &c.g), ("blue", &c.b)] {
+                out.push(Column {
+                    name: name.into(),
+                    data: Cow::Owned(make(v)),
+                });
+            }
+        }
+    }
+    for (name, data) in super::flat_fields(cloud, grid_as_fields) {
+        out.push(Column { name, data });
+    }
+    out
+}
+
+/// Splits the conventional colour and coordinate columns out of a list of
+/// parsed columns and fills the cloud; everything else becomes a field.
+pub(crate) fn assemble(
+    mut cols: Vec<(String, FieldData)>,
+) -> Result<PointCloud, crate::FormatError> {
+    let mut take = |name: &str| -> Option<FieldData> {
+        let i = cols.iter().position(|(n, _)| n == name)?;
+        Some(cols.remove(i).1)
+    };
+    let (Some(x), Some(y), Some(z)) = (take("x"), take("y"), take("z")) else {
+        crate::bail_format!("no x, y and z fields");
+    };
+    let mut cloud = PointCloud {
+        x: x.to_f64_vec(),
+        y: y.to_f64_vec(),
+        z: z.to_f64_vec(),
+        ..Default::default()
+    };
+    let colour = match (take("red"), take("green"), take("blue")) {
+        (Some(r), Some(g), Some(b)) => Some((r, g, b)),
+        (r, g, b) => {
+            // A partial colour triple stays as plain fields.
+            for (n, d) in [("red", r), ("green", g), ("blue", b)] {
+                if let Some(d) = d {
+                    cols.push((n.into(), d));
+                }
+            }
+            None
+        }
+    };
+    if let Some((r, g, b)) = colour {
+        let bits = match (r.scalar_type(), g.scalar_type(), b.scalar_type()) {
+            (ScalarType::U8, ScalarType::U8, ScalarType::U8) => 8,
+            (ScalarType::U16, ScalarType::U16, ScalarType::U16) => 16,
+            _ => 0,
+        };
+        if bits == 0 {
+            cols.extend([("red".into(), r), ("green".into(), g), ("blue".into(), b)]);
+        } else {
+            let conv = |d: &FieldData| (0..d.len()).map(|i| d.get_f64(i) as u16).collect();
+            cloud.rgb = Some(crate::cloud::Rgb {
+                r: conv(&r),
+                g: conv(&g),
+                b: conv(&b),
+                bits,
+            });
+        }
+    }
+    for (name, data) in cols {
+        cloud.fields.push(crate::cloud::Field { name, data });
+    }
+    Ok(cloud)
+}
+
+/// Decodes one column out of fixed-size binary records.
+pub(crate) fn decode_column(
+    data: &[u8],
+    n: usize,
+    stride: usize,
+    offset: usize,
+    ty: ScalarType,
+    big_endian: bool,
+) -> FieldData {
+    let size = ty.size();
+    let mut out = FieldData::with_capacity(ty, n);
+    for i in 0..n {
+        let at = i * stride + offset;
+        out.push_bytes(&data[at..at + size], big_endian);
+    }
+    out
+}

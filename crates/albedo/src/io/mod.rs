@@ -1,0 +1,426 @@
+//! Readers and writers.
+//!
+//! Every reader keeps the point order and every channel of the file; every
+//! writer writes to a temporary file in the target folder and renames it when
+//! done, and returns the list of what the target format could not hold.
+
+mod columns;
+pub mod csv;
+pub mod e57;
+pub mod kitti;
+pub mod las;
+pub mod lzf;
+pub mod nuscenes;
+pub mod pcd;
+pub mod ply;
+mod text;
+
+use crate::cloud::{names, FieldData, Grid, PointCloud, SensorOrigin};
+use crate::error::{Error, FormatError, Result};
+use std::io::Write;
+use std::path::Path;
+
+/// The file formats albedo reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Format {
+    Las,
+    Laz,
+    E57,
+    Ply,
+    Pcd,
+    /// KITTI / SemanticKITTI Velodyne `.bin`: x, y, z, intensity as f32.
+    Kitti,
+    /// nuScenes `.pcd.bin`: x, y, z, intensity, ring as f32 (read only).
+    Nuscenes,
+    /// CSV or whitespace-separated ASCII XYZ.
+    Csv,
+}
+
+impl Format {
+    pub const ALL: [Format; 8] = [
+        Format::Las,
+        Format::Laz,
+        Format::E57,
+        Format::Ply,
+        Format::Pcd,
+        Format::Kitti,
+        Format::Nuscenes,
+        Format::Csv,
+    ];
+
+    /// The name used by `--format` and `albedo info`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Las => "las",
+            Format::Laz => "laz",
+            Format::E57 => "e57",
+            Format::Ply => "ply",
+            Format::Pcd => "pcd",
+            Format::Kitti => "kitti",
+            Format::Nuscenes => "nuscenes",
+            Format::Csv => "csv",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Format> {
+        let lower = name.to_ascii_lowercase();
+        Format::ALL
+            .into_iter()
+            .find(|f| f.name() == lower)
+            .or(match lower.as_str() {
+                "xyz" | "txt" | "asc" | "ascii" => Some(Format::Csv),
+                "bin" => Some(Format::Kitti),
+                _ => None,
+            })
+    }
+
+    /// The format a file name implies: `.pcd.bin` is nuScenes, any other
+    /// `.bin` is KITTI, `.xyz`/`.txt`/`.asc` are CSV.
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let name = path.file_name()?.to_str()?.to_ascii_lowercase();
+        if name.ends_with(".pcd.bin") {
+            return Some(Format::Nuscenes);
+        }
+        let ext = path.extension()?.to_str()?;
+        Format::from_name(ext)
+    }
+
+    pub fn can_write(self) -> bool {
+        self != Format::Nuscenes
+    }
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Intensity channel names, in order of preference.
+pub const INTENSITY_NAMES: [&str; 4] = ["intensity", "signal", "remission", "reflectance"];
+
+/// How to read a file.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Override the format the extension implies.
+    pub format: Option<Format>,
+    /// Take intensity from this channel instead of the obvious one.
+    pub intensity_field: Option<String>,
+    /// The sensor origin, overriding whatever the file says.
+    pub origin: Option<[f64; 3]>,
+}
+
+/// A cloud as read, with the format it came from and any notes for the user.
+#[derive(Clone, Debug)]
+pub struct ReadOutput {
+    pub cloud: PointCloud,
+    pub format: Format,
+    /// Things the user should know (e.g. a sidecar label file that was found).
+    pub notes: Vec<String>,
+}
+
+/// Reads any supported file.
+pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<ReadOutput> {
+    let path = path.as_ref();
+    let format = match options.format.or_else(|| Format::from_path(path)) {
+        Some(f) => f,
+        None => {
+            return Err(Error::bad_input(
+                path,
+                "cannot tell the format from the file name; use --format (las, laz, e57, ply, pcd, kitti, nuscenes, csv)",
+            ))
+        }
+    };
+    let bad = |e: FormatError| Error::bad_input(path, e.0);
+    let mut notes = Vec::new();
+    let mut cloud = match format {
+        Format::Las | Format::Laz => las::read(path)?,
+        Format::E57 => e57::read(path)?,
+        other => {
+            let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            if bytes.is_empty() {
+                return Err(Error::bad_input(path, "the file is empty"));
+            }
+            match other {
+                Format::Ply => ply::parse(&bytes).map_err(bad)?,
+                Format::Pcd => pcd::parse(&bytes).map_err(bad)?,
+                Format::Csv => csv::parse(&bytes).map_err(bad)?,
+                Format::Kitti => {
+                    let mut c = kitti::parse(&bytes).map_err(bad)?;
+                    if let Some(note) = kitti::attach_labels(path, &mut c)? {
+                        notes.push(note);
+                    }
+                    c
+                }
+                _ => nuscenes::parse(&bytes).map_err(bad)?,
+            }
+        }
+    };
+    finish_read(&mut cloud, options).map_err(bad)?;
+    Ok(ReadOutput {
+        cloud,
+        format,
+        notes,
+    })
+}
+
+/// Steps shared by every reader: rebuild a grid and per-scan origins from
+/// `row`/`column`/`scan_index` fields, pick the intensity channel, apply a
+/// user origin.
+fn finish_read(cloud: &mut PointCloud, options: &ReadOptions) -> Result<(), FormatError> {
+    if cloud.grid.is_none() {
+        grid_from_fields(cloud, None);
+    }
+    if let Some(name) = &options.intensity_field {
+        cloud.select_intensity(name).map_err(FormatError)?;
+    } else if cloud.intensity.is_none() {
+        if let Some(name) = INTENSITY_NAMES
+            .iter()
+            .find(|n| cloud.field(n).is_some())
+            .copied()
+        {
+            cloud.select_intensity(name).map_err(FormatError)?;
+        }
+    }
+    if let Some(o) = options.origin {
+        cloud.origin = SensorOrigin::Single(o);
+    }
+    cloud.check_lengths().map_err(FormatError)
+}
+
+/// Names under which the grid is written as fields: `row`/`column`, or
+/// `grid_row`/`grid_column` when the cloud has fields of those names already
+/// (Ouster files carry their own `column`).
+pub fn grid_field_names(cloud: &PointCloud) -> (&'static str, &'static str) {
+    if cloud.field(names::ROW).is_some() || cloud.field(names::COLUMN).is_some() {
+        (GRID_ROW, GRID_COLUMN)
+    } else {
+        (names::ROW, names::COLUMN)
+    }
+}
+
+const GRID_ROW: &str = "grid_row";
+const GRID_COLUMN: &str = "grid_column";
+
+/// Turns integer `grid_row`/`grid_column` (or `row`/`column`) fields into the cloud's grid. `dims`
+/// gives rows × cols when the file recorded them; otherwise max + 1.
+pub(crate) fn grid_from_fields(cloud: &mut PointCloud, dims: Option<(u32, u32)>) {
+    let (row_name, col_name) =
+        if cloud.field(GRID_ROW).is_some() && cloud.field(GRID_COLUMN).is_some() {
+            (GRID_ROW, GRID_COLUMN)
+        } else {
+            (names::ROW, names::COLUMN)
+        };
+    let (Some(r), Some(c)) = (cloud.field(row_name), cloud.field(col_name)) else {
+        return;
+    };
+    if r.data.scalar_type().is_float() || c.data.scalar_type().is_float() {
+        return;
+    }
+    let n = cloud.len();
+    let mut row = Vec::with_capacity(n);
+    let mut col = Vec::with_capacity(n);
+    for i in 0..n {
+        let (a, b) = (r.data.get_f64(i), c.data.get_f64(i));
+        if !(0.0..=u32::MAX as f64).contains(&a) || !(0.0..=u32::MAX as f64).contains(&b) {
+            return;
+        }
+        row.push(a as u32);
+        col.push(b as u32);
+    }
+    let max_r = row.iter().max().map_or(0, |&m| m + 1);
+    let max_c = col.iter().max().map_or(0, |&m| m + 1);
+    let (rows, cols) = match dims {
+        Some((dr, dc)) if dr >= max_r && dc >= max_c => (dr, dc),
+        _ => (max_r, max_c),
+    };
+    cloud.take_field(row_name);
+    cloud.take_field(col_name);
+    cloud.grid = Some(Grid {
+        rows,
+        cols,
+        row,
+        col,
+    });
+}
+
+/// Rebuilds per-scan origins from a `scan_index` field and a list of origins.
+pub(crate) fn per_scan_origin(cloud: &mut PointCloud, origins: Vec<[f64; 3]>) {
+    if origins.is_empty() {
+        return;
+    }
+    let Some(f) = cloud.field(names::SCAN_INDEX) else {
+        if origins.len() == 1 {
+            cloud.origin = SensorOrigin::Single(origins[0]);
+        }
+        return;
+    };
+    let scan: Vec<u32> = (0..f.data.len())
+        .map(|i| f.data.get_f64(i) as u32)
+        .collect();
+    if scan.iter().any(|&s| s as usize >= origins.len()) {
+        return;
+    }
+    cloud.origin = SensorOrigin::PerScan { origins, scan };
+}
+
+/// Encoding for formats that have several.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Encoding {
+    Ascii,
+    #[default]
+    Binary,
+    /// PLY binary big endian.
+    BinaryBigEndian,
+    /// PCD binary_compressed (LZF).
+    Compressed,
+}
+
+impl Encoding {
+    pub fn from_name(name: &str) -> Option<Encoding> {
+        match name {
+            "ascii" => Some(Encoding::Ascii),
+            "binary" | "binary_little_endian" => Some(Encoding::Binary),
+            "binary_big_endian" => Some(Encoding::BinaryBigEndian),
+            "binary_compressed" | "compressed" => Some(Encoding::Compressed),
+            _ => None,
+        }
+    }
+}
+
+/// How to write a file.
+#[derive(Clone, Debug, Default)]
+pub struct WriteOptions {
+    pub format: Option<Format>,
+    /// PLY: ascii, binary (little endian) or binary_big_endian. PCD: ascii,
+    /// binary or binary_compressed.
+    pub encoding: Option<Encoding>,
+}
+
+/// Writes a cloud atomically. Returns what the format could not hold.
+pub fn write(
+    path: impl AsRef<Path>,
+    cloud: &PointCloud,
+    options: &WriteOptions,
+) -> Result<Vec<String>> {
+    let path = path.as_ref();
+    let format = options
+        .format
+        .or_else(|| Format::from_path(path))
+        .ok_or_else(|| {
+            Error::Usage(format!(
+                "{}: cannot tell the format from the file name; use --format",
+                path.display()
+            ))
+        })?;
+    if !format.can_write() {
+        return Err(Error::Usage(format!(
+            "{}: albedo reads {format} but does not write it; write kitti (.bin) or another format",
+            path.display()
+        )));
+    }
+    cloud
+        .check_lengths()
+        .map_err(|m| Error::Usage(format!("{}: {m}", path.display())))?;
+    let encoding = options.encoding;
+    match format {
+        Format::Las | Format::Laz => {
+            atomic_write_file(path, |f| las::write(cloud, format == Format::Laz, f))
+        }
+        Format::E57 => atomic_write_file(path, |f| e57::write(cloud, f)),
+        Format::Ply => atomic_write(path, |w| ply::write(cloud, encoding.unwrap_or_default(), w)),
+        Format::Pcd => atomic_write(path, |w| pcd::write(cloud, encoding.unwrap_or_default(), w)),
+        Format::Csv => atomic_write(path, |w| csv::write(cloud, w)),
+        Format::Kitti => {
+            let lost = atomic_write(path, |w| kitti::write(cloud, w))?;
+            kitti::write_labels(path, cloud)?;
+            Ok(lost)
+        }
+        Format::Nuscenes => unreachable_format(path),
+    }
+}
+
+fn unreachable_format(path: &Path) -> Result<Vec<String>> {
+    Err(Error::Usage(format!(
+        "{}: format cannot be written",
+        path.display()
+    )))
+}
+
+/// Runs `body` on a temporary file next to `path`, then renames it into place;
+/// on error the temporary file is removed and `path` is untouched.
+pub fn atomic_write<T>(
+    path: &Path,
+    body: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> std::io::Result<T>,
+) -> Result<T> {
+    let mut tmp = temp_beside(path)?;
+    let value = {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
+        let v = body(&mut w).map_err(|e| Error::io(path, e))?;
+        w.flush().map_err(|e| Error::io(path, e))?;
+        v
+    };
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(value)
+}
+
+/// Like [`atomic_write`], for writers that need to own a seekable file.
+pub fn atomic_write_file<T>(
+    path: &Path,
+    body: impl FnOnce(std::fs::File) -> std::io::Result<T>,
+) -> Result<T> {
+    let tmp = temp_beside(path)?;
+    let file = tmp.as_file().try_clone().map_err(|e| Error::io(path, e))?;
+    let value = body(file).map_err(|e| Error::io(path, e))?;
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(value)
+}
+
+fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    tempfile::Builder::new()
+        .prefix(".albedo-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(path, e))
+}
+
+/// The extra fields as (name, data) pairs, with the grid and per-scan index
+/// added as `row`, `column` and `scan_index` for formats that store them as
+/// ordinary fields.
+pub(crate) fn flat_fields(
+    cloud: &PointCloud,
+    include_grid: bool,
+) -> Vec<(String, std::borrow::Cow<'_, FieldData>)> {
+    use std::borrow::Cow;
+    let mut out: Vec<(String, Cow<'_, FieldData>)> = Vec::new();
+    if let (Some(g), true) = (&cloud.grid, include_grid) {
+        let (row, col) = grid_field_names(cloud);
+        out.push((row.into(), Cow::Owned(FieldData::U32(g.row.clone()))));
+        out.push((col.into(), Cow::Owned(FieldData::U32(g.col.clone()))));
+    }
+    if let SensorOrigin::PerScan { scan, .. } = &cloud.origin {
+        if cloud.field(names::SCAN_INDEX).is_none() {
+            out.push((
+                names::SCAN_INDEX.into(),
+                Cow::Owned(FieldData::U32(scan.clone())),
+            ));
+        }
+    }
+    for f in &cloud.fields {
+        out.push((f.name.clone(), Cow::Borrowed(&f.data)));
+    }
+    out
+}
+
+/// Origins to record in a file header: one per scan.
+pub(crate) fn origins_of(cloud: &PointCloud) -> Vec<[f64; 3]> {
+    match &cloud.origin {
+        SensorOrigin::Unknown => Vec::new(),
+        SensorOrigin::Single(o) => vec![*o],
+        SensorOrigin::PerScan { origins, .. } => origins.clone(),
+    }
+}

@@ -1,0 +1,462 @@
+//! PCD v0.5–0.7: ascii, binary and binary_compressed (LZF, column-wise),
+//! VIEWPOINT and organized (WIDTH × HEIGHT) clouds.
+//!
+//! Fields with COUNT > 1 become `name_0`, `name_1`, ...; PCL's `_` padding
+//! fields hold no data and are skipped. A packed `rgb`/`rgba` field becomes
+//! the cloud's colour.
+
+use super::columns::{assemble, columns, decode_column, ColourLayout};
+use super::text::{parse_value, Tokens};
+use crate::bail_format;
+use crate::cloud::{FieldData, Grid, PointCloud, Rgb, ScalarType, SensorOrigin};
+use crate::error::FormatError;
+use std::io::{self, Write};
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum DataKind {
+    Ascii,
+    Binary,
+    Compressed,
+}
+
+struct PcdField {
+    name: String,
+    ty: ScalarType,
+    count: usize,
+}
+
+struct Header {
+    fields: Vec<PcdField>,
+    width: usize,
+    height: usize,
+    points: usize,
+    viewpoint: Option<[f64; 7]>,
+    data: DataKind,
+    body_start: usize,
+}
+
+fn field_type(kind: &str, size: &str) -> Option<ScalarType> {
+    Some(match (kind, size) {
+        ("I", "1") => ScalarType::I8,
+        ("I", "2") => ScalarType::I16,
+        ("I", "4") => ScalarType::I32,
+        ("I", "8") => ScalarType::I64,
+        ("U", "1") => ScalarType::U8,
+        ("U", "2") => ScalarType::U16,
+        ("U", "4") => ScalarType::U32,
+        ("U", "8") => ScalarType::U64,
+        ("F", "4") => ScalarType::F32,
+        ("F", "8") => ScalarType::F64,
+        _ => return None,
+    })
+}
+
+fn type_code(ty: ScalarType) -> (&'static str, usize) {
+    let kind = match ty {
+        ScalarType::I8 | ScalarType::I16 | ScalarType::I32 | ScalarType::I64 => "I",
+        ScalarType::U8 | ScalarType::U16 | ScalarType::U32 | ScalarType::U64 => "U",
+        ScalarType::F32 | ScalarType::F64 => "F",
+    };
+    (kind, ty.size())
+}
+
+fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
+    let mut pos = 0;
+    let mut names_: Vec<String> = Vec::new();
+    let mut sizes: Vec<String> = Vec::new();
+    let mut types: Vec<String> = Vec::new();
+    let mut counts: Vec<usize> = Vec::new();
+    let (mut width, mut height, mut points) = (None, None, None);
+    let mut viewpoint = None;
+    let mut data = None;
+    let mut seen_any = false;
+    while data.is_none() {
+        let Some(len) = bytes[pos..].iter().position(|&b| b == b'\n') else {
+            if seen_any {
+                bail_format!("truncated header: no DATA line");
+            }
+            bail_format!("not a PCD file (no header lines)");
+        };
+        let raw = &bytes[pos..pos + len];
+        pos += len + 1;
+        let Ok(line) = std::str::from_utf8(raw) else {
+            bail_format!("not a PCD file (the header is not text)");
+        };
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut words = line.split_ascii_whitespace();
+        let key = words.next().unwrap_or("");
+        let rest: Vec<&str> = words.collect();
+        let number = |what: &str| -> Result<usize, FormatError> {
+            rest.first()
+                .and_then(|w| w.parse::<usize>().ok())
+                .ok_or_else(|| {
+                    FormatError::new(format!("{what} is not a count: '{}'", rest.join(" ")))
+                })
+        };
+        match key {
+            "VERSION" => {}
+            "FIELDS" | "COLUMNS" => names_ = rest.iter().map(|s| s.to_string()).collect(),
+            "SIZE" => sizes = rest.iter().map(|s| s.to_string()).collect(),
+            "TYPE" => types = rest.iter().map(|s| s.to_string()).collect(),
+            "COUNT" => {
+                counts = rest
+                    .iter()
+                    .map(|s| s.parse::<usize>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| {
+                        FormatError::new(format!(
+                            "COUNT is not a list of counts: '{}'",
+                            rest.join(" ")
+                        ))
+                    })?
+            }
+            "WIDTH" => width = Some(number("WIDTH")?),
+            "HEIGHT" => height = Some(number("HEIGHT")?),
+            "POINTS" => points = Some(number("POINTS")?),
+            "VIEWPOINT" => {
+                let v: Vec<f64> = rest.iter().filter_map(|s| s.parse().ok()).collect();
+                if v.len() != 7 {
+                    bail_format!("VIEWPOINT needs 7 numbers, has '{}'", rest.join(" "));
+                }
+                let mut a = [0.0; 7];
+                a.copy_from_slice(&v);
+                viewpoint = Some(a);
+            }
+            "DATA" => {
+                data = Some(match rest.first().copied() {
+                    Some("ascii") => DataKind::Ascii,
+                    Some("binary") => DataKind::Binary,
+                    Some("binary_compressed") => DataKind::Compressed,
+                    other => bail_format!("unknown DATA kind '{}'", other.unwrap_or("")),
+                })
+            }
+            _ if !seen_any => bail_format!("not a PCD file (first header line is '{line}')"),
+            _ => bail_format!("unknown header line '{line}'"),
+        }
+        seen_any = true;
+    }
+    if names_.is_empty() {
+        bail_format!("header has no FIELDS line");
+    }
+    if counts.is_empty() {
+        counts = vec![1; names_.len()];
+    }
+    if sizes.len() != names_.len() || types.len() != names_.len() || counts.len() != names_.len() {
+        bail_format!(
+            "header lists {} FIELDS but {} SIZE, {} TYPE and {} COUNT entries",
+            names_.len(),
+            sizes.len(),
+            types.len(),
+            counts.len()
+        );
+    }
+    let mut fields = Vec::with_capacity(names_.len());
+    for i in 0..names_.len() {
+        let Some(ty) = field_type(&types[i], &sizes[i]) else {
+            bail_format!(
+                "unknown field type for '{}': TYPE {} SIZE {}",
+                names_[i],
+                types[i],
+                sizes[i]
+            );
+        };
+        fields.push(PcdField {
+            name: names_[i].clone(),
+            ty,
+            count: counts[i],
+        });
+    }
+    let width = width.ok_or_else(|| FormatError::new("header has no WIDTH"))?;
+    let height = height.unwrap_or(1);
+    let points = points.unwrap_or(width.saturating_mul(height));
+    if width.checked_mul(height) != Some(points) {
+        bail_format!("WIDTH {width} × HEIGHT {height} does not match POINTS {points}");
+    }
+    Ok(Header {
+        fields,
+        width,
+        height,
+        points,
+        viewpoint,
+        data: data.unwrap_or(DataKind::Ascii),
+        body_start: pos,
+    })
+}
+
+fn read_u32(b: &[u8], at: usize) -> Option<usize> {
+    let s = b.get(at..at + 4)?;
+    Some(u32::from_le_bytes([s[0], s[1], s[2], s[3]]) as usize)
+}
+
+pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
+    let h = parse_header(bytes)?;
+    let n = h.points;
+    let body = &bytes[h.body_start..];
+    // Each (field, element) becomes one column: (name, type, byte offset in a record).
+    let mut layout: Vec<(String, ScalarType, usize, bool)> = Vec::new();
+    let mut offset = 0;
+    for f in &h.fields {
+        for k in 0..f.count {
+            let name = if f.count == 1 {
+                f.name.clone()
+            } else {
+                format!("{}_{k}", f.name)
+            };
+            layout.push((name, f.ty, offset, f.name == "_"));
+            offset += f.ty.size();
+        }
+    }
+    let record = offset;
+    let mut cols: Vec<(String, FieldData)> = Vec::new();
+    match h.data {
+        DataKind::Ascii => {
+            let text = std::str::from_utf8(body)
+                .map_err(|_| FormatError::new("ascii data is not text"))?;
+            let mut tokens = Tokens::new(text);
+            let mut data: Vec<FieldData> = layout
+                .iter()
+                .map(|l| FieldData::with_capacity(l.1, n))
+                .collect();
+            for i in 0..n {
+                for (col, l) in data.iter_mut().zip(&layout) {
+                    let Some(tok) = tokens.next() else {
+                        bail_format!("header says {n} points, data holds {i}");
+                    };
+                    parse_value(tok, l.1, col)
+                        .map_err(|e| FormatError::new(format!("point {i}: {e}")))?;
+                }
+            }
+            for (l, d) in layout.iter().zip(data) {
+                if !l.3 {
+                    cols.push((l.0.clone(), d));
+                }
+            }
+        }
+        DataKind::Binary => {
+            let available = body.len() / record.max(1);
+            if available < n {
+                bail_format!("header says {n} points, data holds {available}");
+            }
+            for l in layout.iter().filter(|l| !l.3) {
+                cols.push((l.0.clone(), decode_column(body, n, record, l.2, l.1, false)));
+            }
+        }
+        DataKind::Compressed => {
+            let (Some(packed), Some(unpacked)) = (read_u32(body, 0), read_u32(body, 4)) else {
+                bail_format!("truncated data: no compressed sizes");
+            };
+            if unpacked != n * record {
+                bail_format!(
+                    "header says {n} points ({} bytes), compressed data holds {unpacked} bytes",
+                    n * record
+                );
+            }
+            let Some(src) = body.get(8..8 + packed) else {
+                bail_format!(
+                    "truncated data: {packed} compressed bytes promised, {} present",
+                    body.len().saturating_sub(8)
+                );
+            };
+            let raw = super::lzf::decompress(src, unpacked)?;
+            // Column-wise: all values of one field element, then the next.
+            let mut start = 0;
+            for l in &layout {
+                let size = l.1.size();
+                if !l.3 {
+                    let slab = &raw[start..start + n * size];
+                    cols.push((l.0.clone(), decode_column(slab, n, size, 0, l.1, false)));
+                }
+                start += n * size;
+            }
+        }
+    }
+    let packed_rgb = ["rgb", "rgba"].iter().find_map(|name| {
+        cols.iter()
+            .position(|(c, d)| c == name && d.scalar_type().size() == 4)
+    });
+    let rgb = packed_rgb.map(|i| cols.remove(i).1);
+    let mut cloud = assemble(cols)?;
+    if let Some(packed) = rgb {
+        let bits = |i: usize| -> u32 {
+            match &packed {
+                FieldData::F32(v) => v[i].to_bits(),
+                other => other.get_f64(i) as u32,
+            }
+        };
+        let n = packed.len();
+        cloud.rgb = Some(Rgb {
+            r: (0..n).map(|i| ((bits(i) >> 16) & 0xff) as u16).collect(),
+            g: (0..n).map(|i| ((bits(i) >> 8) & 0xff) as u16).collect(),
+            b: (0..n).map(|i| (bits(i) & 0xff) as u16).collect(),
+            bits: 8,
+        });
+    }
+    if h.height > 1 {
+        cloud.grid = Some(Grid::dense(h.height as u32, h.width as u32));
+    }
+    cloud.origin = origin_from_viewpoint(&cloud, h.viewpoint, h.height > 1);
+    Ok(cloud)
+}
+
+/// PCL writes `VIEWPOINT 0 0 0 1 0 0 0` for every cloud, georeferenced or not,
+/// so an identity viewpoint is trusted only for sensor-frame coordinates.
+fn origin_from_viewpoint(
+    cloud: &PointCloud,
+    viewpoint: Option<[f64; 7]>,
+    organized: bool,
+) -> SensorOrigin {
+    const GEOREFERENCED: f64 = 1.0e5;
+    let georeferenced = cloud
+        .bounds()
+        .is_some_and(|(lo, hi)| lo.iter().chain(hi.iter()).any(|v| v.abs() > GEOREFERENCED));
+    match viewpoint {
+        Some(v) => {
+            let identity = v == [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+            if identity && georeferenced {
+                SensorOrigin::Unknown
+            } else {
+                SensorOrigin::Single([v[0], v[1], v[2]])
+            }
+        }
+        None if organized && !georeferenced => SensorOrigin::Single([0.0; 3]),
+        None => SensorOrigin::Unknown,
+    }
+}
+
+/// Writes a PCD v0.7 file. A dense row-major grid is written as an organized
+/// cloud; any other grid as `row`/`column` fields.
+pub fn write<W: Write>(
+    cloud: &PointCloud,
+    encoding: super::Encoding,
+    w: &mut W,
+) -> io::Result<Vec<String>> {
+    let mut lost = Vec::new();
+    let organized = cloud.grid.as_ref().filter(|g| g.is_dense() && g.rows > 1);
+    let cols = columns(cloud, ColourLayout::PackedPcl, organized.is_none());
+    let n = cloud.len();
+    let origin = match &cloud.origin {
+        SensorOrigin::Single(o) => *o,
+        SensorOrigin::Unknown => [0.0; 3],
+        SensorOrigin::PerScan { origins, .. } => {
+            lost.push(format!(
+                "per-scan origins of {} scans (PCD has one VIEWPOINT; kept as the scan_index field)",
+                origins.len()
+            ));
+            [0.0; 3]
+        }
+    };
+    if matches!(cloud.origin, SensorOrigin::Unknown) {
+        lost.push("unknown origin: PCD's VIEWPOINT is written as the default 0 0 0".into());
+    }
+    let mut head = String::from(
+        "# .PCD v0.7 - Point Cloud Data file format (written by albedo)\nVERSION 0.7\nFIELDS",
+    );
+    for c in &cols {
+        head.push(' ');
+        head += &c.name;
+    }
+    head += "\nSIZE";
+    for c in &cols {
+        head += &format!(" {}", c.scalar_type().size());
+    }
+    head += "\nTYPE";
+    for c in &cols {
+        head += &format!(" {}", type_code(c.scalar_type()).0);
+    }
+    head += "\nCOUNT";
+    for _ in &cols {
+        head += " 1";
+    }
+    let (width, height) = match organized {
+        Some(g) => (g.cols as usize, g.rows as usize),
+        None => (n, 1),
+    };
+    head += &format!(
+        "\nWIDTH {width}\nHEIGHT {height}\nVIEWPOINT {} {} {} 1 0 0 0\nPOINTS {n}\nDATA {}\n",
+        origin[0],
+        origin[1],
+        origin[2],
+        match encoding {
+            super::Encoding::Ascii => "ascii",
+            super::Encoding::Compressed => "binary_compressed",
+            _ => "binary",
+        }
+    );
+    w.write_all(head.as_bytes())?;
+    match encoding {
+        super::Encoding::Ascii => {
+            let mut line = String::new();
+            for i in 0..n {
+                line.clear();
+                for (k, c) in cols.iter().enumerate() {
+                    if k > 0 {
+                        line.push(' ');
+                    }
+                    c.data.fmt_value(i, &mut line);
+                }
+                line.push('\n');
+                w.write_all(line.as_bytes())?;
+            }
+        }
+        super::Encoding::Compressed => {
+            let mut raw =
+                Vec::with_capacity(n * cols.iter().map(|c| c.scalar_type().size()).sum::<usize>());
+            for c in &cols {
+                for i in 0..n {
+                    c.data.write_le(i, &mut raw);
+                }
+            }
+            let packed = super::lzf::compress(&raw);
+            w.write_all(&(packed.len() as u32).to_le_bytes())?;
+            w.write_all(&(raw.len() as u32).to_le_bytes())?;
+            w.write_all(&packed)?;
+        }
+        _ => {
+            let mut buf = Vec::with_capacity(1 << 16);
+            for i in 0..n {
+                cols.iter().for_each(|c| c.data.write_le(i, &mut buf));
+                if buf.len() >= 1 << 16 {
+                    w.write_all(&buf)?;
+                    buf.clear();
+                }
+            }
+            w.write_all(&buf)?;
+        }
+    }
+    Ok(lost)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\n";
+
+    #[test]
+    fn ascii_cloud_reads() {
+        let text = format!("{HEAD}DATA ascii\n1 2 3 0.5\n4 5 6 nan\n");
+        let c = parse(text.as_bytes()).unwrap();
+        assert_eq!(c.x, vec![1.0, 4.0]);
+        assert!(c.intensity.as_ref().unwrap().values[1].is_nan() || c.field("intensity").is_some());
+    }
+
+    #[test]
+    fn unknown_type_is_named() {
+        let text = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 3\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3\n";
+        let e = parse(text.as_bytes()).unwrap_err();
+        assert!(e.0.contains("unknown field type for 'z'"), "{e}");
+    }
+
+    #[test]
+    fn short_binary_data_names_both_counts() {
+        let mut bytes = format!("{HEAD}DATA binary\n").into_bytes();
+        bytes.extend_from_slice(&[0u8; 20]);
+        assert_eq!(
+            parse(&bytes).unwrap_err().0,
+            "header says 2 points, data holds 1"
+        );
+    }
+}

@@ -1,0 +1,426 @@
+//! PLY: ascii, binary little endian and binary big endian, any vertex
+//! properties. Other elements (faces, edges) are skipped when reading.
+//!
+//! albedo records what PLY has no place for in comments:
+//! `comment albedo_origin x y z`, `comment albedo_scan_origin i x y z` and
+//! `comment albedo_grid rows cols`.
+
+use super::columns::{assemble, columns, decode_column, ColourLayout};
+use super::text::{parse_value, Tokens};
+use crate::bail_format;
+use crate::cloud::{FieldData, PointCloud, ScalarType, SensorOrigin};
+use crate::error::FormatError;
+use std::io::{self, Write};
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum PlyFormat {
+    Ascii,
+    LittleEndian,
+    BigEndian,
+}
+
+#[derive(Debug)]
+enum Property {
+    Scalar(String, ScalarType),
+    /// A list: count type, item type.
+    List(String, ScalarType, ScalarType),
+}
+
+#[derive(Debug)]
+struct Element {
+    name: String,
+    count: usize,
+    properties: Vec<Property>,
+}
+
+fn scalar_type(name: &str) -> Option<ScalarType> {
+    Some(match name {
+        "char" | "int8" => ScalarType::I8,
+        "uchar" | "uint8" => ScalarType::U8,
+        "short" | "int16" => ScalarType::I16,
+        "ushort" | "uint16" => ScalarType::U16,
+        "int" | "int32" => ScalarType::I32,
+        "uint" | "uint32" => ScalarType::U32,
+        "float" | "float32" => ScalarType::F32,
+        "double" | "float64" => ScalarType::F64,
+        // Not in the PLY spec, but written by some tools.
+        "int64" => ScalarType::I64,
+        "uint64" => ScalarType::U64,
+        _ => return None,
+    })
+}
+
+fn type_name(ty: ScalarType) -> &'static str {
+    match ty {
+        ScalarType::I8 => "char",
+        ScalarType::U8 => "uchar",
+        ScalarType::I16 => "short",
+        ScalarType::U16 => "ushort",
+        ScalarType::I32 => "int",
+        ScalarType::U32 => "uint",
+        ScalarType::F32 => "float",
+        ScalarType::F64 => "double",
+        ScalarType::I64 => "int64",
+        ScalarType::U64 => "uint64",
+    }
+}
+
+struct Header {
+    format: PlyFormat,
+    elements: Vec<Element>,
+    comments: Vec<String>,
+    body_start: usize,
+}
+
+fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
+    if !bytes.starts_with(b"ply") || !matches!(bytes.get(3), Some(b'\n') | Some(b'\r')) {
+        bail_format!("not a PLY file (it does not start with 'ply')");
+    }
+    let mut pos = 0;
+    let mut format = None;
+    let mut elements: Vec<Element> = Vec::new();
+    let mut comments = Vec::new();
+    let mut line_no = 0;
+    loop {
+        let Some(len) = bytes[pos..].iter().position(|&b| b == b'\n') else {
+            bail_format!("truncated header: no 'end_header' line");
+        };
+        let raw = &bytes[pos..pos + len];
+        pos += len + 1;
+        line_no += 1;
+        let line = std::str::from_utf8(raw)
+            .map_err(|_| FormatError::new(format!("header line {line_no} is not text")))?
+            .trim_end_matches('\r');
+        let mut words = line.split_ascii_whitespace();
+        match words.next() {
+            None | Some("ply") => {}
+            Some("end_header") => break,
+            Some("format") => {
+                format = Some(match words.next() {
+                    Some("ascii") => PlyFormat::Ascii,
+                    Some("binary_little_endian") => PlyFormat::LittleEndian,
+                    Some("binary_big_endian") => PlyFormat::BigEndian,
+                    other => bail_format!("unknown PLY format '{}'", other.unwrap_or("")),
+                })
+            }
+            Some("comment") | Some("obj_info") => {
+                comments.push(line.splitn(2, ' ').nth(1).unwrap_or("").to_string())
+            }
+            Some("element") => {
+                let name = words.next().unwrap_or("").to_string();
+                let count = words
+                    .next()
+                    .and_then(|c| c.parse::<usize>().ok())
+                    .ok_or_else(|| {
+                        FormatError::new(format!("element '{name}' has no valid count"))
+                    })?;
+                elements.push(Element {
+                    name,
+                    count,
+                    properties: Vec::new(),
+                });
+            }
+            Some("property") => {
+                let Some(element) = elements.last_mut() else {
+                    bail_format!("property before any element on header line {line_no}");
+                };
+                let kind = words.next().unwrap_or("");
+                let prop = if kind == "list" {
+                    let count_ty = words.next().unwrap_or("");
+                    let item_ty = words.next().unwrap_or("");
+                    let name = words.next().unwrap_or("").to_string();
+                    let (Some(c), Some(t)) = (scalar_type(count_ty), scalar_type(item_ty)) else {
+                        bail_format!(
+                            "unknown property type in list '{name}': '{count_ty} {item_ty}'"
+                        );
+                    };
+                    if c.is_float() {
+                        bail_format!("list '{name}' has a float count type");
+                    }
+                    Property::List(name, c, t)
+                } else {
+                    let name = words.next().unwrap_or("").to_string();
+                    let Some(t) = scalar_type(kind) else {
+                        bail_format!("unknown property type '{kind}' for '{name}'");
+                    };
+                    Property::Scalar(name, t)
+                };
+                element.properties.push(prop);
+            }
+            Some(other) => bail_format!("unexpected header line {line_no}: '{other}'"),
+        }
+    }
+    let Some(format) = format else {
+        bail_format!("header has no 'format' line");
+    };
+    Ok(Header {
+        format,
+        elements,
+        comments,
+        body_start: pos,
+    })
+}
+
+/// Bytes taken by one record of a binary element whose lists start at `at`.
+fn binary_record_len(
+    element: &Element,
+    data: &[u8],
+    at: usize,
+    big_endian: bool,
+) -> Result<usize, FormatError> {
+    let mut len = 0;
+    for p in &element.properties {
+        match p {
+            Property::Scalar(_, t) => len += t.size(),
+            Property::List(name, c, t) => {
+                let start = at + len;
+                let Some(raw) = data.get(start..start + c.size()) else {
+                    bail_format!("truncated data in element '{}'", element.name);
+                };
+                let mut one = FieldData::with_capacity(*c, 1);
+                one.push_bytes(raw, big_endian);
+                let count = one.get_f64(0);
+                if count < 0.0 {
+                    bail_format!("negative list length in '{name}'");
+                }
+                len += c.size() + count as usize * t.size();
+            }
+        }
+    }
+    Ok(len)
+}
+
+pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
+    let header = parse_header(bytes)?;
+    let Some(vertex_index) = header.elements.iter().position(|e| e.name == "vertex") else {
+        bail_format!("no vertex element (a PLY with faces only holds no points)");
+    };
+    let vertex = &header.elements[vertex_index];
+    if let Some(Property::List(name, ..)) = vertex
+        .properties
+        .iter()
+        .find(|p| matches!(p, Property::List(..)))
+    {
+        bail_format!("vertex list property '{name}' is not supported");
+    }
+    let n = vertex.count;
+    let body = &bytes[header.body_start..];
+    let mut cols: Vec<(String, FieldData)> = Vec::new();
+    match header.format {
+        PlyFormat::Ascii => {
+            let text = std::str::from_utf8(body)
+                .map_err(|_| FormatError::new("ascii data is not text"))?;
+            let mut tokens = Tokens::new(text);
+            // Skip the elements before the vertices, line by line.
+            for e in &header.elements[..vertex_index] {
+                for _ in 0..e.count {
+                    if !tokens.skip_line() {
+                        bail_format!("truncated data in element '{}'", e.name);
+                    }
+                }
+            }
+            let types: Vec<ScalarType> = vertex
+                .properties
+                .iter()
+                .map(|p| match p {
+                    Property::Scalar(_, t) | Property::List(_, _, t) => *t,
+                })
+                .collect();
+            let mut data: Vec<FieldData> = types
+                .iter()
+                .map(|&t| FieldData::with_capacity(t, n))
+                .collect();
+            for i in 0..n {
+                for (col, ty) in data.iter_mut().zip(&types) {
+                    let Some(tok) = tokens.next() else {
+                        bail_format!("header says {n} vertices, data holds {i}");
+                    };
+                    parse_value(tok, *ty, col)
+                        .map_err(|e| FormatError::new(format!("vertex {i}: {e}")))?;
+                }
+            }
+            for (p, d) in vertex.properties.iter().zip(data) {
+                if let Property::Scalar(name, _) = p {
+                    cols.push((name.clone(), d));
+                }
+            }
+        }
+        PlyFormat::LittleEndian | PlyFormat::BigEndian => {
+            let big = header.format == PlyFormat::BigEndian;
+            let mut at = 0usize;
+            for e in &header.elements[..vertex_index] {
+                for _ in 0..e.count {
+                    at += binary_record_len(e, body, at, big)?;
+                }
+            }
+            let stride: usize = vertex
+                .properties
+                .iter()
+                .map(|p| match p {
+                    Property::Scalar(_, t) => t.size(),
+                    Property::List(..) => 0,
+                })
+                .sum();
+            let available = body.len().saturating_sub(at) / stride.max(1);
+            if available < n {
+                bail_format!("header says {n} vertices, data holds {available}");
+            }
+            let data = &body[at..];
+            let mut offset = 0;
+            for p in &vertex.properties {
+                if let Property::Scalar(name, t) = p {
+                    cols.push((
+                        name.clone(),
+                        decode_column(data, n, stride, offset, *t, big),
+                    ));
+                    offset += t.size();
+                }
+            }
+        }
+    }
+    let mut cloud = assemble(cols)?;
+    apply_comments(&mut cloud, &header.comments);
+    Ok(cloud)
+}
+
+fn parse_floats<const N: usize>(words: &[&str]) -> Option<[f64; N]> {
+    if words.len() != N {
+        return None;
+    }
+    let mut out = [0.0; N];
+    for (o, w) in out.iter_mut().zip(words) {
+        *o = w.parse().ok()?;
+    }
+    Some(out)
+}
+
+fn apply_comments(cloud: &mut PointCloud, comments: &[String]) {
+    let mut scan_origins: Vec<(usize, [f64; 3])> = Vec::new();
+    let mut dims = None;
+    for c in comments {
+        let words: Vec<&str> = c.split_ascii_whitespace().collect();
+        match words.first().copied() {
+            Some("albedo_origin") => {
+                if let Some(o) = parse_floats::<3>(&words[1..]) {
+                    cloud.origin = SensorOrigin::Single(o);
+                }
+            }
+            Some("albedo_scan_origin") => {
+                if let Some([i, x, y, z]) = parse_floats::<4>(&words[1..]) {
+                    scan_origins.push((i as usize, [x, y, z]));
+                }
+            }
+            Some("albedo_grid") => {
+                if let Some([r, c]) = parse_floats::<2>(&words[1..]) {
+                    dims = Some((r as u32, c as u32));
+                }
+            }
+            _ => {}
+        }
+    }
+    if !scan_origins.is_empty() {
+        scan_origins.sort_by_key(|s| s.0);
+        super::per_scan_origin(cloud, scan_origins.into_iter().map(|s| s.1).collect());
+    }
+    super::grid_from_fields(cloud, dims);
+}
+
+/// Writes a PLY file with one `vertex` element holding every channel.
+pub fn write<W: Write>(
+    cloud: &PointCloud,
+    encoding: super::Encoding,
+    w: &mut W,
+) -> io::Result<Vec<String>> {
+    let format = match encoding {
+        super::Encoding::Ascii => PlyFormat::Ascii,
+        super::Encoding::BinaryBigEndian => PlyFormat::BigEndian,
+        _ => PlyFormat::LittleEndian,
+    };
+    let cols = columns(cloud, ColourLayout::Separate, true);
+    let mut head = String::from("ply\n");
+    head += match format {
+        PlyFormat::Ascii => "format ascii 1.0\n",
+        PlyFormat::LittleEndian => "format binary_little_endian 1.0\n",
+        PlyFormat::BigEndian => "format binary_big_endian 1.0\n",
+    };
+    head += "comment written by albedo\n";
+    match &cloud.origin {
+        SensorOrigin::Unknown => {}
+        SensorOrigin::Single([x, y, z]) => head += &format!("comment albedo_origin {x} {y} {z}\n"),
+        SensorOrigin::PerScan { origins, .. } => {
+            for (i, [x, y, z]) in origins.iter().enumerate() {
+                head += &format!("comment albedo_scan_origin {i} {x} {y} {z}\n");
+            }
+        }
+    }
+    if let Some(g) = &cloud.grid {
+        head += &format!("comment albedo_grid {} {}\n", g.rows, g.cols);
+    }
+    head += &format!("element vertex {}\n", cloud.len());
+    for c in &cols {
+        head += &format!("property {} {}\n", type_name(c.scalar_type()), c.name);
+    }
+    head += "end_header\n";
+    w.write_all(head.as_bytes())?;
+    let n = cloud.len();
+    let mut buf = Vec::with_capacity(1 << 16);
+    let mut line = String::new();
+    for i in 0..n {
+        match format {
+            PlyFormat::Ascii => {
+                line.clear();
+                for (k, c) in cols.iter().enumerate() {
+                    if k > 0 {
+                        line.push(' ');
+                    }
+                    c.data.fmt_value(i, &mut line);
+                }
+                line.push('\n');
+                buf.extend_from_slice(line.as_bytes());
+            }
+            PlyFormat::LittleEndian => cols.iter().for_each(|c| c.data.write_le(i, &mut buf)),
+            PlyFormat::BigEndian => cols.iter().for_each(|c| c.data.write_be(i, &mut buf)),
+        }
+        if buf.len() >= 1 << 16 {
+            w.write_all(&buf)?;
+            buf.clear();
+        }
+    }
+    w.write_all(&buf)?;
+    Ok(Vec::new())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faces_before_vertices_are_skipped_in_binary() {
+        let mut bytes = b"ply\nformat binary_little_endian 1.0\nelement face 1\nproperty list uchar int vertex_indices\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
+        bytes.push(3);
+        for v in [0i32, 1, 2] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in [1.0f32, 2.0, 3.0] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        let c = parse(&bytes).unwrap();
+        assert_eq!((c.x[0], c.y[0], c.z[0]), (1.0, 2.0, 3.0));
+    }
+
+    #[test]
+    fn face_only_ply_is_an_error() {
+        let bytes = b"ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n3 0 1 2\n";
+        let e = parse(bytes).unwrap_err();
+        assert!(e.0.contains("no vertex element"), "{e}");
+    }
+
+    #[test]
+    fn short_data_names_both_counts() {
+        let bytes = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n4 5 6\n";
+        assert_eq!(
+            parse(bytes).unwrap_err().0,
+            "header says 3 vertices, data holds 2"
+        );
+    }
+}

@@ -1,0 +1,28 @@
+//! albedo: the material reflectance of LiDAR surfaces.
+//!
+//! A LiDAR reports, for every point, how much of the laser came back. That
+//! intensity depends on the range, the incidence angle and the surface; albedo
+//! removes the first two to recover the surface's diffuse reflectance k_d
+//! (Tatoglu & Pochiraju, eq. 1: `R = Z_att(r) [k_d cos θ + k_s]`).
+//!
+//! The crate is organised by the stages of the data's path:
+//! - [`cloud`]: the in-memory struct-of-arrays point cloud;
+//! - [`io`]: readers and writers for LAS/LAZ, E57, PLY, PCD, KITTI, nuScenes and CSV.
+//!
+//! ```no_run
+//! let read = albedo::io::read("scan.laz", &albedo::io::ReadOptions::default())?;
+//! println!("{} points, origin {:?}", read.cloud.len(), read.cloud.origin);
+//! # Ok::<(), albedo::Error>(())
+//! ```
+#![forbid(unsafe_code)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+pub mod cloud;
+pub mod error;
+pub mod io;
+pub mod stats;
+
+pub use cloud::{
+    Field, FieldData, Intensity, IntensityKind, PointCloud, Rgb, ScalarType, SensorOrigin,
+};
+pub use error::{Error, FormatError, Result};
