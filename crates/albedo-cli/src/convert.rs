@@ -28,7 +28,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
             "fields": cloud.field_names(),
             "not_kept": lost,
         });
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        crate::output::print_stdout(&(serde_json::to_string_pretty(&value)? + "\n"))?;
     } else {
         eprintln!(
             "wrote {} points ({} fields) to {}",

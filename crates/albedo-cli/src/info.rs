@@ -6,6 +6,13 @@ use albedo::stats::summarise_fields;
 use albedo::SensorOrigin;
 use serde_json::json;
 
+macro_rules! outln {
+    ($out:expr, $($arg:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($out, $($arg)*);
+    }};
+}
+
 pub fn run(args: InfoArgs) -> anyhow::Result<()> {
     let read = read_cloud(&args.file, &args.input)?;
     let cloud = &read.cloud;
@@ -46,37 +53,47 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
                 "offset": c.offset,
             })),
         });
-        println!("{}", serde_json::to_string_pretty(&value)?);
-        return Ok(());
+        return crate::output::print_stdout(&(serde_json::to_string_pretty(&value)? + "\n"));
     }
-    println!("file:    {}", args.file.display());
-    println!("format:  {}", read.format);
-    println!("points:  {} ({} invalid)", cloud.len(), invalid);
+    let mut out = String::new();
+    outln!(out, "file:    {}", args.file.display());
+    outln!(out, "format:  {}", read.format);
+    outln!(out, "points:  {} ({} invalid)", cloud.len(), invalid);
     match (&cloud.origin, origin) {
-        (SensorOrigin::Unknown, _) => println!("origin:  unknown (give --origin x,y,z)"),
+        (SensorOrigin::Unknown, _) => outln!(out, "origin:  unknown (give --origin x,y,z)"),
         (SensorOrigin::PerScan { origins, .. }, _) => {
-            println!("origin:  {} scans", origins.len());
+            outln!(out, "origin:  {} scans", origins.len());
             for (i, o) in origins.iter().enumerate() {
-                println!("  scan {i}: {}, {}, {}", o[0], o[1], o[2]);
+                outln!(out, "  scan {i}: {}, {}, {}", o[0], o[1], o[2]);
             }
         }
-        (_, Some(o)) => println!("origin:  {}, {}, {}", o[0], o[1], o[2]),
+        (_, Some(o)) => outln!(out, "origin:  {}, {}, {}", o[0], o[1], o[2]),
         _ => {}
     }
     match grid {
-        Some([r, c]) => println!("grid:    {r} rows × {c} columns"),
-        None => println!("grid:    none (unorganized)"),
+        Some([r, c]) => outln!(out, "grid:    {r} rows × {c} columns"),
+        None => outln!(out, "grid:    none (unorganized)"),
     }
     if let Some((lo, hi)) = bounds {
-        println!(
+        outln!(
+            out,
             "bounds:  x {:.3} … {:.3}, y {:.3} … {:.3}, z {:.3} … {:.3}",
-            lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]
+            lo[0],
+            hi[0],
+            lo[1],
+            hi[1],
+            lo[2],
+            hi[2]
         );
     }
     if let Some(c) = &cloud.intensity {
-        println!(
+        outln!(
+            out,
             "intensity: '{}' ({} × {} + {}), normalised to [0, 1]",
-            c.source_name, c.source_type, c.full_scale, c.offset
+            c.source_name,
+            c.source_type,
+            c.full_scale,
+            c.offset
         );
     }
     let width = fields
@@ -85,13 +102,19 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
         .max()
         .unwrap_or(4)
         .max(5);
-    println!("fields:");
-    println!(
+    outln!(out, "fields:");
+    outln!(
+        out,
         "  {:width$}  {:5}  {:>16}  {:>16}  {:>8}",
-        "name", "type", "min", "max", "nan"
+        "name",
+        "type",
+        "min",
+        "max",
+        "nan"
     );
     for f in &fields {
-        println!(
+        outln!(
+            out,
             "  {:width$}  {:5}  {:>16}  {:>16}  {:>8}",
             f.name,
             f.type_name,
@@ -100,7 +123,7 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
             f.nan
         );
     }
-    Ok(())
+    crate::output::print_stdout(&out)
 }
 
 fn fmt_num(v: f64) -> String {

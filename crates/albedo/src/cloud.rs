@@ -164,6 +164,7 @@ impl FieldData {
     /// The i-th value widened to f64 (exact for every type but 64-bit integers
     /// beyond 2^53).
     #[inline]
+    #[allow(clippy::unnecessary_cast)]
     pub fn get_f64(&self, i: usize) -> f64 {
         each_variant!(self, v => v[i] as f64)
     }
@@ -228,6 +229,7 @@ impl FieldData {
     }
 
     /// The values as f64, for analysis.
+    #[allow(clippy::unnecessary_cast)]
     pub fn to_f64_vec(&self) -> Vec<f64> {
         each_variant!(self, v => v.iter().map(|&x| x as f64).collect())
     }
@@ -343,7 +345,13 @@ impl Intensity {
     /// The i-th value in source units.
     #[inline]
     pub fn raw(&self, i: usize) -> f64 {
-        self.offset + self.values[i] as f64 * self.full_scale
+        let v = self.offset + self.values[i] as f64 * self.full_scale;
+        // Integer sources are restored exactly: f32 holds 24 bits, u16 needs 16.
+        if self.source_type.is_float() {
+            v
+        } else {
+            v.round()
+        }
     }
 
     /// The whole channel back in its source type.

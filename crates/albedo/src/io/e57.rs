@@ -15,6 +15,9 @@ use std::path::Path;
 /// Namespace of the attributes albedo adds to E57 files.
 const NAMESPACE: &str = "albedo";
 const NAMESPACE_URL: &str = "https://github.com/albedo-lidar/albedo/e57";
+/// Scan description albedo writes when the origin is unknown, since a scan
+/// without a pose otherwise means "the scanner is at the file's origin".
+const UNKNOWN_ORIGIN: &str = "albedo: sensor origin unknown";
 
 fn field_name(name: &RecordName) -> String {
     match name {
@@ -122,6 +125,7 @@ pub fn read(path: &Path) -> Result<PointCloud> {
     let mut origins = Vec::new();
     let mut scan_of_point: Vec<u32> = Vec::with_capacity(total as usize);
     let mut grid_dims = (0u32, 0u32);
+    let mut unknown_origin = false;
     for (scan_no, scan) in scans.iter().enumerate() {
         let proto = &scan.prototype;
         let find = |n: RecordName| proto.iter().position(|p| p.name == n);
@@ -136,7 +140,8 @@ pub fn read(path: &Path) -> Result<PointCloud> {
             find(RecordName::SphericalElevation),
         );
         let cartesian = cx.is_some() && cy.is_some() && cz.is_some();
-        if !cartesian && !(sr.is_some() && sa.is_some() && se.is_some()) {
+        let spherical = sr.is_some() && sa.is_some() && se.is_some();
+        if !cartesian && !spherical {
             return Err(Error::bad_input(
                 path,
                 format!("scan {scan_no} has neither Cartesian nor spherical coordinates"),
@@ -160,6 +165,8 @@ pub fn read(path: &Path) -> Result<PointCloud> {
             transform.translation.z,
         ];
         origins.push(t);
+        unknown_origin |=
+            scan.transform.is_none() && scan.description.as_deref() == Some(UNKNOWN_ORIGIN);
         // Intensity normalisation from the scan's limits, else its type's range.
         let inten_norm = inten.map(|i| {
             let dt = &proto[i].data_type;
@@ -334,7 +341,9 @@ pub fn read(path: &Path) -> Result<PointCloud> {
         });
     }
     cloud.fields.extend(fields);
-    cloud.origin = if origins.len() == 1 {
+    cloud.origin = if unknown_origin {
+        SensorOrigin::Unknown
+    } else if origins.len() == 1 {
         SensorOrigin::Single(origins[0])
     } else {
         SensorOrigin::PerScan {
@@ -540,6 +549,9 @@ pub fn write(cloud: &PointCloud, file: std::fs::File) -> io::Result<Vec<String>>
         }
         let guid = format!("albedo-scan-{k}");
         let mut pc = writer.add_pointcloud(&guid, proto).map_err(e57_err)?;
+        if origin.is_none() {
+            pc.set_description(Some(UNKNOWN_ORIGIN.into()));
+        }
         if let Some(o) = origin {
             pc.set_transform(Some(e57::Transform {
                 rotation: e57::Quaternion::default(),

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 const RECORD: usize = 16;
 
 pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
-    if bytes.len() % RECORD != 0 {
+    if !bytes.len().is_multiple_of(RECORD) {
         bail_format!(
             "file size {} is not a multiple of 16 bytes (KITTI records are x, y, z, intensity as f32)",
             bytes.len()

@@ -159,7 +159,7 @@ pub fn read(path: &Path) -> Result<PointCloud> {
     let mut y = Vec::with_capacity(n);
     let mut z = Vec::with_capacity(n);
     let mut intensity = Vec::with_capacity(n);
-    let mut u8_fields: Vec<Vec<u8>> = vec![Vec::with_capacity(n); 10];
+    let mut u8_fields: Vec<Vec<u8>> = (0..10).map(|_| Vec::with_capacity(n)).collect();
     let mut scan_angle = Vec::with_capacity(n);
     let mut user_data = Vec::with_capacity(n);
     let mut source_id = Vec::with_capacity(n);
@@ -246,7 +246,10 @@ pub fn read(path: &Path) -> Result<PointCloud> {
     cloud.coordinate_resolution = Some([t.x.scale, t.y.scale, t.z.scale]);
     cloud.coordinate_offset = Some([t.x.offset, t.y.offset, t.z.offset]);
     if r.len() == n && n > 0 || (format.has_color && n == 0) {
-        cloud.rgb = Some(Rgb { r, g, b, bits: 16 });
+        // Many writers store 8-bit colour in LAS's 16-bit channels.
+        let max = r.iter().chain(&g).chain(&b).copied().max().unwrap_or(0);
+        let bits = if max <= 255 { 8 } else { 16 };
+        cloud.rgb = Some(Rgb { r, g, b, bits });
     }
     let mut push = |name: &str, data: FieldData| {
         cloud.fields.push(Field {
@@ -294,6 +297,23 @@ pub fn read(path: &Path) -> Result<PointCloud> {
         .find(|v| v.user_id == ALBEDO_VLR_USER && v.record_id == ALBEDO_VLR_RECORD)
     {
         for line in String::from_utf8_lossy(&v.data).lines() {
+            let words: Vec<&str> = line.split_ascii_whitespace().collect();
+            if let (["intensity", name, scale], Some(c)) =
+                (words.as_slice(), cloud.intensity.as_mut())
+            {
+                if let Ok(scale) = scale.parse::<f64>() {
+                    if scale > 0.0 {
+                        let raw = c.to_raw();
+                        *c = Intensity::from_raw(name, &raw);
+                        c.full_scale = scale;
+                        c.kind = crate::cloud::IntensityKind::Counts;
+                        c.values = (0..raw.len())
+                            .map(|i| (raw.get_f64(i) / scale) as f32)
+                            .collect();
+                    }
+                }
+                continue;
+            }
             let w: Vec<f64> = line
                 .split_ascii_whitespace()
                 .skip(1)
@@ -384,11 +404,17 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
     if let Some(g) = &cloud.grid {
         note += &format!("grid {} {}\n", g.rows, g.cols);
     }
+    // LAS intensity has no name or full scale; keep the source's for readers.
+    if let Some(c) = &cloud.intensity {
+        if integer_intensity(cloud) && c.full_scale != 65535.0 {
+            note += &format!("intensity {} {}\n", c.source_name, c.full_scale);
+        }
+    }
     if !note.is_empty() {
         builder.vlrs.push(las::Vlr {
             user_id: ALBEDO_VLR_USER.into(),
             record_id: ALBEDO_VLR_RECORD,
-            description: "albedo sensor origin and scan grid".into(),
+            description: "albedo origin and grid".into(),
             data: note.into_bytes(),
         });
     }
@@ -447,8 +473,9 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
             p.gps_time = Some(field("gps_time").map_or(0.0, |d| d.get_f64(i)));
         }
         if let Some(c) = &cloud.rgb {
-            let [r, g, b] = c.rgb16(i);
-            p.color = Some(las::Color::new(r, g, b));
+            // Values are written as they are: 8-bit colour stays 0..255, as
+            // in the 8-bit LAS files it usually comes from.
+            p.color = Some(las::Color::new(c.r[i], c.g[i], c.b[i]));
         }
         if point_format == 8 {
             p.nir = Some(field("nir").map_or(0, |d| d.get_f64(i) as u16));
@@ -472,6 +499,14 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
         lost.push("intensity is stored as 16-bit integers (normalised value × 65535)".into());
     }
     Ok(lost)
+}
+
+/// True when the source intensity is integral and fits LAS's u16 as it is.
+fn integer_intensity(cloud: &PointCloud) -> bool {
+    cloud
+        .intensity
+        .as_ref()
+        .is_some_and(|c| !c.source_type.is_float() && c.offset == 0.0 && c.full_scale <= 65535.0)
 }
 
 /// Scale and offset: the source's if it had them, else 0.1 mm (coarser

@@ -8,7 +8,7 @@ use crate::error::FormatError;
 const RECORD: usize = 20;
 
 pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
-    if bytes.len() % RECORD != 0 {
+    if !bytes.len().is_multiple_of(RECORD) {
         bail_format!(
             "file size {} is not a multiple of 20 bytes (nuScenes records are x, y, z, intensity, ring as f32)",
             bytes.len()

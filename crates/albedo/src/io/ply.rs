@@ -104,7 +104,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
                 })
             }
             Some("comment") | Some("obj_info") => {
-                comments.push(line.splitn(2, ' ').nth(1).unwrap_or("").to_string())
+                comments.push(line.split_once(' ').map_or("", |x| x.1).to_string())
             }
             Some("element") => {
                 let name = words.next().unwrap_or("").to_string();
