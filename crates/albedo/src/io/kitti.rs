@@ -58,8 +58,9 @@ pub fn attach_labels(bin: &Path, cloud: &mut PointCloud) -> Result<Option<String
         return Err(Error::bad_input(
             &path,
             format!(
-                "label file holds {} values (of 4 bytes), the point file {} points",
+                "label file holds {} values (of 4 bytes), {} holds {} points",
                 bytes.len() as f64 / 4.0,
+                bin.display(),
                 cloud.len()
             ),
         ));

@@ -114,8 +114,47 @@ fn descriptor_bytes(name: &str, ty: ScalarType) -> Vec<u8> {
 fn bad(path: &Path, e: las::Error) -> Error {
     match e {
         las::Error::Io(io) if io.kind() != io::ErrorKind::UnexpectedEof => Error::io(path, io),
-        other => Error::bad_input(path, other.to_string()),
+        other => {
+            let msg = other.to_string();
+            if msg.contains("fill whole buffer") {
+                Error::bad_input(
+                    path,
+                    "truncated: the file ends inside its header or point data",
+                )
+            } else {
+                Error::bad_input(path, msg)
+            }
+        }
     }
+}
+
+/// For uncompressed LAS, compares the points the header promises with the
+/// bytes present, so the error can give both counts.
+fn check_size(path: &Path, file: &mut std::fs::File, len: u64) -> Result<()> {
+    use std::io::Seek;
+    let raw = las::raw::Header::read_from(&mut *file).map_err(|e| bad(path, e))?;
+    file.rewind().map_err(|e| Error::io(path, e))?;
+    let compressed =
+        raw.point_data_record_format & 0x80 != 0 || raw.point_data_record_format & 0x40 != 0;
+    let promised = raw
+        .large_file
+        .map_or(raw.number_of_point_records as u64, |l| {
+            l.number_of_point_records
+                .max(raw.number_of_point_records as u64)
+        });
+    let record = raw.point_data_record_length as u64;
+    if compressed || record == 0 {
+        return Ok(());
+    }
+    let offset = raw.offset_to_point_data as u64;
+    let held = len.saturating_sub(offset) / record;
+    if held < promised {
+        return Err(Error::bad_input(
+            path,
+            format!("header says {promised} points, data holds {held}"),
+        ));
+    }
+    Ok(())
 }
 
 pub fn read(path: &Path) -> Result<PointCloud> {
@@ -136,6 +175,7 @@ pub fn read(path: &Path) -> Result<PointCloud> {
         }
         file.rewind().map_err(|e| Error::io(path, e))?;
     }
+    check_size(path, &mut file, len)?;
     let options = las::ReaderOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
     let mut reader =
         las::Reader::with_options(io::BufReader::new(file), options).map_err(|e| bad(path, e))?;

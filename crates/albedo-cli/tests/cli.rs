@@ -1,0 +1,294 @@
+//! The real `albedo` binary: bad input gives exit 2, an error naming the file
+//! and the problem, and no output; info and convert on shared data.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn albedo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_albedo"))
+        .args(args)
+        .output()
+        .expect("run albedo")
+}
+
+fn shared(rel: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("ALBEDO_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    if !dir.join("README.md").is_file() {
+        eprintln!(
+            "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
+            dir.display()
+        );
+        return None;
+    }
+    Some(dir.join(rel))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Writes `bytes` as `name`, runs info and convert on it, and checks both fail
+/// cleanly: exit 2, the file and `problem` in the message, nothing written.
+fn rejects(dir: &Path, name: &str, bytes: &[u8], problem: &str) {
+    let input = dir.join(name);
+    std::fs::write(&input, bytes).unwrap();
+    let out = dir.join(format!("{name}.out.ply"));
+    for args in [
+        vec!["info", input.to_str().unwrap()],
+        vec!["convert", input.to_str().unwrap(), out.to_str().unwrap()],
+    ] {
+        let o = albedo(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name} {args:?}: {err}");
+        assert!(err.starts_with("error: "), "{name}: {err}");
+        assert!(
+            err.contains(name),
+            "{name}: message does not name the file: {err}"
+        );
+        assert!(
+            err.to_lowercase().contains(&problem.to_lowercase()),
+            "{name}: expected '{problem}' in: {err}"
+        );
+        assert!(o.stdout.is_empty(), "{name}: wrote to stdout");
+    }
+    assert!(!out.exists(), "{name}: output written despite the error");
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".albedo-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{name}: temporary files left behind");
+}
+
+fn ply_header(n: usize, format: &str) -> String {
+    format!("ply\nformat {format} 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nend_header\n")
+}
+
+fn pcd_header(n: usize, data: &str) -> String {
+    format!("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {data}\n")
+}
+
+#[test]
+fn bad_files_fail_cleanly() {
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    // Empty files.
+    for name in [
+        "empty.ply",
+        "empty.pcd",
+        "empty.csv",
+        "empty.bin",
+        "empty.las",
+        "empty.e57",
+        "empty.pcd.bin",
+    ] {
+        rejects(d, name, b"", "empty");
+    }
+    // Truncated headers.
+    rejects(
+        d,
+        "trunc_header.ply",
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nprop",
+        "truncated header",
+    );
+    rejects(
+        d,
+        "trunc_header.pcd",
+        b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\n",
+        "truncated header",
+    );
+    rejects(d, "trunc_header.las", b"LASF\x00\x00\x00\x00", "las");
+    rejects(d, "trunc_header.e57", b"ASTM-E57\x00\x00", "e57");
+    // Truncated data / a header promising more points than the data holds.
+    let mut ply = ply_header(1000, "binary_little_endian").into_bytes();
+    ply.extend(std::iter::repeat_n(0u8, 12 * 10 + 5));
+    rejects(
+        d,
+        "short.ply",
+        &ply,
+        "header says 1000 vertices, data holds 10",
+    );
+    let mut pcd = pcd_header(240_000, "binary").into_bytes();
+    pcd.extend(std::iter::repeat_n(0u8, 12 * 12_003));
+    rejects(
+        d,
+        "scan.pcd",
+        &pcd,
+        "header says 240000 points, data holds 12003",
+    );
+    let ascii = format!("{}1 2 3\n4 5 6\n", pcd_header(3, "ascii"));
+    rejects(
+        d,
+        "short_ascii.pcd",
+        ascii.as_bytes(),
+        "header says 3 points, data holds 2",
+    );
+    let mut comp = pcd_header(100, "binary_compressed").into_bytes();
+    comp.extend_from_slice(&50u32.to_le_bytes());
+    comp.extend_from_slice(&1200u32.to_le_bytes());
+    comp.extend_from_slice(&[0u8; 10]);
+    rejects(d, "short_compressed.pcd", &comp, "truncated data");
+    rejects(
+        d,
+        "short.csv",
+        b"x,y,z\n1,2,3\n4,5\n",
+        "line 3 has 2 values",
+    );
+    // Wrong magic.
+    rejects(
+        d,
+        "magic.ply",
+        b"plx\nformat ascii 1.0\nend_header\n",
+        "not a PLY file",
+    );
+    rejects(
+        d,
+        "magic.pcd",
+        b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\n",
+        "not a PCD file",
+    );
+    rejects(
+        d,
+        "magic.las",
+        b"LASX0000000000000000000000000000000000000000000000",
+        "LASF",
+    );
+    rejects(d, "magic.e57", &[0u8; 2048], "e57");
+    // Unknown field types.
+    let bad_type = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty quad z\nend_header\n1 2 3\n";
+    rejects(d, "type.ply", bad_type, "unknown property type 'quad'");
+    let bad_pcd = b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 2\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3\n";
+    rejects(d, "type.pcd", bad_pcd, "unknown field type for 'z'");
+    // A PLY with a face element only.
+    let faces = b"ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n3 0 1 2\n";
+    rejects(d, "faces.ply", faces, "no vertex element");
+    // KITTI / nuScenes sizes.
+    rejects(d, "odd.bin", &[0u8; 16 * 7 + 5], "not a multiple of 16");
+    rejects(d, "odd.pcd.bin", &[0u8; 20 * 3 + 4], "not a multiple of 20");
+    // A label sidecar that does not match.
+    std::fs::create_dir_all(d.join("seq")).unwrap();
+    std::fs::write(d.join("seq/frame.label"), [0u8; 12]).unwrap();
+    rejects(
+        &d.join("seq"),
+        "frame.bin",
+        &[0u8; 32],
+        "label file holds 3 values",
+    );
+}
+
+#[test]
+fn nan_and_inf_coordinates_are_kept_and_counted() {
+    let d = tempfile::tempdir().unwrap();
+    let input = d.path().join("nan.csv");
+    std::fs::write(
+        &input,
+        "x,y,z,intensity\n1,2,3,0.5\nnan,2,3,0.5\ninf,-inf,0,0.1\n4,5,6,0.2\n",
+    )
+    .unwrap();
+    let o = albedo(&["info", input.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["points"], 4);
+    assert_eq!(v["invalid"], 2);
+    let out = d.path().join("nan.ply");
+    let o = albedo(&["convert", input.to_str().unwrap(), out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = albedo(&["info", out.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (v["points"].as_u64(), v["invalid"].as_u64()),
+        (Some(4), Some(2))
+    );
+}
+
+#[test]
+fn info_json_has_the_contract_keys() {
+    let Some(path) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+        return;
+    };
+    let o = albedo(&["info", path.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["format"], "e57");
+    assert_eq!(v["points"], 155_201);
+    assert_eq!(v["invalid"], 0);
+    assert_eq!(v["grid"], serde_json::json!([1074, 345]));
+    assert_eq!(v["origin"], serde_json::json!([0.0, 0.0, 0.0]));
+    let fields = v["fields"].as_array().unwrap();
+    let intensity = fields.iter().find(|f| f["name"] == "intensity").unwrap();
+    assert!((intensity["min"].as_f64().unwrap() - 0.384).abs() < 1e-3);
+    assert!((intensity["max"].as_f64().unwrap() - 0.698).abs() < 1e-3);
+    for f in fields {
+        for key in ["name", "type", "min", "max", "nan"] {
+            assert!(f.get(key).is_some(), "field without {key}: {f}");
+        }
+    }
+    assert_eq!(v["bounds"]["min"].as_array().unwrap().len(), 3);
+
+    let Some(las) = shared("las_als/autzen_trim.laz") else {
+        return;
+    };
+    let o = albedo(&["info", las.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        v["origin"],
+        serde_json::Value::Null,
+        "airborne: origin unknown, never (0,0,0)"
+    );
+    assert_eq!(v["grid"], serde_json::Value::Null);
+    assert_eq!(v["points"], 110_000);
+}
+
+#[test]
+fn convert_keeps_order_and_fields_and_honours_origin() {
+    let Some(path) = shared("semantickitti_seq00/velodyne/000000.bin") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let csv = d.path().join("frame.csv");
+    let o = albedo(&["convert", path.to_str().unwrap(), csv.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sensor origin"),
+        "the CSV target's loss is reported: {}",
+        stderr(&o)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("x,y,z,intensity,label,instance"));
+    assert_eq!(lines.count(), 124_668);
+    // The first point of the .bin is the first row of the CSV.
+    let bytes = std::fs::read(&path).unwrap();
+    let x0 = f32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
+    let first: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(first[0].parse::<f32>().unwrap(), x0);
+
+    let ply = d.path().join("frame.ply");
+    let o = albedo(&[
+        "convert",
+        csv.to_str().unwrap(),
+        ply.to_str().unwrap(),
+        "--origin",
+        "0,0,1.73",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = albedo(&["info", ply.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["origin"], serde_json::json!([0.0, 0.0, 1.73]));
+    assert_eq!(v["points"], 124_668);
+}
+
+#[test]
+fn help_has_examples() {
+    for cmd in ["info", "convert"] {
+        let o = albedo(&[cmd, "--help"]);
+        assert_eq!(o.status.code(), Some(0));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("Examples:") && text.contains(&format!("albedo {cmd} ")),
+            "{text}"
+        );
+    }
+}
