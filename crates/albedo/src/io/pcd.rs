@@ -440,7 +440,10 @@ mod tests {
         let text = format!("{HEAD}DATA ascii\n1 2 3 0.5\n4 5 6 nan\n");
         let c = parse(text.as_bytes()).unwrap();
         assert_eq!(c.x, vec![1.0, 4.0]);
-        assert!(c.intensity.as_ref().unwrap().values[1].is_nan() || c.field("intensity").is_some());
+        let i = &c.field("intensity").unwrap().data;
+        assert_eq!(i.get_f64(0), 0.5);
+        assert!(i.get_f64(1).is_nan());
+        assert_eq!(c.origin, SensorOrigin::Unknown, "no VIEWPOINT, unorganized");
     }
 
     #[test]
