@@ -153,6 +153,15 @@ fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
             counts.len()
         );
     }
+    // PCL's widest descriptors (SHOT) have a few hundred elements.
+    const MAX_ELEMENTS: usize = 1 << 16;
+    if counts
+        .iter()
+        .try_fold(0usize, |a, &c| a.checked_add(c))
+        .is_none_or(|t| t > MAX_ELEMENTS)
+    {
+        bail_format!("COUNT asks for more than {MAX_ELEMENTS} values per point");
+    }
     let mut fields = Vec::with_capacity(names_.len());
     for i in 0..names_.len() {
         let Some(ty) = field_type(&types[i], &sizes[i]) else {
@@ -210,6 +219,9 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
         }
     }
     let record = offset;
+    if layout.is_empty() {
+        bail_format!("header describes no values per point (all COUNTs are 0)");
+    }
     let mut cols: Vec<(String, FieldData)> = Vec::new();
     match h.data {
         DataKind::Ascii => {
@@ -218,7 +230,9 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
             let mut tokens = Tokens::new(text);
             let mut data: Vec<FieldData> = layout
                 .iter()
-                .map(|l| FieldData::with_capacity(l.1, n))
+                .map(|l| {
+                    FieldData::with_capacity(l.1, n.min(text.len() / (2 * layout.len().max(1)) + 1))
+                })
                 .collect();
             for i in 0..n {
                 for (col, l) in data.iter_mut().zip(&layout) {
@@ -248,13 +262,15 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
             let (Some(packed), Some(unpacked)) = (read_u32(body, 0), read_u32(body, 4)) else {
                 bail_format!("truncated data: no compressed sizes");
             };
-            if unpacked != n * record {
-                bail_format!(
-                    "header says {n} points ({} bytes), compressed data holds {unpacked} bytes",
-                    n * record
-                );
+            let expected = n.saturating_mul(record);
+            if unpacked != expected {
+                bail_format!("header says {n} points ({expected} bytes), compressed data holds {unpacked} bytes");
             }
-            let Some(src) = body.get(8..8 + packed) else {
+            // LZF expands at most 264 bytes per 2 input bytes: refuse before allocating.
+            if unpacked > packed.saturating_mul(133) + 64 {
+                bail_format!("compressed data of {packed} bytes cannot expand to {unpacked} bytes");
+            }
+            let Some(src) = body.get(8..8usize.saturating_add(packed)) else {
                 bail_format!(
                     "truncated data: {packed} compressed bytes promised, {} present",
                     body.len().saturating_sub(8)
@@ -444,6 +460,21 @@ mod tests {
         assert_eq!(i.get_f64(0), 0.5);
         assert!(i.get_f64(1).is_nan());
         assert_eq!(c.origin, SensorOrigin::Unknown, "no VIEWPOINT, unorganized");
+    }
+
+    /// Found by `cargo fuzz run pcd`: a huge COUNT made the reader allocate gigabytes.
+    #[test]
+    fn regression_fuzz_huge_count() {
+        let text = "VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 999999991 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3 4\n";
+        assert!(parse(text.as_bytes())
+            .unwrap_err()
+            .0
+            .contains("COUNT asks for more"));
+        let text = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 100000000000\nHEIGHT 1\nPOINTS 100000000000\nDATA ascii\n1 2 3\n";
+        assert_eq!(
+            parse(text.as_bytes()).unwrap_err().0,
+            "header says 100000000000 points, data holds 1"
+        );
     }
 
     #[test]

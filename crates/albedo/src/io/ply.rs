@@ -183,7 +183,7 @@ fn binary_record_len(
                 if count < 0.0 {
                     bail_format!("negative list length in '{name}'");
                 }
-                len += c.size() + count as usize * t.size();
+                len += c.size() + (count as usize).saturating_mul(t.size());
             }
         }
     }
@@ -204,6 +204,9 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
         bail_format!("vertex list property '{name}' is not supported");
     }
     let n = vertex.count;
+    if vertex.properties.is_empty() {
+        bail_format!("the vertex element has no properties");
+    }
     let body = &bytes[header.body_start..];
     let mut cols: Vec<(String, FieldData)> = Vec::new();
     match header.format {
@@ -228,7 +231,9 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
                 .collect();
             let mut data: Vec<FieldData> = types
                 .iter()
-                .map(|&t| FieldData::with_capacity(t, n))
+                .map(|&t| {
+                    FieldData::with_capacity(t, n.min(text.len() / (2 * types.len().max(1)) + 1))
+                })
                 .collect();
             for i in 0..n {
                 for (col, ty) in data.iter_mut().zip(&types) {
@@ -250,8 +255,14 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
             let mut at = 0usize;
             for e in &header.elements[..vertex_index] {
                 for _ in 0..e.count {
-                    at += binary_record_len(e, body, at, big)?;
+                    at = at.saturating_add(binary_record_len(e, body, at, big)?);
+                    if at > body.len() {
+                        bail_format!("truncated data in element '{}'", e.name);
+                    }
                 }
+            }
+            if at > body.len() {
+                bail_format!("truncated data before the vertex element");
             }
             let stride: usize = vertex
                 .properties
@@ -406,6 +417,13 @@ mod tests {
         }
         let c = parse(&bytes).unwrap();
         assert_eq!((c.x[0], c.y[0], c.z[0]), (1.0, 2.0, 3.0));
+    }
+
+    /// Found by `cargo fuzz run ply`: faces whose lists run past the end.
+    #[test]
+    fn regression_fuzz_faces_past_the_end() {
+        let bytes = b"ply\nformat binary_little_endian 1.0\nelement face 2\nproperty list uchar int vi\nelement vertex 0\nproperty double x\nproperty double y\nproperty double z\nend_header\n\x03";
+        assert!(parse(bytes).unwrap_err().0.contains("truncated data"));
     }
 
     #[test]
