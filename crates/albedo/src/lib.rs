@@ -19,6 +19,7 @@
 
 pub mod cloud;
 pub mod error;
+pub mod geometry;
 pub mod io;
 pub mod stats;
 

@@ -1,0 +1,24 @@
+//! Geometry: neighbours, surface normals, range and incidence angle.
+//!
+//! The incidence angle θ between the laser ray and the surface normal is the
+//! heart of the reflectance model (eq. 1 of Tatoglu & Pochiraju); the paper's
+//! conclusion names robust normals as what would cut the scatter of its fits.
+
+pub mod incidence;
+pub mod neighbours;
+pub mod normals;
+
+pub use incidence::{range_and_incidence, RangeIncidence};
+pub use normals::{estimate_normals, NeighbourMode, NormalMethod, NormalOptions, Normals};
+
+/// Why the geometry stage cannot run.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GeometryError {
+    #[error("the sensor origin is unknown: give --origin x,y,z (or ask for unoriented normals)")]
+    UnknownOrigin,
+    #[error("grid neighbours need an organized scan (an E57 with row/column indices or an organized PCD)")]
+    NoGrid,
+    #[error("k must be at least 3, got {0}")]
+    BadK(usize),
+}

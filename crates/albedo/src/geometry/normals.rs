@@ -1,0 +1,497 @@
+//! Surface normals by PCA of each point's neighbourhood.
+//!
+//! - `pca`: the eigenvector of the smallest eigenvalue of the neighbourhood
+//!   covariance. Without `--k`, each point picks its own k in 10…400: the k
+//!   whose normal has the least predicted angular variance λ0 / (k (λ1 − λ0)).
+//!   Planes far from edges get large neighbourhoods that average the range
+//!   noise out; edges, bends and clutter get small ones. (Weinmann et al.'s
+//!   eigen-entropy rule was tried first: on a scanner's anisotropic grid it
+//!   picks small, line-like neighbourhoods, whose normals are poor.)
+//! - `robust`: near an edge a neighbourhood holds two surfaces and PCA returns
+//!   a compromise. The robust method fits a plane to each of eight
+//!   half-neighbourhoods (the points behind the query point along eight
+//!   tangent directions); one of them lies on the point's own side of the edge
+//!   and has the least surface variation. That plane is then refined by
+//!   iteratively reweighted PCA (Cauchy weights of the plane residuals) over
+//!   the whole neighbourhood, which also discounts outliers.
+//!
+//! Curvature is the surface variation λ0/(λ0+λ1+λ2); planarity is (λ1−λ0)/λ2.
+
+use super::neighbours::KnnIndex;
+use super::GeometryError;
+use crate::cloud::PointCloud;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use rayon::prelude::*;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum NormalMethod {
+    #[default]
+    Pca,
+    Robust,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum NeighbourMode {
+    /// k nearest neighbours in space.
+    #[default]
+    Knn,
+    /// A row × column window of an organized scan, without neighbours across depth jumps.
+    Grid,
+}
+
+#[derive(Clone, Debug)]
+pub struct NormalOptions {
+    /// A fixed neighbourhood size. None: PCA picks k per point by
+    /// least predicted normal variance in `k_min..=k_max`; the robust method
+    /// uses `robust_k`.
+    pub k: Option<usize>,
+    pub k_min: usize,
+    pub k_max: usize,
+    pub robust_k: usize,
+    pub method: NormalMethod,
+    pub neighbours: NeighbourMode,
+    /// Orient normals toward the sensor origin (needs a known origin).
+    pub orient: bool,
+    /// Grid mode: a neighbour is rejected when its range differs from the
+    /// point's by more than this fraction of the point's range.
+    pub depth_jump: f64,
+}
+
+impl Default for NormalOptions {
+    fn default() -> Self {
+        NormalOptions {
+            k: None,
+            // A terrestrial scan at 0.1° and 3 m has 5 mm spacing and ~4 mm
+            // range noise: meeting 1° there takes ~300 points (the PCA normal
+            // error falls as σ·spacing / R², so it needs a wide patch).
+            k_min: 10,
+            k_max: 400,
+            robust_k: 200,
+            method: NormalMethod::Pca,
+            neighbours: NeighbourMode::Knn,
+            orient: true,
+            depth_jump: 0.05,
+        }
+    }
+}
+
+/// Per-point normals, in the cloud's point order. NaN where the point is
+/// invalid or its neighbourhood is degenerate.
+#[derive(Clone, Debug, Default)]
+pub struct Normals {
+    pub nx: Vec<f32>,
+    pub ny: Vec<f32>,
+    pub nz: Vec<f32>,
+    pub curvature: Vec<f32>,
+    pub planarity: Vec<f32>,
+    /// Neighbourhood size used per point (0 where no normal).
+    pub k_used: Vec<u16>,
+    /// Valid points whose neighbourhood had fewer than 3 distinct points or was collinear.
+    pub degenerate: usize,
+    /// Points skipped because their coordinates are not a measurement.
+    pub invalid: usize,
+}
+
+/// Result of one plane fit.
+#[derive(Clone, Copy, Debug)]
+struct Plane {
+    normal: Vector3<f64>,
+    /// λ0 ≤ λ1 ≤ λ2.
+    eigenvalues: [f64; 3],
+    k: usize,
+}
+
+impl Plane {
+    fn variation(&self) -> f64 {
+        let s = self.eigenvalues.iter().sum::<f64>();
+        if s > 0.0 {
+            self.eigenvalues[0] / s
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Running sums for a covariance.
+#[derive(Clone, Copy, Default)]
+struct Moments {
+    n: f64,
+    s: [f64; 3],
+    ss: [f64; 6],
+}
+
+impl Moments {
+    #[inline]
+    fn add(&mut self, p: [f64; 3], w: f64) {
+        self.n += w;
+        for k in 0..3 {
+            self.s[k] += w * p[k];
+        }
+        self.ss[0] += w * p[0] * p[0];
+        self.ss[1] += w * p[0] * p[1];
+        self.ss[2] += w * p[0] * p[2];
+        self.ss[3] += w * p[1] * p[1];
+        self.ss[4] += w * p[1] * p[2];
+        self.ss[5] += w * p[2] * p[2];
+    }
+
+    fn centroid(&self) -> [f64; 3] {
+        [self.s[0] / self.n, self.s[1] / self.n, self.s[2] / self.n]
+    }
+
+    fn plane(&self, k: usize) -> Option<Plane> {
+        if self.n <= 0.0 {
+            return None;
+        }
+        let m = self.centroid();
+        let c = |a: usize, b: usize, idx: usize| self.ss[idx] / self.n - m[a] * m[b];
+        let cov = Matrix3::new(
+            c(0, 0, 0),
+            c(0, 1, 1),
+            c(0, 2, 2),
+            c(0, 1, 1),
+            c(1, 1, 3),
+            c(1, 2, 4),
+            c(0, 2, 2),
+            c(1, 2, 4),
+            c(2, 2, 5),
+        );
+        let eig = SymmetricEigen::new(cov);
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let ev = [
+            eig.eigenvalues[order[0]].max(0.0),
+            eig.eigenvalues[order[1]].max(0.0),
+            eig.eigenvalues[order[2]].max(0.0),
+        ];
+        // Collinear or a single point: no plane.
+        if ev[2] <= 0.0 || ev[1] <= 1e-9 * ev[2] {
+            return None;
+        }
+        let normal = eig.eigenvectors.column(order[0]).into_owned();
+        Some(Plane {
+            normal,
+            eigenvalues: ev,
+            k,
+        })
+    }
+}
+
+/// Predicted angular variance of a PCA normal from k points (first-order
+/// perturbation: var θ ≈ λ0 / (k (λ1 − λ0))). It falls with k on a noisy
+/// plane, rises once the neighbourhood spans an edge or a bend, and is large
+/// for a linear neighbourhood (λ1 ≈ λ0), whose normal is undetermined.
+fn normal_variance(ev: &[f64; 3], k: usize) -> f64 {
+    let gap = ev[1] - ev[0];
+    if gap <= 0.0 {
+        f64::INFINITY
+    } else {
+        ev[0] / (k as f64 * gap)
+    }
+}
+
+/// Candidate neighbourhood sizes for the adaptive rule: geometric, ×1.25.
+fn candidates(k_min: usize, k_max: usize) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut k = k_min.max(3) as f64;
+    while (k as usize) < k_max {
+        out.push(k as usize);
+        k = (k * 1.25).max(k + 1.0);
+    }
+    out.push(k_max.max(3));
+    out.dedup();
+    out
+}
+
+/// Scratch reused across the points of one worker: no allocation per point.
+struct Scratch {
+    ids: Vec<u32>,
+    pts: Vec<[f64; 3]>,
+    residuals: Vec<f64>,
+}
+
+fn fit_pca(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<Plane> {
+    let mut m = Moments::default();
+    let mut best: Option<(f64, Plane)> = None;
+    let mut next = 0;
+    for (i, p) in pts.iter().enumerate() {
+        m.add(*p, 1.0);
+        let count = i + 1;
+        if next < ks.len() && count == ks[next] {
+            next += 1;
+            if !adaptive && next < ks.len() {
+                continue;
+            }
+            if let Some(plane) = m.plane(count) {
+                let e = normal_variance(&plane.eigenvalues, count);
+                if best.as_ref().is_none_or(|(b, _)| e < *b) {
+                    best = Some((e, plane));
+                }
+            }
+        }
+    }
+    if best.is_none() && !pts.is_empty() {
+        // Fewer neighbours than the smallest candidate: use them all.
+        return m.plane(pts.len());
+    }
+    best.map(|(_, p)| p)
+}
+
+/// Plane through `centre` with unit `normal`: signed distance of `p`.
+#[inline]
+fn residual(p: &[f64; 3], centre: &[f64; 3], normal: &Vector3<f64>) -> f64 {
+    (p[0] - centre[0]) * normal.x + (p[1] - centre[1]) * normal.y + (p[2] - centre[2]) * normal.z
+}
+
+/// Noise scale from the 25th percentile of |residual|, which stays right
+/// while up to three quarters of the neighbourhood lie off the plane
+/// (for Gaussian noise the 25th percentile of |r| is 0.319 σ).
+fn robust_scale(pts: &[[f64; 3]], centre: &[f64; 3], normal: &Vector3<f64>, buf: &mut Vec<f64>) -> f64 {
+    buf.clear();
+    buf.extend(pts.iter().map(|p| residual(p, centre, normal).abs()));
+    let q = buf.len() / 4;
+    let (_, v, _) = buf.select_nth_unstable_by(q, f64::total_cmp);
+    (*v / 0.319).max(1e-9)
+}
+
+/// Iteratively reweighted PCA (Tukey biweight, c = 3σ̂) from a start plane.
+fn refine(pts: &[[f64; 3]], start: &Plane, start_centre: [f64; 3], buf: &mut Vec<f64>) -> Option<(Plane, [f64; 3], f64)> {
+    let (mut normal, mut centre) = (start.normal, start_centre);
+    let mut plane = *start;
+    let mut sigma = robust_scale(pts, &centre, &normal, buf);
+    for _ in 0..4 {
+        let c = 3.0 * sigma;
+        let mut m = Moments::default();
+        for p in pts {
+            let u = residual(p, &centre, &normal) / c;
+            if u.abs() < 1.0 {
+                m.add(*p, (1.0 - u * u).powi(2));
+            }
+        }
+        let next = m.plane(pts.len())?;
+        centre = m.centroid();
+        normal = next.normal;
+        plane = next;
+        sigma = robust_scale(pts, &centre, &normal, buf);
+    }
+    Some((plane, centre, sigma))
+}
+
+/// Tangent directions that split a neighbourhood in halves: 12 keep every
+/// edge within 15° of one of the dividing lines.
+const HALF_DIRECTIONS: usize = 12;
+
+/// Candidates: the whole neighbourhood and its half-neighbourhoods,
+/// each refined; the winner is the plane the query point's own few nearest
+/// neighbours sit on (small mean residual) with a small noise scale.
+fn fit_robust(pts: &[[f64; 3]], ks: &[usize], adaptive: bool, buf: &mut Vec<f64>) -> Option<Plane> {
+    let k = *ks.last()?;
+    let pts = &pts[..pts.len().min(k)];
+    let first = if adaptive { fit_pca(pts, ks, true)? } else { fit_pca(pts, &[pts.len()], false)? };
+    let p0 = pts[0];
+    let n = first.normal;
+    let u = n.cross(&if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+    let v = n.cross(&u);
+    let near = &pts[..pts.len().min(5)];
+    let mut best: Option<(f64, Plane)> = None;
+    let mut consider = |start: Plane, centre: [f64; 3]| {
+        if let Some((plane, c, sigma)) = refine(pts, &start, centre, buf) {
+            let mean_near = near.iter().map(|p| residual(p, &c, &plane.normal)).sum::<f64>() / near.len() as f64;
+            let score = mean_near.abs() + sigma;
+            if best.as_ref().is_none_or(|(b, _)| score < *b) {
+                best = Some((score, plane));
+            }
+        }
+    };
+    let mut all = Moments::default();
+    pts.iter().for_each(|p| all.add(*p, 1.0));
+    if let Some(plane) = all.plane(pts.len()) {
+        consider(plane, all.centroid());
+    }
+    for j in 0..HALF_DIRECTIONS {
+        let a = j as f64 * std::f64::consts::TAU / HALF_DIRECTIONS as f64;
+        let d = u * a.cos() + v * a.sin();
+        let mut m = Moments::default();
+        let mut count = 0;
+        for p in pts {
+            let r = Vector3::new(p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]);
+            if r.dot(&d) <= 0.0 {
+                m.add(*p, 1.0);
+                count += 1;
+            }
+        }
+        if count >= 6.max(pts.len() / 4) {
+            if let Some(plane) = m.plane(count) {
+                consider(plane, m.centroid());
+            }
+        }
+    }
+    best.map(|(_, mut p)| {
+        p.k = pts.len();
+        p
+    })
+}
+
+/// Estimates a normal for every valid point. `progress` is called with the
+/// number of points done since its last call.
+pub fn estimate_normals(
+    cloud: &PointCloud,
+    options: &NormalOptions,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Normals, GeometryError> {
+    if let Some(k) = options.k {
+        if k < 3 {
+            return Err(GeometryError::BadK(k));
+        }
+    }
+    if options.orient && !cloud.origin.is_known() {
+        return Err(GeometryError::UnknownOrigin);
+    }
+    let ks = match (options.k, options.method) {
+        (Some(k), _) => vec![k],
+        (None, NormalMethod::Robust) => vec![options.robust_k.max(3)],
+        (None, NormalMethod::Pca) => candidates(options.k_min, options.k_max),
+    };
+    let adaptive = ks.len() > 1;
+    let k_query = *ks.last().unwrap_or(&20);
+    let n = cloud.len();
+    let mut out = Normals {
+        nx: vec![f32::NAN; n],
+        ny: vec![f32::NAN; n],
+        nz: vec![f32::NAN; n],
+        curvature: vec![f32::NAN; n],
+        planarity: vec![f32::NAN; n],
+        k_used: vec![0; n],
+        degenerate: 0,
+        invalid: 0,
+    };
+    let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
+        NormalMethod::Pca => fit_pca(pts, &ks, adaptive),
+        NormalMethod::Robust => fit_robust(pts, &ks, adaptive, buf),
+    };
+    let valid: Vec<bool> = (0..n).into_par_iter().map(|i| cloud.is_valid(i)).collect();
+    out.invalid = valid.iter().filter(|v| !**v).count();
+    // (cloud index, plane) for each fitted point.
+    let results: Vec<(u32, Option<Plane>)> = match options.neighbours {
+        NeighbourMode::Knn => {
+            let index = KnnIndex::build(cloud, |i| valid[i]);
+            let chunk = 4096;
+            (0..index.len())
+                .into_par_iter()
+                .with_min_len(chunk)
+                .map_init(
+                    || Scratch {
+                        ids: Vec::with_capacity(k_query),
+                        pts: Vec::with_capacity(k_query),
+                        residuals: Vec::with_capacity(k_query),
+                    },
+                    |s, j| {
+                        index.nearest(j, k_query, &mut s.ids);
+                        s.pts.clear();
+                        let c = index.centre;
+                        // f64 from the cloud itself, relative to the centre for conditioning.
+                        for &q in &s.ids {
+                            let i = index.sorted[q as usize] as usize;
+                            s.pts.push([cloud.x[i] - c[0], cloud.y[i] - c[1], cloud.z[i] - c[2]]);
+                        }
+                        if j % chunk == 0 {
+                            progress(chunk.min(index.len() - j));
+                        }
+                        let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
+                        let plane = if distinct { fit(&s.pts, &mut s.residuals) } else { None };
+                        (index.sorted[j], plane)
+                    },
+                )
+                .collect()
+        }
+        NeighbourMode::Grid => {
+            let grid = cloud.grid.as_ref().ok_or(GeometryError::NoGrid)?;
+            let (rows, cols) = (grid.rows as usize, grid.cols as usize);
+            let mut cell = vec![u32::MAX; rows * cols];
+            for i in 0..n {
+                if valid[i] {
+                    let (r, c) = (grid.row[i] as usize, grid.col[i] as usize);
+                    if r < rows && c < cols {
+                        cell[r * cols + c] = i as u32;
+                    }
+                }
+            }
+            let half = ((((k_query as f64).sqrt() - 1.0) / 2.0).ceil() as isize).max(1);
+            let range = |i: usize| {
+                let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
+                ((cloud.x[i] - o[0]).powi(2) + (cloud.y[i] - o[1]).powi(2) + (cloud.z[i] - o[2]).powi(2)).sqrt()
+            };
+            (0..n)
+                .into_par_iter()
+                .with_min_len(4096)
+                .filter(|&i| valid[i])
+                .map_init(
+                    || Scratch {
+                        ids: Vec::new(),
+                        pts: Vec::with_capacity(((2 * half + 1) * (2 * half + 1)) as usize),
+                        residuals: Vec::new(),
+                    },
+                    |s, i| {
+                        let (r0, c0) = (grid.row[i] as isize, grid.col[i] as isize);
+                        let rp = range(i);
+                        s.pts.clear();
+                        s.pts.push([cloud.x[i], cloud.y[i], cloud.z[i]]);
+                        // Nearest cells first, so fixed-k prefixes are compact.
+                        for ring in 1..=half {
+                            for dr in -ring..=ring {
+                                for dc in -ring..=ring {
+                                    if dr.abs() != ring && dc.abs() != ring {
+                                        continue;
+                                    }
+                                    let (r, c) = (r0 + dr, (c0 + dc).rem_euclid(cols as isize));
+                                    if r < 0 || r >= rows as isize {
+                                        continue;
+                                    }
+                                    let q = cell[r as usize * cols + c as usize];
+                                    if q == u32::MAX {
+                                        continue;
+                                    }
+                                    let q = q as usize;
+                                    if (range(q) - rp).abs() > options.depth_jump * rp {
+                                        continue;
+                                    }
+                                    s.pts.push([cloud.x[q], cloud.y[q], cloud.z[q]]);
+                                }
+                            }
+                        }
+                        if i % 4096 == 0 {
+                            progress(4096);
+                        }
+                        let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
+                        let plane = if distinct && s.pts.len() >= 3 { fit(&s.pts, &mut s.residuals) } else { None };
+                        (i as u32, plane)
+                    },
+                )
+                .collect()
+        }
+    };
+    for (i, plane) in results {
+        let i = i as usize;
+        let Some(plane) = plane else {
+            out.degenerate += 1;
+            continue;
+        };
+        let mut nrm = plane.normal;
+        if options.orient {
+            if let Some(o) = cloud.origin.of_point(i) {
+                let to_sensor = Vector3::new(o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]);
+                if nrm.dot(&to_sensor) < 0.0 {
+                    nrm = -nrm;
+                }
+            }
+        }
+        let [l0, l1, l2] = plane.eigenvalues;
+        out.nx[i] = nrm.x as f32;
+        out.ny[i] = nrm.y as f32;
+        out.nz[i] = nrm.z as f32;
+        out.curvature[i] = (l0 / (l0 + l1 + l2)) as f32;
+        out.planarity[i] = ((l1 - l0) / l2) as f32;
+        out.k_used[i] = plane.k.min(u16::MAX as usize) as u16;
+    }
+    Ok(out)
+}
