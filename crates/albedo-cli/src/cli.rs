@@ -29,6 +29,13 @@ pub enum Command {
         after_help = "Examples:\n  albedo convert scan.e57 scan.laz\n  albedo convert 000000.bin frame.ply --encoding ascii\n  albedo convert points.xyz points.las --origin 0,0,1.7"
     )]
     Convert(ConvertArgs),
+    /// Surface normals, curvature, range and incidence angle for every point.
+    #[command(
+        after_help = "Adds the fields nx ny nz curvature planarity range incidence_deg to every input field.\n\n\
+Examples:\n  albedo normals scan.e57 scan_normals.ply\n  albedo normals frame.bin frame.ply --k 30\n  \
+albedo normals edges.las out.las --method robust --origin 10,20,1.5\n  albedo normals pump.e57 out.pcd --neighbours grid --json"
+    )]
+    Normals(NormalsArgs),
 }
 
 /// Flags shared by every command that reads a cloud.
@@ -83,6 +90,50 @@ pub struct ConvertArgs {
     /// Print a JSON summary of what was written.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Args)]
+pub struct NormalsArgs {
+    /// The cloud to read.
+    pub input_file: std::path::PathBuf,
+    /// The file to write (every input field plus the geometry fields).
+    pub output_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Fixed neighbourhood size. Default: PCA picks k per point in 10…400
+    /// (least predicted normal variance); robust uses 200.
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// pca: plain PCA. robust: best half-neighbourhood plane refined by reweighted PCA (holds at edges and outliers).
+    #[arg(long, value_enum, default_value_t = MethodArg::Pca)]
+    pub method: MethodArg,
+    /// knn: nearest neighbours in space. grid: a row/column window of an organized scan, cut at depth jumps.
+    #[arg(long, value_enum, default_value_t = NeighboursArg::Knn)]
+    pub neighbours: NeighboursArg,
+    /// Do not orient normals toward the sensor (allowed without a known origin).
+    #[arg(long)]
+    pub unoriented: bool,
+    /// Output format, overriding the output extension.
+    #[arg(long, value_parser = parse_format)]
+    pub to: Option<Format>,
+    /// PLY: ascii, binary or binary_big_endian. PCD: ascii, binary or binary_compressed.
+    #[arg(long, value_parser = parse_encoding)]
+    pub encoding: Option<Encoding>,
+    /// Print a JSON summary (counts and shares) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum MethodArg {
+    Pca,
+    Robust,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum NeighboursArg {
+    Knn,
+    Grid,
 }
 
 pub fn parse_format(s: &str) -> Result<Format, String> {

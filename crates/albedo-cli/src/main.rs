@@ -6,6 +6,7 @@
 mod cli;
 mod convert;
 mod info;
+mod normals;
 mod output;
 
 use clap::Parser;
@@ -16,6 +17,7 @@ fn main() -> ExitCode {
     let result = match args.command {
         cli::Command::Info(a) => info::run(a),
         cli::Command::Convert(a) => convert::run(a),
+        cli::Command::Normals(a) => normals::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

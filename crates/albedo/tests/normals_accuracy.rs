@@ -46,7 +46,11 @@ fn normalize(a: V3) -> V3 {
 }
 
 fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// What a ray hit: distance, true normal, and whether the hit counts as
@@ -59,7 +63,12 @@ struct Hit {
 
 /// Scans `hit` over the azimuth/elevation window (degrees) at a 0.1° step
 /// from a scanner at the origin.
-fn scan(az: (f64, f64), el: (f64, f64), seed: u64, hit: impl Fn(V3) -> Option<Hit>) -> (PointCloud, Vec<V3>, Vec<bool>) {
+fn scan(
+    az: (f64, f64),
+    el: (f64, f64),
+    seed: u64,
+    hit: impl Fn(V3) -> Option<Hit>,
+) -> (PointCloud, Vec<V3>, Vec<bool>) {
     const STEP: f64 = 0.1;
     const SIGMA: f64 = 0.004;
     let mut rng = Rng(seed);
@@ -87,7 +96,10 @@ fn scan(az: (f64, f64), el: (f64, f64), seed: u64, hit: impl Fn(V3) -> Option<Hi
         a += STEP;
     }
     let n = cloud.len();
-    cloud.intensity = Some(Intensity::from_raw("intensity", &FieldData::F32(vec![0.5; n])));
+    cloud.intensity = Some(Intensity::from_raw(
+        "intensity",
+        &FieldData::F32(vec![0.5; n]),
+    ));
     (cloud, truth, interior)
 }
 
@@ -132,7 +144,10 @@ fn sphere(c: V3, r: f64) -> impl Fn(V3) -> Option<Hit> {
 }
 
 fn angle_deg(a: V3, b: V3) -> f64 {
-    (dot(a, b).abs() / (dot(a, a) * dot(b, b)).sqrt()).min(1.0).acos().to_degrees()
+    (dot(a, b).abs() / (dot(a, a) * dot(b, b)).sqrt())
+        .min(1.0)
+        .acos()
+        .to_degrees()
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -160,7 +175,11 @@ fn measure(cloud: &PointCloud, truth: &[V3], keep: &[bool], options: &NormalOpti
         if !keep[i] {
             continue;
         }
-        let n = [normals.nx[i] as f64, normals.ny[i] as f64, normals.nz[i] as f64];
+        let n = [
+            normals.nx[i] as f64,
+            normals.ny[i] as f64,
+            normals.nz[i] as f64,
+        ];
         if n[0].is_nan() {
             e.invalid += 1;
             continue;
@@ -168,37 +187,64 @@ fn measure(cloud: &PointCloud, truth: &[V3], keep: &[bool], options: &NormalOpti
         e.normal.push(angle_deg(n, truth[i]));
         let ray = normalize([cloud.x[i], cloud.y[i], cloud.z[i]]);
         let true_incidence = angle_deg(ray, truth[i]);
-        e.incidence.push((ri.incidence_deg[i] as f64 - true_incidence).abs());
+        e.incidence
+            .push((ri.incidence_deg[i] as f64 - true_incidence).abs());
     }
     e
 }
 
 fn assert_targets(name: &str, e: &mut Errors) {
-    assert!(e.normal.len() > 500, "{name}: only {} interior points", e.normal.len());
+    assert!(
+        e.normal.len() > 500,
+        "{name}: only {} interior points",
+        e.normal.len()
+    );
     assert_eq!(e.invalid, 0, "{name}: interior points without a normal");
     assert_eq!(e.facing_away, 0, "{name}: normals must all face the sensor");
-    let (m, p95) = (percentile(&mut e.normal, 0.5), percentile(&mut e.normal, 0.95));
-    let (im, ip95) = (percentile(&mut e.incidence, 0.5), percentile(&mut e.incidence, 0.95));
+    let (m, p95) = (
+        percentile(&mut e.normal, 0.5),
+        percentile(&mut e.normal, 0.95),
+    );
+    let (im, ip95) = (
+        percentile(&mut e.incidence, 0.5),
+        percentile(&mut e.incidence, 0.95),
+    );
     eprintln!(
         "{name}: {} points, normal error median {m:.2}° p95 {p95:.2}°, incidence error median {im:.2}° p95 {ip95:.2}°",
         e.normal.len()
     );
-    assert!(m <= 1.0 && p95 <= 3.0, "{name}: normal error median {m:.2}° p95 {p95:.2}°");
-    assert!(im <= 1.0 && ip95 <= 3.0, "{name}: incidence error median {im:.2}° p95 {ip95:.2}°");
+    assert!(
+        m <= 1.0 && p95 <= 3.0,
+        "{name}: normal error median {m:.2}° p95 {p95:.2}°"
+    );
+    assert!(
+        im <= 1.0 && ip95 <= 3.0,
+        "{name}: incidence error median {im:.2}° p95 {ip95:.2}°"
+    );
 }
 
 #[test]
 fn planes_at_several_tilts_and_distances_meet_the_targets() {
     // (distance m, tilt about the vertical axis in degrees, plate half-size m)
-    for (k, (dist, tilt, half)) in [(3.0f64, 0.0f64, 0.3f64), (6.0, 30.0, 0.5), (9.0, 45.0, 0.7), (12.0, 60.0, 0.9)]
-        .into_iter()
-        .enumerate()
+    for (k, (dist, tilt, half)) in [
+        (3.0f64, 0.0f64, 0.3f64),
+        (6.0, 30.0, 0.5),
+        (9.0, 45.0, 0.7),
+        (12.0, 60.0, 0.9),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let t: f64 = f64::to_radians(tilt);
         let n = [-t.cos(), t.sin(), 0.0];
         let c = [dist, 0.0, 0.0];
         let span = f64::atan(half / dist).to_degrees() * 1.05;
-        let (cloud, truth, interior) = scan((-span, span), (-span, span), 7 + k as u64, plate(c, n, half, 0.15));
+        let (cloud, truth, interior) = scan(
+            (-span, span),
+            (-span, span),
+            7 + k as u64,
+            plate(c, n, half, 0.15),
+        );
         let mut e = measure(&cloud, &truth, &interior, &NormalOptions::default());
         assert_targets(&format!("plane at {dist} m tilted {tilt}°"), &mut e);
     }
@@ -209,7 +255,8 @@ fn spheres_meet_the_targets() {
     for (k, (dist, r)) in [(4.0f64, 0.5f64), (8.0, 1.0)].into_iter().enumerate() {
         let c = [dist, 0.0, 0.0];
         let span = f64::asin(r / dist).to_degrees() * 1.02;
-        let (cloud, truth, interior) = scan((-span, span), (-span, span), 99 + k as u64, sphere(c, r));
+        let (cloud, truth, interior) =
+            scan((-span, span), (-span, span), 99 + k as u64, sphere(c, r));
         let mut e = measure(&cloud, &truth, &interior, &NormalOptions::default());
         assert_targets(&format!("sphere r {r} m at {dist} m"), &mut e);
     }
@@ -231,7 +278,7 @@ fn box_corner(dist: f64) -> impl Fn(V3) -> Option<Hit> {
             let p = scale(d, t);
             // Face f extends away from the edge on its own side (y < 0 for face 0).
             let side = if f == 0 { -p[1] } else { p[1] };
-            if side < 0.0 || side > 0.8 || p[2].abs() > 0.5 {
+            if !(0.0..=0.8).contains(&side) || p[2].abs() > 0.5 {
                 continue;
             }
             if best.as_ref().is_none_or(|b| t < b.t) {
@@ -253,18 +300,34 @@ fn robust_normals_hold_near_a_box_edge_where_pca_does_not() {
     let dist = 5.0;
     let (cloud, truth, near_edge) = scan((-6.0, 6.0), (-4.0, 4.0), 5, box_corner(dist));
     // Plain PCA with a fixed, common k; the robust method with its defaults.
-    let pca = NormalOptions { k: Some(30), ..Default::default() };
+    let pca = NormalOptions {
+        k: Some(30),
+        ..Default::default()
+    };
     let robust = NormalOptions {
         method: NormalMethod::Robust,
         ..Default::default()
     };
     let mut ep = measure(&cloud, &truth, &near_edge, &pca);
     let mut er = measure(&cloud, &truth, &near_edge, &robust);
-    assert!(er.normal.len() > 200, "{} points near the edge", er.normal.len());
-    let (pm, p90) = (percentile(&mut ep.normal, 0.5), percentile(&mut ep.normal, 0.9));
-    let (rm, r90) = (percentile(&mut er.normal, 0.5), percentile(&mut er.normal, 0.9));
+    assert!(
+        er.normal.len() > 200,
+        "{} points near the edge",
+        er.normal.len()
+    );
+    let (pm, p90) = (
+        percentile(&mut ep.normal, 0.5),
+        percentile(&mut ep.normal, 0.9),
+    );
+    let (rm, r90) = (
+        percentile(&mut er.normal, 0.5),
+        percentile(&mut er.normal, 0.9),
+    );
     eprintln!("1–3 cm from a box edge: PCA median {pm:.2}° p90 {p90:.2}°; robust median {rm:.2}° p90 {r90:.2}°");
-    assert!(rm <= 1.0 && r90 <= 2.0, "robust: median {rm:.2}° p90 {r90:.2}°");
+    assert!(
+        rm <= 1.0 && r90 <= 2.0,
+        "robust: median {rm:.2}° p90 {r90:.2}°"
+    );
     assert!(pm > 5.0, "PCA should fail here (median {pm:.2}°)");
     // The adaptive default does better than fixed-k PCA but still not 2°.
     let mut ea = measure(&cloud, &truth, &near_edge, &NormalOptions::default());

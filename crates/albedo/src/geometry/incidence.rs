@@ -28,7 +28,11 @@ pub fn range_and_incidence(cloud: &PointCloud, normals: &Normals) -> RangeIncide
             if !cloud.is_valid(i) || r <= 0.0 {
                 return (f32::NAN, f32::NAN, false);
             }
-            let nrm = [normals.nx[i] as f64, normals.ny[i] as f64, normals.nz[i] as f64];
+            let nrm = [
+                normals.nx[i] as f64,
+                normals.ny[i] as f64,
+                normals.nz[i] as f64,
+            ];
             let dot = (nrm[0] * d[0] + nrm[1] * d[1] + nrm[2] * d[2]) / r;
             let theta = dot.abs().min(1.0).acos().to_degrees();
             // The normal faces the sensor when it points against the ray; a

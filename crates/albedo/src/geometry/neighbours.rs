@@ -1,19 +1,88 @@
 //! k-nearest-neighbour search with `kiddo`, over points sorted along a
 //! Morton (Z-order) curve so that consecutive queries touch nearby memory.
+//!
+//! All-points kNN runs block by block: a run of consecutive Morton-ordered
+//! points is spatially compact, so one `kiddo` radius query around the block
+//! gathers candidates for all of them, and each point's k nearest are picked
+//! from those by brute force. A point's result is exact when the ball of its
+//! k-th distance lies inside the candidate ball; the rare point for which it
+//! does not is answered by its own `kiddo` query. This is several times
+//! faster than one tree query per point, and gives the same neighbours.
 
 use crate::cloud::PointCloud;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use kiddo::SquaredEuclidean;
+
+/// An immutable tree with flat leaf storage: the fastest of kiddo's layouts
+/// measured here, and the leanest (the arena layout took ~50 bytes a point
+/// more once touched).
+type Tree = kiddo::KdTree<f32, u32, kiddo::Eytzinger, kiddo::FlatVec<f32, u32, 3, 32>, 3, 32>;
 use std::num::NonZeroUsize;
 
 /// A k-d tree over the valid points of a cloud, in Morton order.
 pub struct KnnIndex {
-    tree: ImmutableKdTree<f32, 3>,
+    tree: Tree,
     /// `sorted[j]` is the cloud index of the j-th point in Morton order.
     pub sorted: Vec<u32>,
     /// Positions relative to `centre`, in Morton order (f32 is enough for
     /// search once the georeferenced offset is removed).
     pub local: Vec<[f32; 3]>,
     pub centre: [f64; 3],
+}
+
+/// Per-worker buffers for block kNN: no allocation per point.
+#[derive(Default)]
+struct BlockScratch {
+    cand: Vec<[f32; 3]>,
+    cand_ids: Vec<u32>,
+    dist: Vec<f32>,
+    top: Vec<(f32, u32)>,
+    ids: Vec<u32>,
+    /// (end of the last block, k-th distance of its last point).
+    last_dk: Option<(usize, f32)>,
+}
+
+#[inline]
+fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+/// The k smallest (squared distance, id) of the candidates, ascending. The
+/// distances are computed in one tight loop; a bounded insertion list then
+/// keeps the k best (most candidates fail the first comparison).
+fn nearest_k(
+    p: &[f32; 3],
+    cand: &[[f32; 3]],
+    ids: &[u32],
+    k: usize,
+    d: &mut Vec<f32>,
+    top: &mut Vec<(f32, u32)>,
+) {
+    d.clear();
+    d.extend(cand.iter().map(|q| dist2(p, q)));
+    top.clear();
+    if k > 32 {
+        // Large k: a selection beats k-long insertions.
+        top.extend(d.iter().copied().zip(ids.iter().copied()));
+        top.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        top.truncate(k);
+        top.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        return;
+    }
+    top.resize(k, (f32::INFINITY, u32::MAX));
+    let mut worst = (f32::INFINITY, u32::MAX);
+    for (&dq, &id) in d.iter().zip(ids) {
+        if (dq, id) >= worst {
+            continue;
+        }
+        // Shift the tail right by one and drop the new entry in place.
+        let mut at = k - 1;
+        while at > 0 && (top[at - 1].0, top[at - 1].1) > (dq, id) {
+            top[at] = top[at - 1];
+            at -= 1;
+        }
+        top[at] = (dq, id);
+        worst = top[k - 1];
+    }
 }
 
 /// Spreads the low 21 bits of `v` to every third bit.
@@ -33,16 +102,26 @@ impl KnnIndex {
         use rayon::prelude::*;
         let n = cloud.len();
         let (lo, hi) = cloud.bounds().unwrap_or(([0.0; 3], [0.0; 3]));
-        let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, (lo[2] + hi[2]) / 2.0];
-        let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0f64, f64::max).max(1e-9);
+        let centre = [
+            (lo[0] + hi[0]) / 2.0,
+            (lo[1] + hi[1]) / 2.0,
+            (lo[2] + hi[2]) / 2.0,
+        ];
+        let extent = (0..3)
+            .map(|k| hi[k] - lo[k])
+            .fold(0.0f64, f64::max)
+            .max(1e-9);
         let q = ((1u64 << 21) - 1) as f64 / extent;
         let mut keyed: Vec<(u64, u32)> = (0..n)
             .into_par_iter()
             .filter(|&i| keep(i))
             .map(|i| {
-                let c = |v: f64, k: usize| ((v - lo[k]) * q).clamp(0.0, ((1u64 << 21) - 1) as f64) as u64;
-                let code =
-                    spread(c(cloud.x[i], 0)) | (spread(c(cloud.y[i], 1)) << 1) | (spread(c(cloud.z[i], 2)) << 2);
+                let c = |v: f64, k: usize| {
+                    ((v - lo[k]) * q).clamp(0.0, ((1u64 << 21) - 1) as f64) as u64
+                };
+                let code = spread(c(cloud.x[i], 0))
+                    | (spread(c(cloud.y[i], 1)) << 1)
+                    | (spread(c(cloud.z[i], 2)) << 2);
                 (code, i as u32)
             })
             .collect();
@@ -59,7 +138,7 @@ impl KnnIndex {
                 ]
             })
             .collect();
-        let tree = ImmutableKdTree::new_from_slice(&local).unwrap_or_else(|_| ImmutableKdTree::default());
+        let tree = Tree::new_from_slice(&local).unwrap_or_else(|_| Tree::default());
         KnnIndex {
             tree,
             sorted,
@@ -72,8 +151,134 @@ impl KnnIndex {
         self.sorted.len()
     }
 
+    /// Frees the tree and keeps only the Morton order (cloud indices).
+    pub fn into_order(self) -> Vec<u32> {
+        self.sorted
+    }
+
     pub fn is_empty(&self) -> bool {
         self.sorted.is_empty()
+    }
+
+    /// Maps every sorted point j, in parallel, through `f(state, j,
+    /// neighbours)` with its `k` nearest points (itself first) as sorted
+    /// positions, nearest first; the results come back in sorted order, in
+    /// one allocation of exactly `len()` values. `init` makes one state per
+    /// worker.
+    pub fn map_knn<S, T, I, F>(&self, k: usize, init: I, f: F) -> Vec<T>
+    where
+        T: Send + Clone + Default,
+        I: Fn() -> S + Sync + Send,
+        F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
+    {
+        use rayon::prelude::*;
+        const BLOCK: usize = 16;
+        let n = self.len();
+        let k = k.min(n);
+        let mut out = vec![T::default(); n];
+        out.par_chunks_mut(BLOCK).enumerate().for_each_init(
+            || (init(), BlockScratch::default()),
+            |(state, s), (b, chunk)| {
+                let start = b * BLOCK;
+                let end = start + chunk.len();
+                // block_knn visits j = start..end in order.
+                let mut slot = chunk.iter_mut();
+                self.block_knn(start..end, k, s, &mut |j, nb| {
+                    if let Some(o) = slot.next() {
+                        *o = f(state, j, nb);
+                    }
+                });
+            },
+        );
+        out
+    }
+
+    fn block_knn(
+        &self,
+        range: std::ops::Range<usize>,
+        k: usize,
+        s: &mut BlockScratch,
+        visit: &mut impl FnMut(usize, &[u32]),
+    ) {
+        let pts = &self.local[range.clone()];
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for p in pts {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let c = [
+            (lo[0] + hi[0]) / 2.0,
+            (lo[1] + hi[1]) / 2.0,
+            (lo[2] + hi[2]) / 2.0,
+        ];
+        let rho = pts
+            .iter()
+            .map(|p| dist2(p, &c))
+            .fold(0.0f32, f32::max)
+            .sqrt();
+        // The search margin is the k-th distance of the block's first point:
+        // measured with one tree query, or taken from the previous block of
+        // this worker when that lay next to this one (the usual case).
+        let dk = match s.last_dk {
+            Some((end, d)) if end == range.start => d,
+            _ => {
+                self.nearest(range.start, k, &mut s.ids);
+                s.ids
+                    .last()
+                    .map_or(0.0, |&q| dist2(&self.local[q as usize], &pts[0]).sqrt())
+            }
+        };
+        // A Z-curve run can jump between distant regions: split such a block
+        // rather than gather a huge candidate set for it.
+        let compact = (pts.len() as f32 / k as f32).sqrt().max(1.0) * 3.0 * dk.max(1e-6);
+        if rho > compact && pts.len() > 8 {
+            let mid = range.start + pts.len() / 2;
+            self.block_knn(range.start..mid, k, s, visit);
+            self.block_knn(mid..range.end, k, s, visit);
+            return;
+        }
+        let radius = rho + 1.2 * dk + 1e-6;
+        let found = self
+            .tree
+            .query(&c)
+            .within::<SquaredEuclidean<f32>>(radius * radius)
+            .unsorted()
+            .with_result_capacity(4 * (pts.len() + k))
+            .execute();
+        s.cand.clear();
+        s.cand
+            .extend(found.iter().map(|r| self.local[r.item as usize]));
+        s.cand_ids.clear();
+        s.cand_ids.extend(found.iter().map(|r| r.item));
+        for (off, p) in pts.iter().enumerate() {
+            let j = range.start + off;
+            let exact = s.cand.len() >= k && {
+                nearest_k(p, &s.cand, &s.cand_ids, k, &mut s.dist, &mut s.top);
+                let kth = s.top[k - 1].0.sqrt();
+                // Slack for f32 rounding in the containment test.
+                kth + dist2(p, &c).sqrt() <= radius * (1.0 - 1e-5)
+            };
+            if exact {
+                s.ids.clear();
+                s.ids.extend(s.top.iter().map(|t| t.1));
+                // The query point itself first, even among duplicates.
+                if let Some(pos) = s.ids.iter().position(|&q| q as usize == j) {
+                    s.ids[..=pos].rotate_right(1);
+                }
+            } else {
+                self.nearest(j, k, &mut s.ids);
+            }
+            visit(j, &s.ids);
+        }
+        let last = pts.len() - 1;
+        let kth = s
+            .ids
+            .last()
+            .map_or(dk, |&q| dist2(&self.local[q as usize], &pts[last]).sqrt());
+        s.last_dk = Some((range.end, kth));
     }
 
     /// The `k` nearest points to the j-th sorted point (itself included), as
@@ -88,6 +293,9 @@ impl KnnIndex {
             .query(&self.local[j])
             .nearest_n::<SquaredEuclidean<f32>>(k)
             .execute();
-        out.extend(found.iter().map(|r| r.item as u32));
+        out.extend(found.iter().map(|r| r.item));
+        if let Some(pos) = out.iter().position(|&q| q as usize == j) {
+            out[..=pos].rotate_right(1);
+        }
     }
 }

@@ -101,13 +101,23 @@ struct Plane {
     k: usize,
 }
 
-impl Plane {
-    fn variation(&self) -> f64 {
-        let s = self.eigenvalues.iter().sum::<f64>();
-        if s > 0.0 {
-            self.eigenvalues[0] / s
-        } else {
-            f64::INFINITY
+/// What is kept of a plane fit until it is scattered to the output arrays.
+#[derive(Clone, Copy)]
+struct Fit {
+    normal: [f32; 3],
+    curvature: f32,
+    planarity: f32,
+    k: u16,
+}
+
+impl Fit {
+    fn new(p: &Plane) -> Fit {
+        let [l0, l1, l2] = p.eigenvalues;
+        Fit {
+            normal: [p.normal.x as f32, p.normal.y as f32, p.normal.z as f32],
+            curvature: (l0 / (l0 + l1 + l2)) as f32,
+            planarity: ((l1 - l0) / l2) as f32,
+            k: p.k.min(u16::MAX as usize) as u16,
         }
     }
 }
@@ -124,8 +134,8 @@ impl Moments {
     #[inline]
     fn add(&mut self, p: [f64; 3], w: f64) {
         self.n += w;
-        for k in 0..3 {
-            self.s[k] += w * p[k];
+        for (s, v) in self.s.iter_mut().zip(p) {
+            *s += w * v;
         }
         self.ss[0] += w * p[0] * p[0];
         self.ss[1] += w * p[0] * p[1];
@@ -139,36 +149,88 @@ impl Moments {
         [self.s[0] / self.n, self.s[1] / self.n, self.s[2] / self.n]
     }
 
-    fn plane(&self, k: usize) -> Option<Plane> {
+    /// Covariance entries xx, xy, xz, yy, yz, zz.
+    fn covariance(&self) -> [f64; 6] {
+        let m = self.centroid();
+        [
+            self.ss[0] / self.n - m[0] * m[0],
+            self.ss[1] / self.n - m[0] * m[1],
+            self.ss[2] / self.n - m[0] * m[2],
+            self.ss[3] / self.n - m[1] * m[1],
+            self.ss[4] / self.n - m[1] * m[2],
+            self.ss[5] / self.n - m[2] * m[2],
+        ]
+    }
+
+    /// Eigenvalues λ0 ≤ λ1 ≤ λ2 in closed form (the trigonometric solution
+    /// for symmetric 3×3 matrices): the adaptive rule scores many candidate
+    /// sizes per point and needs no eigenvectors for them.
+    fn eigenvalues(&self) -> Option<[f64; 3]> {
         if self.n <= 0.0 {
             return None;
         }
-        let m = self.centroid();
-        let c = |a: usize, b: usize, idx: usize| self.ss[idx] / self.n - m[a] * m[b];
-        let cov = Matrix3::new(
-            c(0, 0, 0),
-            c(0, 1, 1),
-            c(0, 2, 2),
-            c(0, 1, 1),
-            c(1, 1, 3),
-            c(1, 2, 4),
-            c(0, 2, 2),
-            c(1, 2, 4),
-            c(2, 2, 5),
+        let [a00, a01, a02, a11, a12, a22] = self.covariance();
+        let p1 = a01 * a01 + a02 * a02 + a12 * a12;
+        let q = (a00 + a11 + a22) / 3.0;
+        let p2 = (a00 - q).powi(2) + (a11 - q).powi(2) + (a22 - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        if p <= 0.0 {
+            return Some([q.max(0.0); 3]);
+        }
+        let b = |x: f64, diag: bool| if diag { (x - q) / p } else { x / p };
+        let (b00, b01, b02, b11, b12, b22) = (
+            b(a00, true),
+            b(a01, false),
+            b(a02, false),
+            b(a11, true),
+            b(a12, false),
+            b(a22, true),
         );
-        let eig = SymmetricEigen::new(cov);
-        let mut order = [0usize, 1, 2];
-        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-        let ev = [
-            eig.eigenvalues[order[0]].max(0.0),
-            eig.eigenvalues[order[1]].max(0.0),
-            eig.eigenvalues[order[2]].max(0.0),
-        ];
+        let det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+            + b02 * (b01 * b12 - b11 * b02);
+        let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+        let l2 = q + 2.0 * p * phi.cos();
+        let l0 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+        let l1 = 3.0 * q - l2 - l0;
+        Some([l0.max(0.0), l1.max(0.0), l2.max(0.0)])
+    }
+
+    fn plane(&self, k: usize) -> Option<Plane> {
+        let ev = self.eigenvalues()?;
         // Collinear or a single point: no plane.
         if ev[2] <= 0.0 || ev[1] <= 1e-9 * ev[2] {
             return None;
         }
-        let normal = eig.eigenvectors.column(order[0]).into_owned();
+        let [c00, c01, c02, c11, c12, c22] = self.covariance();
+        // The λ0 eigenvector is orthogonal to the rows of (C − λ0 I): take the
+        // largest cross product of two rows (exact for a rank-2 matrix).
+        let rows = [
+            Vector3::new(c00 - ev[0], c01, c02),
+            Vector3::new(c01, c11 - ev[0], c12),
+            Vector3::new(c02, c12, c22 - ev[0]),
+        ];
+        let crosses = [
+            rows[0].cross(&rows[1]),
+            rows[0].cross(&rows[2]),
+            rows[1].cross(&rows[2]),
+        ];
+        let best = crosses
+            .iter()
+            .max_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+            .copied()
+            .unwrap_or_else(Vector3::zeros);
+        let scale = ev[2] * ev[2];
+        let normal = if best.norm_squared() > 1e-20 * scale * scale {
+            best.normalize()
+        } else {
+            // Nearly repeated λ0 and λ1: let the iterative solver decide.
+            let cov = Matrix3::new(c00, c01, c02, c01, c11, c12, c02, c12, c22);
+            let eig = SymmetricEigen::new(cov);
+            let i = (0..3)
+                .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+                .unwrap_or(0);
+            eig.eigenvectors.column(i).into_owned()
+        };
         Some(Plane {
             normal,
             eigenvalues: ev,
@@ -205,36 +267,36 @@ fn candidates(k_min: usize, k_max: usize) -> Vec<usize> {
 
 /// Scratch reused across the points of one worker: no allocation per point.
 struct Scratch {
-    ids: Vec<u32>,
     pts: Vec<[f64; 3]>,
     residuals: Vec<f64>,
 }
 
 fn fit_pca(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<Plane> {
     let mut m = Moments::default();
-    let mut best: Option<(f64, Plane)> = None;
+    // (score, moments at the best size, size)
+    let mut best: Option<(f64, Moments, usize)> = None;
     let mut next = 0;
     for (i, p) in pts.iter().enumerate() {
         m.add(*p, 1.0);
         let count = i + 1;
         if next < ks.len() && count == ks[next] {
             next += 1;
-            if !adaptive && next < ks.len() {
+            if !adaptive {
                 continue;
             }
-            if let Some(plane) = m.plane(count) {
-                let e = normal_variance(&plane.eigenvalues, count);
-                if best.as_ref().is_none_or(|(b, _)| e < *b) {
-                    best = Some((e, plane));
+            if let Some(ev) = m.eigenvalues() {
+                let score = normal_variance(&ev, count);
+                if score.is_finite() && best.as_ref().is_none_or(|(b, _, _)| score < *b) {
+                    best = Some((score, m, count));
                 }
             }
         }
     }
-    if best.is_none() && !pts.is_empty() {
-        // Fewer neighbours than the smallest candidate: use them all.
-        return m.plane(pts.len());
+    match best {
+        Some((_, moments, count)) => moments.plane(count),
+        // Fixed k, or fewer neighbours than the smallest candidate: use them all.
+        None => m.plane(pts.len()),
     }
-    best.map(|(_, p)| p)
 }
 
 /// Plane through `centre` with unit `normal`: signed distance of `p`.
@@ -246,7 +308,12 @@ fn residual(p: &[f64; 3], centre: &[f64; 3], normal: &Vector3<f64>) -> f64 {
 /// Noise scale from the 25th percentile of |residual|, which stays right
 /// while up to three quarters of the neighbourhood lie off the plane
 /// (for Gaussian noise the 25th percentile of |r| is 0.319 σ).
-fn robust_scale(pts: &[[f64; 3]], centre: &[f64; 3], normal: &Vector3<f64>, buf: &mut Vec<f64>) -> f64 {
+fn robust_scale(
+    pts: &[[f64; 3]],
+    centre: &[f64; 3],
+    normal: &Vector3<f64>,
+    buf: &mut Vec<f64>,
+) -> f64 {
     buf.clear();
     buf.extend(pts.iter().map(|p| residual(p, centre, normal).abs()));
     let q = buf.len() / 4;
@@ -255,7 +322,12 @@ fn robust_scale(pts: &[[f64; 3]], centre: &[f64; 3], normal: &Vector3<f64>, buf:
 }
 
 /// Iteratively reweighted PCA (Tukey biweight, c = 3σ̂) from a start plane.
-fn refine(pts: &[[f64; 3]], start: &Plane, start_centre: [f64; 3], buf: &mut Vec<f64>) -> Option<(Plane, [f64; 3], f64)> {
+fn refine(
+    pts: &[[f64; 3]],
+    start: &Plane,
+    start_centre: [f64; 3],
+    buf: &mut Vec<f64>,
+) -> Option<(Plane, [f64; 3], f64)> {
     let (mut normal, mut centre) = (start.normal, start_centre);
     let mut plane = *start;
     let mut sigma = robust_scale(pts, &centre, &normal, buf);
@@ -287,16 +359,30 @@ const HALF_DIRECTIONS: usize = 12;
 fn fit_robust(pts: &[[f64; 3]], ks: &[usize], adaptive: bool, buf: &mut Vec<f64>) -> Option<Plane> {
     let k = *ks.last()?;
     let pts = &pts[..pts.len().min(k)];
-    let first = if adaptive { fit_pca(pts, ks, true)? } else { fit_pca(pts, &[pts.len()], false)? };
+    let first = if adaptive {
+        fit_pca(pts, ks, true)?
+    } else {
+        fit_pca(pts, &[pts.len()], false)?
+    };
     let p0 = pts[0];
     let n = first.normal;
-    let u = n.cross(&if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+    let u = n
+        .cross(&if n.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
     let v = n.cross(&u);
     let near = &pts[..pts.len().min(5)];
     let mut best: Option<(f64, Plane)> = None;
     let mut consider = |start: Plane, centre: [f64; 3]| {
         if let Some((plane, c, sigma)) = refine(pts, &start, centre, buf) {
-            let mean_near = near.iter().map(|p| residual(p, &c, &plane.normal)).sum::<f64>() / near.len() as f64;
+            let mean_near = near
+                .iter()
+                .map(|p| residual(p, &c, &plane.normal))
+                .sum::<f64>()
+                / near.len() as f64;
             let score = mean_near.abs() + sigma;
             if best.as_ref().is_none_or(|(b, _)| score < *b) {
                 best = Some((score, plane));
@@ -355,83 +441,79 @@ pub fn estimate_normals(
     let adaptive = ks.len() > 1;
     let k_query = *ks.last().unwrap_or(&20);
     let n = cloud.len();
-    let mut out = Normals {
-        nx: vec![f32::NAN; n],
-        ny: vec![f32::NAN; n],
-        nz: vec![f32::NAN; n],
-        curvature: vec![f32::NAN; n],
-        planarity: vec![f32::NAN; n],
-        k_used: vec![0; n],
-        degenerate: 0,
-        invalid: 0,
-    };
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
         NormalMethod::Pca => fit_pca(pts, &ks, adaptive),
         NormalMethod::Robust => fit_robust(pts, &ks, adaptive, buf),
     };
     let valid: Vec<bool> = (0..n).into_par_iter().map(|i| cloud.is_valid(i)).collect();
-    out.invalid = valid.iter().filter(|v| !**v).count();
-    // (cloud index, plane) for each fitted point.
-    let results: Vec<(u32, Option<Plane>)> = match options.neighbours {
+    let invalid = valid.iter().filter(|v| !**v).count();
+    // (cloud index, compact fit) for each fitted point: 28 bytes, not a Plane's 64.
+    // (cloud index of each fit, fits): 32 bytes a point while the tree is
+    // alive, so the output arrays are allocated only after it is dropped.
+    let (order, fits): (Vec<u32>, Vec<Option<Fit>>) = match options.neighbours {
         NeighbourMode::Knn => {
             let index = KnnIndex::build(cloud, |i| valid[i]);
-            let chunk = 4096;
-            (0..index.len())
-                .into_par_iter()
-                .with_min_len(chunk)
-                .map_init(
-                    || Scratch {
-                        ids: Vec::with_capacity(k_query),
-                        pts: Vec::with_capacity(k_query),
-                        residuals: Vec::with_capacity(k_query),
-                    },
-                    |s, j| {
-                        index.nearest(j, k_query, &mut s.ids);
-                        s.pts.clear();
-                        let c = index.centre;
-                        // f64 from the cloud itself, relative to the centre for conditioning.
-                        for &q in &s.ids {
-                            let i = index.sorted[q as usize] as usize;
-                            s.pts.push([cloud.x[i] - c[0], cloud.y[i] - c[1], cloud.z[i] - c[2]]);
-                        }
-                        if j % chunk == 0 {
-                            progress(chunk.min(index.len() - j));
-                        }
-                        let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
-                        let plane = if distinct { fit(&s.pts, &mut s.residuals) } else { None };
-                        (index.sorted[j], plane)
-                    },
-                )
-                .collect()
+            const CHUNK: usize = 4096;
+            let fits = index.map_knn(
+                k_query,
+                || Scratch {
+                    pts: Vec::with_capacity(k_query),
+                    residuals: Vec::with_capacity(k_query),
+                },
+                |s, j, ids| {
+                    s.pts.clear();
+                    let c = index.centre;
+                    // f64 from the cloud itself, relative to the centre for conditioning.
+                    for &q in ids {
+                        let i = index.sorted[q as usize] as usize;
+                        s.pts
+                            .push([cloud.x[i] - c[0], cloud.y[i] - c[1], cloud.z[i] - c[2]]);
+                    }
+                    if j % CHUNK == 0 {
+                        progress(CHUNK.min(index.len() - j));
+                    }
+                    let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
+                    let plane = if distinct {
+                        fit(&s.pts, &mut s.residuals)
+                    } else {
+                        None
+                    };
+                    plane.map(|p| Fit::new(&p))
+                },
+            );
+            (index.into_order(), fits)
         }
         NeighbourMode::Grid => {
             let grid = cloud.grid.as_ref().ok_or(GeometryError::NoGrid)?;
             let (rows, cols) = (grid.rows as usize, grid.cols as usize);
             let mut cell = vec![u32::MAX; rows * cols];
-            for i in 0..n {
-                if valid[i] {
-                    let (r, c) = (grid.row[i] as usize, grid.col[i] as usize);
-                    if r < rows && c < cols {
-                        cell[r * cols + c] = i as u32;
-                    }
+            for (i, _) in valid.iter().enumerate().filter(|(_, v)| **v) {
+                let (r, c) = (grid.row[i] as usize, grid.col[i] as usize);
+                if r < rows && c < cols {
+                    cell[r * cols + c] = i as u32;
                 }
             }
             let half = ((((k_query as f64).sqrt() - 1.0) / 2.0).ceil() as isize).max(1);
             let range = |i: usize| {
                 let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
-                ((cloud.x[i] - o[0]).powi(2) + (cloud.y[i] - o[1]).powi(2) + (cloud.z[i] - o[2]).powi(2)).sqrt()
+                ((cloud.x[i] - o[0]).powi(2)
+                    + (cloud.y[i] - o[1]).powi(2)
+                    + (cloud.z[i] - o[2]).powi(2))
+                .sqrt()
             };
-            (0..n)
-                .into_par_iter()
+            let mut fits: Vec<Option<Fit>> = vec![None; n];
+            fits.par_iter_mut()
+                .enumerate()
                 .with_min_len(4096)
-                .filter(|&i| valid[i])
-                .map_init(
+                .for_each_init(
                     || Scratch {
-                        ids: Vec::new(),
                         pts: Vec::with_capacity(((2 * half + 1) * (2 * half + 1)) as usize),
                         residuals: Vec::new(),
                     },
-                    |s, i| {
+                    |s, (i, slot)| {
+                        if !valid[i] {
+                            return;
+                        }
                         let (r0, c0) = (grid.row[i] as isize, grid.col[i] as isize);
                         let rp = range(i);
                         s.pts.clear();
@@ -463,35 +545,56 @@ pub fn estimate_normals(
                             progress(4096);
                         }
                         let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
-                        let plane = if distinct && s.pts.len() >= 3 { fit(&s.pts, &mut s.residuals) } else { None };
-                        (i as u32, plane)
+                        let plane = if distinct && s.pts.len() >= 3 {
+                            fit(&s.pts, &mut s.residuals)
+                        } else {
+                            None
+                        };
+                        *slot = plane.map(|p| Fit::new(&p));
                     },
-                )
-                .collect()
+                );
+            ((0..n as u32).collect(), fits)
         }
     };
-    for (i, plane) in results {
+    let mut out = Normals {
+        nx: vec![f32::NAN; n],
+        ny: vec![f32::NAN; n],
+        nz: vec![f32::NAN; n],
+        curvature: vec![f32::NAN; n],
+        planarity: vec![f32::NAN; n],
+        k_used: vec![0; n],
+        degenerate: 0,
+        invalid,
+    };
+    for (i, fit) in order.into_iter().zip(fits) {
         let i = i as usize;
-        let Some(plane) = plane else {
+        if !valid[i] {
+            continue;
+        }
+        let Some(fit) = fit else {
             out.degenerate += 1;
             continue;
         };
-        let mut nrm = plane.normal;
+        let mut nrm = Vector3::new(
+            fit.normal[0] as f64,
+            fit.normal[1] as f64,
+            fit.normal[2] as f64,
+        );
         if options.orient {
             if let Some(o) = cloud.origin.of_point(i) {
-                let to_sensor = Vector3::new(o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]);
+                let to_sensor =
+                    Vector3::new(o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]);
                 if nrm.dot(&to_sensor) < 0.0 {
                     nrm = -nrm;
                 }
             }
         }
-        let [l0, l1, l2] = plane.eigenvalues;
         out.nx[i] = nrm.x as f32;
         out.ny[i] = nrm.y as f32;
         out.nz[i] = nrm.z as f32;
-        out.curvature[i] = (l0 / (l0 + l1 + l2)) as f32;
-        out.planarity[i] = ((l1 - l0) / l2) as f32;
-        out.k_used[i] = plane.k.min(u16::MAX as usize) as u16;
+        out.curvature[i] = fit.curvature;
+        out.planarity[i] = fit.planarity;
+        out.k_used[i] = fit.k;
     }
     Ok(out)
 }

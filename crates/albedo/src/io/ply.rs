@@ -254,8 +254,26 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
             let big = header.format == PlyFormat::BigEndian;
             let mut at = 0usize;
             for e in &header.elements[..vertex_index] {
-                for _ in 0..e.count {
-                    at = at.saturating_add(binary_record_len(e, body, at, big)?);
+                let has_lists = e.properties.iter().any(|p| matches!(p, Property::List(..)));
+                if has_lists {
+                    for _ in 0..e.count {
+                        at = at.saturating_add(binary_record_len(e, body, at, big)?);
+                        if at > body.len() {
+                            bail_format!("truncated data in element '{}'", e.name);
+                        }
+                    }
+                } else {
+                    // Fixed-size records: skip them at once (a count of 10^18
+                    // empty records must not take 10^18 steps).
+                    let size: usize = e
+                        .properties
+                        .iter()
+                        .map(|p| match p {
+                            Property::Scalar(_, t) => t.size(),
+                            Property::List(..) => 0,
+                        })
+                        .sum();
+                    at = at.saturating_add(e.count.saturating_mul(size));
                     if at > body.len() {
                         bail_format!("truncated data in element '{}'", e.name);
                     }
@@ -417,6 +435,14 @@ mod tests {
         }
         let c = parse(&bytes).unwrap();
         assert_eq!((c.x[0], c.y[0], c.z[0]), (1.0, 2.0, 3.0));
+    }
+
+    /// Found by `cargo fuzz run ply`: a huge count of empty records hung the reader.
+    #[test]
+    fn regression_fuzz_huge_empty_element() {
+        let bytes = b"ply\nformat binary_little_endian 1.0\nelement junk 1000000000000000000\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0\0\0\0\0\0\0\0\0\0\0";
+        let c = parse(bytes).unwrap();
+        assert_eq!(c.len(), 1);
     }
 
     /// Found by `cargo fuzz run ply`: faces whose lists run past the end.
