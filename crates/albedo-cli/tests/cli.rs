@@ -292,3 +292,197 @@ fn help_has_examples() {
         );
     }
 }
+
+fn json_of(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
+}
+
+#[test]
+fn normals_on_the_pump_room_keep_every_field_and_face_the_sensor() {
+    let Some(path) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("pump.ply");
+    let o = albedo(&[
+        "normals",
+        path.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--json",
+        "--k",
+        "30",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json_of(&o);
+    assert_eq!(v["points"], 155_201);
+    assert_eq!(v["with_normal"], 155_201);
+    assert_eq!(v["share_facing_sensor"], 1.0);
+    let o = albedo(&["info", out.to_str().unwrap(), "--json"]);
+    let info = json_of(&o);
+    let names: Vec<&str> = info["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    for want in [
+        "x",
+        "y",
+        "z",
+        "intensity",
+        "red",
+        "green",
+        "blue",
+        "row",
+        "column",
+        "nx",
+        "ny",
+        "nz",
+        "curvature",
+        "range",
+        "incidence_deg",
+    ] {
+        assert!(names.contains(&want), "{want} missing from {names:?}");
+    }
+    assert_eq!(info["grid"], serde_json::json!([1074, 345]));
+    let field = |name: &str| {
+        info["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|f| f["name"] == name)
+            .unwrap()
+            .clone()
+    };
+    // Ranges from the README: 1.984–5.429 m; incidence within [0, 90].
+    assert!((field("range")["min"].as_f64().unwrap() - 1.9836).abs() < 1e-3);
+    assert!((field("range")["max"].as_f64().unwrap() - 5.4293).abs() < 1e-3);
+    assert!(field("incidence_deg")["max"].as_f64().unwrap() <= 90.0);
+    assert_eq!(field("nx")["nan"], 0);
+
+    // Grid neighbours on the same organized scan.
+    let grid_out = d.path().join("pump_grid.pcd");
+    let o = albedo(&[
+        "normals",
+        path.to_str().unwrap(),
+        grid_out.to_str().unwrap(),
+        "--neighbours",
+        "grid",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json_of(&o);
+    assert_eq!(v["share_facing_sensor"], 1.0);
+    assert!(v["share_with_normal"].as_f64().unwrap() > 0.99, "{v}");
+}
+
+#[test]
+fn normals_need_an_origin_unless_unoriented() {
+    let Some(path) = shared("las_als/warsaw_small.las") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("w.las");
+    let o = albedo(&["normals", path.to_str().unwrap(), out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("warsaw_small.las") && stderr(&o).contains("--origin"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    let o = albedo(&[
+        "normals",
+        path.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--unoriented",
+        "--k",
+        "12",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("range and incidence_deg are NaN"),
+        "{}",
+        stderr(&o)
+    );
+    let info = json_of(&albedo(&["info", out.to_str().unwrap(), "--json"]));
+    assert_eq!(info["points"], 3000);
+    let range = info["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["name"] == "range")
+        .unwrap()
+        .clone();
+    assert_eq!(range["nan"], 3000);
+    // With an origin above the survey, every normal faces it.
+    let o = albedo(&[
+        "normals",
+        path.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--origin",
+        "639930,485160,1000",
+        "--json",
+        "--k",
+        "12",
+    ]);
+    assert_eq!(json_of(&o)["share_facing_sensor"], 1.0);
+    // Grid neighbours need an organized scan.
+    let o = albedo(&[
+        "normals",
+        path.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--unoriented",
+        "--neighbours",
+        "grid",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("organized"), "{}", stderr(&o));
+}
+
+#[test]
+fn degenerate_neighbourhoods_get_nan_normals_and_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    let input = d.path().join("line.csv");
+    // Ten collinear points and, far away, four copies of one point.
+    let mut text = String::from("x,y,z\n");
+    for i in 0..10 {
+        text += &format!("{},0,0\n", i as f64 * 0.1);
+    }
+    for _ in 0..4 {
+        text += "50,50,50\n";
+    }
+    std::fs::write(&input, text).unwrap();
+    let out = d.path().join("line_out.csv");
+    let o = albedo(&[
+        "normals",
+        input.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--origin",
+        "0,5,0",
+        "--k",
+        "3",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json_of(&o);
+    assert_eq!(v["degenerate"], 14, "{v}");
+    assert_eq!(v["with_normal"], 0);
+    assert!(
+        stderr(&o).contains("14 points have a degenerate neighbourhood"),
+        "{}",
+        stderr(&o)
+    );
+    let written = std::fs::read_to_string(&out).unwrap();
+    let header = written.lines().next().unwrap();
+    assert_eq!(
+        header,
+        "x,y,z,nx,ny,nz,curvature,planarity,range,incidence_deg"
+    );
+    assert_eq!(written.lines().count(), 15);
+    assert!(
+        written.lines().nth(1).unwrap().contains(",nan,nan,nan,"),
+        "{written}"
+    );
+}

@@ -189,9 +189,15 @@ impl Moments {
         let det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
             + b02 * (b01 * b12 - b11 * b02);
         let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+        // λ2 from the trigonometric form is accurate; λ0 and λ1 from it are
+        // not when they nearly coincide (acos near 1), so take them from the
+        // trace and the principal minors instead: their sum and product.
         let l2 = q + 2.0 * p * phi.cos();
-        let l0 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
-        let l1 = 3.0 * q - l2 - l0;
+        let sum = (3.0 * q - l2).max(0.0);
+        let minors = a00 * a11 - a01 * a01 + a00 * a22 - a02 * a02 + a11 * a22 - a12 * a12;
+        let product = (minors - l2 * sum).clamp(0.0, sum * sum / 4.0);
+        let l1 = sum / 2.0 + (sum * sum / 4.0 - product).max(0.0).sqrt();
+        let l0 = if l1 > 0.0 { product / l1 } else { 0.0 };
         Some([l0.max(0.0), l1.max(0.0), l2.max(0.0)])
     }
 
@@ -462,8 +468,10 @@ pub fn estimate_normals(
                 },
                 |s, j, ids| {
                     s.pts.clear();
-                    let c = index.centre;
-                    // f64 from the cloud itself, relative to the centre for conditioning.
+                    // f64 from the cloud itself, relative to the query point: the
+                    // moments stay well conditioned (a line stays exactly a line).
+                    let p = index.sorted[j] as usize;
+                    let c = [cloud.x[p], cloud.y[p], cloud.z[p]];
                     for &q in ids {
                         let i = index.sorted[q as usize] as usize;
                         s.pts
@@ -517,7 +525,8 @@ pub fn estimate_normals(
                         let (r0, c0) = (grid.row[i] as isize, grid.col[i] as isize);
                         let rp = range(i);
                         s.pts.clear();
-                        s.pts.push([cloud.x[i], cloud.y[i], cloud.z[i]]);
+                        let p0 = [cloud.x[i], cloud.y[i], cloud.z[i]];
+                        s.pts.push([0.0; 3]);
                         // Nearest cells first, so fixed-k prefixes are compact.
                         for ring in 1..=half {
                             for dr in -ring..=ring {
@@ -537,7 +546,11 @@ pub fn estimate_normals(
                                     if (range(q) - rp).abs() > options.depth_jump * rp {
                                         continue;
                                     }
-                                    s.pts.push([cloud.x[q], cloud.y[q], cloud.z[q]]);
+                                    s.pts.push([
+                                        cloud.x[q] - p0[0],
+                                        cloud.y[q] - p0[1],
+                                        cloud.z[q] - p0[2],
+                                    ]);
                                 }
                             }
                         }
@@ -597,4 +610,84 @@ pub fn estimate_normals(
         out.k_used[i] = fit.k;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloud::{PointCloud, SensorOrigin};
+    use proptest::prelude::*;
+
+    fn plane_cloud(normal: Vector3<f64>, offset: [f64; 3], n: usize) -> PointCloud {
+        let u = normal
+            .cross(&if normal.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            })
+            .normalize();
+        let v = normal.cross(&u);
+        let side = (n as f64).sqrt() as usize;
+        let mut c = PointCloud {
+            origin: SensorOrigin::Single([
+                offset[0] + 5.0 * normal.x,
+                offset[1] + 5.0 * normal.y,
+                offset[2] + 5.0 * normal.z,
+            ]),
+            ..Default::default()
+        };
+        for a in 0..side {
+            for b in 0..side {
+                // A slightly irregular grid, so no neighbourhood is degenerate.
+                let (s, t) = (
+                    a as f64 * 0.01 + (b % 3) as f64 * 1e-4,
+                    b as f64 * 0.01 + (a % 5) as f64 * 1e-4,
+                );
+                let p = u * s + v * t;
+                c.x.push(offset[0] + p.x);
+                c.y.push(offset[1] + p.y);
+                c.z.push(offset[2] + p.z);
+            }
+        }
+        c
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+        /// On an exact plane, at any orientation and georeferenced offset,
+        /// every normal is the plane's and faces the sensor.
+        #[test]
+        fn plane_normals_are_exact(theta in 0.0f64..3.14, phi in 0.0f64..6.28, far in prop::bool::ANY, robust in prop::bool::ANY) {
+            let normal = Vector3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+            let offset = if far { [637_000.0, 849_000.0, 400.0] } else { [1.0, -2.0, 0.5] };
+            let cloud = plane_cloud(normal, offset, 400);
+            let options = NormalOptions {
+                k: Some(12),
+                method: if robust { NormalMethod::Robust } else { NormalMethod::Pca },
+                ..Default::default()
+            };
+            let out = estimate_normals(&cloud, &options, &|_| {}).unwrap();
+            prop_assert_eq!(out.degenerate, 0);
+            for i in 0..cloud.len() {
+                let n = Vector3::new(out.nx[i] as f64, out.ny[i] as f64, out.nz[i] as f64);
+                let angle = n.dot(&normal).clamp(-1.0, 1.0).acos().to_degrees();
+                prop_assert!(angle < 0.05, "point {} angle {}", i, angle);
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_origin_is_an_error_unless_unoriented() {
+        let mut cloud = plane_cloud(Vector3::z(), [0.0; 3], 100);
+        cloud.origin = SensorOrigin::Unknown;
+        let e = estimate_normals(&cloud, &NormalOptions::default(), &|_| {}).unwrap_err();
+        assert_eq!(e, GeometryError::UnknownOrigin);
+        let options = NormalOptions {
+            orient: false,
+            k: Some(8),
+            ..Default::default()
+        };
+        let out = estimate_normals(&cloud, &options, &|_| {}).unwrap();
+        assert!(out.nz.iter().all(|v| v.abs() > 0.9999));
+    }
 }
