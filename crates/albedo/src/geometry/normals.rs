@@ -657,7 +657,7 @@ mod tests {
         /// On an exact plane, at any orientation and georeferenced offset,
         /// every normal is the plane's and faces the sensor.
         #[test]
-        fn plane_normals_are_exact(theta in 0.0f64..3.14, phi in 0.0f64..6.28, far in prop::bool::ANY, robust in prop::bool::ANY) {
+        fn plane_normals_are_exact(theta in 0.0f64..std::f64::consts::PI, phi in 0.0f64..std::f64::consts::TAU, far in prop::bool::ANY, robust in prop::bool::ANY) {
             let normal = Vector3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
             let offset = if far { [637_000.0, 849_000.0, 400.0] } else { [1.0, -2.0, 0.5] };
             let cloud = plane_cloud(normal, offset, 400);
