@@ -35,6 +35,7 @@ struct BlockScratch {
     cand: Vec<[f32; 3]>,
     cand_ids: Vec<u32>,
     dist: Vec<f32>,
+    sel: Vec<f32>,
     top: Vec<(f32, u32)>,
     ids: Vec<u32>,
     /// (end of the last block, k-th distance of its last point).
@@ -46,42 +47,36 @@ fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-/// The k smallest (squared distance, id) of the candidates, ascending. The
-/// distances are computed in one tight loop; a bounded insertion list then
-/// keeps the k best (most candidates fail the first comparison).
+/// The k smallest (squared distance, id) of the candidates, ascending: the
+/// distances in one tight loop, the k-th of them by selection on a copy,
+/// then the k entries up to it, sorted (ties broken by id, so the result does
+/// not depend on the candidates' order).
+#[allow(clippy::too_many_arguments)]
 fn nearest_k(
     p: &[f32; 3],
     cand: &[[f32; 3]],
     ids: &[u32],
     k: usize,
+    sorted: bool,
     d: &mut Vec<f32>,
+    sel: &mut Vec<f32>,
     top: &mut Vec<(f32, u32)>,
 ) {
     d.clear();
     d.extend(cand.iter().map(|q| dist2(p, q)));
+    sel.clear();
+    sel.extend_from_slice(d);
+    let (_, &mut kth, _) = sel.select_nth_unstable_by(k - 1, f32::total_cmp);
     top.clear();
-    if k > 32 {
-        // Large k: a selection beats k-long insertions.
-        top.extend(d.iter().copied().zip(ids.iter().copied()));
-        top.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        top.truncate(k);
+    top.extend(
+        d.iter()
+            .zip(ids)
+            .filter(|(&dq, _)| dq <= kth)
+            .map(|(&dq, &id)| (dq, id)),
+    );
+    if sorted || top.len() > k {
         top.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        return;
-    }
-    top.resize(k, (f32::INFINITY, u32::MAX));
-    let mut worst = (f32::INFINITY, u32::MAX);
-    for (&dq, &id) in d.iter().zip(ids) {
-        if (dq, id) >= worst {
-            continue;
-        }
-        // Shift the tail right by one and drop the new entry in place.
-        let mut at = k - 1;
-        while at > 0 && (top[at - 1].0, top[at - 1].1) > (dq, id) {
-            top[at] = top[at - 1];
-            at -= 1;
-        }
-        top[at] = (dq, id);
-        worst = top[k - 1];
+        top.truncate(k);
     }
 }
 
@@ -165,7 +160,9 @@ impl KnnIndex {
     /// positions, nearest first; the results come back in sorted order, in
     /// one allocation of exactly `len()` values. `init` makes one state per
     /// worker.
-    pub fn map_knn<S, T, I, F>(&self, k: usize, init: I, f: F) -> Vec<T>
+    /// With `sorted` false the neighbours after the first come in no
+    /// particular order (enough for a fixed-k fit, and faster).
+    pub fn map_knn<S, T, I, F>(&self, k: usize, sorted: bool, init: I, f: F) -> Vec<T>
     where
         T: Send + Clone + Default,
         I: Fn() -> S + Sync + Send,
@@ -176,20 +173,23 @@ impl KnnIndex {
         let n = self.len();
         let k = k.min(n);
         let mut out = vec![T::default(); n];
-        out.par_chunks_mut(BLOCK).enumerate().for_each_init(
-            || (init(), BlockScratch::default()),
-            |(state, s), (b, chunk)| {
-                let start = b * BLOCK;
-                let end = start + chunk.len();
-                // block_knn visits j = start..end in order.
-                let mut slot = chunk.iter_mut();
-                self.block_knn(start..end, k, s, &mut |j, nb| {
-                    if let Some(o) = slot.next() {
-                        *o = f(state, j, nb);
-                    }
-                });
-            },
-        );
+        out.par_chunks_mut(BLOCK)
+            .enumerate()
+            .with_min_len(64)
+            .for_each_init(
+                || (init(), BlockScratch::default()),
+                |(state, s), (b, chunk)| {
+                    let start = b * BLOCK;
+                    let end = start + chunk.len();
+                    // block_knn visits j = start..end in order.
+                    let mut slot = chunk.iter_mut();
+                    self.block_knn(start..end, k, sorted, s, &mut |j, nb| {
+                        if let Some(o) = slot.next() {
+                            *o = f(state, j, nb);
+                        }
+                    });
+                },
+            );
         out
     }
 
@@ -197,6 +197,7 @@ impl KnnIndex {
         &self,
         range: std::ops::Range<usize>,
         k: usize,
+        sorted: bool,
         s: &mut BlockScratch,
         visit: &mut impl FnMut(usize, &[u32]),
     ) {
@@ -236,8 +237,8 @@ impl KnnIndex {
         let compact = (pts.len() as f32 / k as f32).sqrt().max(1.0) * 3.0 * dk.max(1e-6);
         if rho > compact && pts.len() > 8 {
             let mid = range.start + pts.len() / 2;
-            self.block_knn(range.start..mid, k, s, visit);
-            self.block_knn(mid..range.end, k, s, visit);
+            self.block_knn(range.start..mid, k, sorted, s, visit);
+            self.block_knn(mid..range.end, k, sorted, s, visit);
             return;
         }
         let radius = rho + 1.2 * dk + 1e-6;
@@ -256,7 +257,16 @@ impl KnnIndex {
         for (off, p) in pts.iter().enumerate() {
             let j = range.start + off;
             let exact = s.cand.len() >= k && {
-                nearest_k(p, &s.cand, &s.cand_ids, k, &mut s.dist, &mut s.top);
+                nearest_k(
+                    p,
+                    &s.cand,
+                    &s.cand_ids,
+                    k,
+                    sorted,
+                    &mut s.dist,
+                    &mut s.sel,
+                    &mut s.top,
+                );
                 let kth = s.top[k - 1].0.sqrt();
                 // Slack for f32 rounding in the containment test.
                 kth + dist2(p, &c).sqrt() <= radius * (1.0 - 1e-5)

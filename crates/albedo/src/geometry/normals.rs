@@ -460,8 +460,10 @@ pub fn estimate_normals(
         NeighbourMode::Knn => {
             let index = KnnIndex::build(cloud, |i| valid[i]);
             const CHUNK: usize = 4096;
+            // Only the adaptive rule needs the neighbours ordered by distance.
             let fits = index.map_knn(
                 k_query,
+                adaptive,
                 || Scratch {
                     pts: Vec::with_capacity(k_query),
                     residuals: Vec::with_capacity(k_query),
