@@ -35,8 +35,9 @@ struct BlockScratch {
     cand: Vec<[f32; 3]>,
     cand_ids: Vec<u32>,
     dist: Vec<f32>,
-    sel: Vec<f32>,
     top: Vec<(f32, u32)>,
+    /// The previous point's k-th squared distance.
+    hint: f32,
     ids: Vec<u32>,
     /// (end of the last block, k-th distance of its last point).
     last_dk: Option<(usize, f32)>,
@@ -47,10 +48,11 @@ fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-/// The k smallest (squared distance, id) of the candidates, ascending: the
-/// distances in one tight loop, the k-th of them by selection on a copy,
-/// then the k entries up to it, sorted (ties broken by id, so the result does
-/// not depend on the candidates' order).
+/// The k smallest (squared distance, id) of the candidates, ascending (or,
+/// with `sorted` false, in no particular order): the distances in one tight
+/// loop, then a selection. `hint` is a guess of the k-th squared distance
+/// (the previous point's, in Morton order): the selection then runs only on
+/// the few candidates below 1.5 × the guess, when there are at least k.
 #[allow(clippy::too_many_arguments)]
 fn nearest_k(
     p: &[f32; 3],
@@ -58,25 +60,33 @@ fn nearest_k(
     ids: &[u32],
     k: usize,
     sorted: bool,
+    hint: f32,
     d: &mut Vec<f32>,
-    sel: &mut Vec<f32>,
     top: &mut Vec<(f32, u32)>,
 ) {
     d.clear();
     d.extend(cand.iter().map(|q| dist2(p, q)));
-    sel.clear();
-    sel.extend_from_slice(d);
-    let (_, &mut kth, _) = sel.select_nth_unstable_by(k - 1, f32::total_cmp);
     top.clear();
-    top.extend(
-        d.iter()
-            .zip(ids)
-            .filter(|(&dq, _)| dq <= kth)
-            .map(|(&dq, &id)| (dq, id)),
-    );
-    if sorted || top.len() > k {
-        top.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let limit = hint * 1.5;
+    if hint > 0.0 {
+        top.extend(
+            d.iter()
+                .zip(ids)
+                .filter(|(&dq, _)| dq <= limit)
+                .map(|(&dq, &id)| (dq, id)),
+        );
+    }
+    if top.len() < k {
+        top.clear();
+        top.extend(d.iter().copied().zip(ids.iter().copied()));
+    }
+    let by_distance = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    if top.len() > k {
+        top.select_nth_unstable_by(k - 1, by_distance);
         top.truncate(k);
+    }
+    if sorted {
+        top.sort_unstable_by(by_distance);
     }
 }
 
@@ -263,11 +273,14 @@ impl KnnIndex {
                     &s.cand_ids,
                     k,
                     sorted,
+                    s.hint,
                     &mut s.dist,
-                    &mut s.sel,
                     &mut s.top,
                 );
-                let kth = s.top[k - 1].0.sqrt();
+                // The k-th distance is the largest kept (the list may be unsorted).
+                let kth2 = s.top.iter().map(|t| t.0).fold(0.0f32, f32::max);
+                s.hint = kth2;
+                let kth = kth2.sqrt();
                 // Slack for f32 rounding in the containment test.
                 kth + dist2(p, &c).sqrt() <= radius * (1.0 - 1e-5)
             };
@@ -306,6 +319,72 @@ impl KnnIndex {
         out.extend(found.iter().map(|r| r.item));
         if let Some(pos) = out.iter().position(|&q| q as usize == j) {
             out[..=pos].rotate_right(1);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloud::PointCloud;
+
+    /// A clustered cloud: dense patches far apart, so Morton runs jump.
+    fn cloud(n: usize) -> PointCloud {
+        let mut state = 12345u64;
+        let mut u = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut c = PointCloud::default();
+        for i in 0..n {
+            let cluster = (i % 7) as f64 * 10.0;
+            c.x.push(cluster + u());
+            c.y.push(u() * 0.5);
+            c.z.push(if i % 3 == 0 { u() * 0.01 } else { u() });
+        }
+        c
+    }
+
+    fn brute(idx: &KnnIndex, j: usize, k: usize) -> Vec<u32> {
+        let p = idx.local[j];
+        let mut all: Vec<(f32, u32)> = (0..idx.len() as u32)
+            .map(|q| (dist2(&p, &idx.local[q as usize]), q))
+            .collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        all.truncate(k);
+        all.into_iter().map(|t| t.1).collect()
+    }
+
+    #[test]
+    fn block_knn_matches_brute_force() {
+        let c = cloud(3000);
+        let idx = KnnIndex::build(&c, |_| true);
+        for (k, sorted) in [(1, true), (8, false), (16, true), (30, false), (100, true)] {
+            let got: Vec<Vec<u32>> = idx.map_knn(k, sorted, || (), |_, _, nb| nb.to_vec());
+            for (j, nb) in got.iter().enumerate() {
+                assert_eq!(nb.len(), k);
+                assert_eq!(nb[0] as usize, j, "query point first");
+                let want = brute(&idx, j, k);
+                let kth = |v: &[u32]| {
+                    v.iter()
+                        .map(|&q| dist2(&idx.local[j], &idx.local[q as usize]))
+                        .fold(0.0f32, f32::max)
+                };
+                // Same k-th distance (the sets agree up to ties at that distance).
+                assert_eq!(kth(nb), kth(&want), "point {j}, k {k}");
+                if sorted {
+                    let d: Vec<f32> = nb
+                        .iter()
+                        .map(|&q| dist2(&idx.local[j], &idx.local[q as usize]))
+                        .collect();
+                    assert!(
+                        d.windows(2).all(|w| w[0] <= w[1]) || d[0] == 0.0,
+                        "point {j}: not sorted"
+                    );
+                }
+            }
         }
     }
 }

@@ -460,24 +460,28 @@ pub fn estimate_normals(
         NeighbourMode::Knn => {
             let index = KnnIndex::build(cloud, |i| valid[i]);
             const CHUNK: usize = 4096;
-            // Only the adaptive rule needs the neighbours ordered by distance.
+            // The adaptive rule and the robust method (which looks at the query
+            // point's nearest few) need the neighbours ordered by distance.
             let fits = index.map_knn(
                 k_query,
-                adaptive,
+                adaptive || options.method == NormalMethod::Robust,
                 || Scratch {
                     pts: Vec::with_capacity(k_query),
                     residuals: Vec::with_capacity(k_query),
                 },
                 |s, j, ids| {
                     s.pts.clear();
-                    // f64 from the cloud itself, relative to the query point: the
-                    // moments stay well conditioned (a line stays exactly a line).
-                    let p = index.sorted[j] as usize;
-                    let c = [cloud.x[p], cloud.y[p], cloud.z[p]];
+                    // Relative to the query point, from the index's Morton-ordered
+                    // copy (f32 about the cloud's centre: 0.06 mm at 1 km), which
+                    // is in cache where the cloud's own arrays are not.
+                    let p = index.local[j];
                     for &q in ids {
-                        let i = index.sorted[q as usize] as usize;
-                        s.pts
-                            .push([cloud.x[i] - c[0], cloud.y[i] - c[1], cloud.z[i] - c[2]]);
+                        let l = index.local[q as usize];
+                        s.pts.push([
+                            (l[0] - p[0]) as f64,
+                            (l[1] - p[1]) as f64,
+                            (l[2] - p[2]) as f64,
+                        ]);
                     }
                     if j % CHUNK == 0 {
                         progress(CHUNK.min(index.len() - j));
