@@ -7,7 +7,8 @@
 //!
 //! The crate is organised by the stages of the data's path:
 //! - [`cloud`]: the in-memory struct-of-arrays point cloud;
-//! - [`io`]: readers and writers for LAS/LAZ, E57, PLY, PCD, KITTI, nuScenes and CSV.
+//! - [`io`]: readers and writers for LAS/LAZ, E57, PLY, PCD, KITTI, nuScenes and CSV;
+//! - [`geometry`]: neighbours, normals, range and incidence angle.
 //!
 //! ```no_run
 //! let read = albedo::io::read("scan.laz", &albedo::io::ReadOptions::default())?;
