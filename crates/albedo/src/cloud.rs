@@ -428,7 +428,7 @@ impl SensorOrigin {
     }
 }
 
-/// The scan grid of an organized cloud: point i sits at (row[i], col[i]).
+/// The scan grid of an organized cloud: point i sits at (`row[i]`, `col[i]`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grid {
     pub rows: u32,
