@@ -81,15 +81,31 @@ pub struct ConvertArgs {
     pub output_file: std::path::PathBuf,
     #[command(flatten)]
     pub input: InputArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+    /// Print a JSON summary of what was written.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Flags shared by every command that writes a cloud.
+#[derive(Args, Clone, Debug)]
+pub struct OutputArgs {
     /// Output format, overriding the output extension.
     #[arg(long, value_parser = parse_format)]
     pub to: Option<Format>,
     /// PLY: ascii, binary or binary_big_endian. PCD: ascii, binary or binary_compressed.
     #[arg(long, value_parser = parse_encoding)]
     pub encoding: Option<Encoding>,
-    /// Print a JSON summary of what was written.
-    #[arg(long)]
-    pub json: bool,
+}
+
+impl OutputArgs {
+    pub fn write_options(&self) -> albedo::io::WriteOptions {
+        albedo::io::WriteOptions {
+            format: self.to,
+            encoding: self.encoding,
+        }
+    }
 }
 
 #[derive(Args)]
@@ -113,12 +129,8 @@ pub struct NormalsArgs {
     /// Do not orient normals toward the sensor (allowed without a known origin).
     #[arg(long)]
     pub unoriented: bool,
-    /// Output format, overriding the output extension.
-    #[arg(long, value_parser = parse_format)]
-    pub to: Option<Format>,
-    /// PLY: ascii, binary or binary_big_endian. PCD: ascii, binary or binary_compressed.
-    #[arg(long, value_parser = parse_encoding)]
-    pub encoding: Option<Encoding>,
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// Print a JSON summary (counts and shares) on stdout.
     #[arg(long)]
     pub json: bool,

@@ -2,17 +2,12 @@
 
 use crate::cli::ConvertArgs;
 use crate::output::{read_cloud, warn};
-use albedo::io::WriteOptions;
 use serde_json::json;
 
 pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     let read = read_cloud(&args.input_file, &args.input)?;
     let cloud = &read.cloud;
-    let options = WriteOptions {
-        format: args.to,
-        encoding: args.encoding,
-    };
-    let lost = albedo::io::write(&args.output_file, cloud, &options)?;
+    let lost = albedo::io::write(&args.output_file, cloud, &args.output.write_options())?;
     for l in &lost {
         warn(&format!(
             "{}: the target cannot hold {l}",

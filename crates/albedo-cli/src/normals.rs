@@ -6,7 +6,6 @@ use albedo::cloud::names;
 use albedo::geometry::{
     estimate_normals, range_and_incidence, NeighbourMode, NormalMethod, NormalOptions,
 };
-use albedo::io::WriteOptions;
 use albedo::FieldData;
 use anyhow::Context;
 use serde_json::json;
@@ -97,14 +96,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
     ] {
         cloud.set_field(name, FieldData::F32(values));
     }
-    let lost = albedo::io::write(
-        &args.output_file,
-        &cloud,
-        &WriteOptions {
-            format: args.to,
-            encoding: args.encoding,
-        },
-    )?;
+    let lost = albedo::io::write(&args.output_file, &cloud, &args.output.write_options())?;
     for l in &lost {
         warn(&format!(
             "{}: the target cannot hold {l}",

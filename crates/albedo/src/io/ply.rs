@@ -33,6 +33,19 @@ struct Element {
     properties: Vec<Property>,
 }
 
+impl Element {
+    /// Bytes of the scalar properties of one binary record.
+    fn scalar_bytes(&self) -> usize {
+        self.properties
+            .iter()
+            .map(|p| match p {
+                Property::Scalar(_, t) => t.size(),
+                Property::List(..) => 0,
+            })
+            .sum()
+    }
+}
+
 fn scalar_type(name: &str) -> Option<ScalarType> {
     Some(match name {
         "char" | "int8" => ScalarType::I8,
@@ -265,15 +278,7 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
                 } else {
                     // Fixed-size records: skip them at once (a count of 10^18
                     // empty records must not take 10^18 steps).
-                    let size: usize = e
-                        .properties
-                        .iter()
-                        .map(|p| match p {
-                            Property::Scalar(_, t) => t.size(),
-                            Property::List(..) => 0,
-                        })
-                        .sum();
-                    at = at.saturating_add(e.count.saturating_mul(size));
+                    at = at.saturating_add(e.count.saturating_mul(e.scalar_bytes()));
                     if at > body.len() {
                         bail_format!("truncated data in element '{}'", e.name);
                     }
@@ -282,14 +287,7 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
             if at > body.len() {
                 bail_format!("truncated data before the vertex element");
             }
-            let stride: usize = vertex
-                .properties
-                .iter()
-                .map(|p| match p {
-                    Property::Scalar(_, t) => t.size(),
-                    Property::List(..) => 0,
-                })
-                .sum();
+            let stride = vertex.scalar_bytes();
             let available = body.len().saturating_sub(at) / stride.max(1);
             if available < n {
                 bail_format!("header says {n} vertices, data holds {available}");
