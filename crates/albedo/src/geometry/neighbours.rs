@@ -32,8 +32,7 @@ pub struct KnnIndex {
 /// Per-worker buffers for block kNN: no allocation per point.
 #[derive(Default)]
 struct BlockScratch {
-    cand: Vec<[f32; 3]>,
-    cand_ids: Vec<u32>,
+    cand: Candidates,
     dist: Vec<f32>,
     top: Vec<(f32, u32)>,
     /// The previous point's k-th squared distance.
@@ -41,6 +40,24 @@ struct BlockScratch {
     ids: Vec<u32>,
     /// (end of the last block, k-th distance of its last point).
     last_dk: Option<(usize, f32)>,
+}
+
+/// Candidate neighbours of a block, as a struct of arrays.
+#[derive(Default)]
+struct Candidates {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    ids: Vec<u32>,
+}
+
+impl Candidates {
+    fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.ids.clear();
+    }
 }
 
 #[inline]
@@ -56,16 +73,19 @@ fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
 #[allow(clippy::too_many_arguments)]
 fn nearest_k(
     p: &[f32; 3],
-    cand: &[[f32; 3]],
-    ids: &[u32],
+    cand: &Candidates,
     k: usize,
     sorted: bool,
     hint: f32,
     d: &mut Vec<f32>,
     top: &mut Vec<(f32, u32)>,
 ) {
+    // Struct of arrays, so this loop vectorises.
     d.clear();
-    d.extend(cand.iter().map(|q| dist2(p, q)));
+    d.extend(cand.x.iter().zip(&cand.y).zip(&cand.z).map(|((x, y), z)| {
+        (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2])
+    }));
+    let ids = &cand.ids;
     top.clear();
     let limit = hint * 1.5;
     if hint > 0.0 {
@@ -260,23 +280,17 @@ impl KnnIndex {
             .with_result_capacity(4 * (pts.len() + k))
             .execute();
         s.cand.clear();
-        s.cand
-            .extend(found.iter().map(|r| self.local[r.item as usize]));
-        s.cand_ids.clear();
-        s.cand_ids.extend(found.iter().map(|r| r.item));
+        for r in &found {
+            let q = self.local[r.item as usize];
+            s.cand.x.push(q[0]);
+            s.cand.y.push(q[1]);
+            s.cand.z.push(q[2]);
+            s.cand.ids.push(r.item);
+        }
         for (off, p) in pts.iter().enumerate() {
             let j = range.start + off;
-            let exact = s.cand.len() >= k && {
-                nearest_k(
-                    p,
-                    &s.cand,
-                    &s.cand_ids,
-                    k,
-                    sorted,
-                    s.hint,
-                    &mut s.dist,
-                    &mut s.top,
-                );
+            let exact = s.cand.ids.len() >= k && {
+                nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.dist, &mut s.top);
                 // The k-th distance is the largest kept (the list may be unsorted).
                 let kth2 = s.top.iter().map(|t| t.0).fold(0.0f32, f32::max);
                 s.hint = kth2;
