@@ -163,7 +163,7 @@ impl KnnIndex {
                 ]
             })
             .collect();
-        let tree = Tree::new_from_slice(&local).unwrap_or_else(|_| Tree::default());
+        let tree = Tree::new_from_slice_parallel(&local).unwrap_or_else(|_| Tree::default());
         KnnIndex {
             tree,
             sorted,

@@ -178,3 +178,64 @@ pub(crate) fn decode_column(
     }
     out
 }
+
+/// How rows are encoded by [`write_rows`].
+#[derive(Clone, Copy)]
+pub(crate) enum RowEncoding {
+    LittleEndian,
+    BigEndian,
+    /// Text with this separator, one line per row, full precision, `nan`.
+    Text(char),
+}
+
+/// Writes every row of `cols`, encoded in parallel in windows of rows and
+/// written in order (memory stays bounded by the window, not the file).
+pub(crate) fn write_rows<W: std::io::Write>(
+    cols: &[Column<'_>],
+    n: usize,
+    encoding: RowEncoding,
+    w: &mut W,
+) -> std::io::Result<()> {
+    use rayon::prelude::*;
+    const ROWS_PER_CHUNK: usize = 1 << 15;
+    const CHUNKS_PER_WINDOW: usize = 32;
+    let encode = |range: std::ops::Range<usize>| -> Vec<u8> {
+        let row_bytes: usize = cols.iter().map(|c| c.scalar_type().size()).sum();
+        let mut buf = Vec::with_capacity(range.len() * row_bytes * 2);
+        let mut line = String::new();
+        for i in range {
+            match encoding {
+                RowEncoding::LittleEndian => cols.iter().for_each(|c| c.data.write_le(i, &mut buf)),
+                RowEncoding::BigEndian => cols.iter().for_each(|c| c.data.write_be(i, &mut buf)),
+                RowEncoding::Text(sep) => {
+                    line.clear();
+                    for (k, c) in cols.iter().enumerate() {
+                        if k > 0 {
+                            line.push(sep);
+                        }
+                        c.data.fmt_value(i, &mut line);
+                    }
+                    line.push('\n');
+                    buf.extend_from_slice(line.as_bytes());
+                }
+            }
+        }
+        buf
+    };
+    let window = ROWS_PER_CHUNK * CHUNKS_PER_WINDOW;
+    let mut start = 0;
+    while start < n {
+        let end = (start + window).min(n);
+        let chunks: Vec<Vec<u8>> = (start..end)
+            .step_by(ROWS_PER_CHUNK)
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|a| encode(a..(a + ROWS_PER_CHUNK).min(end)))
+            .collect();
+        for c in &chunks {
+            w.write_all(c)?;
+        }
+        start = end;
+    }
+    Ok(())
+}

@@ -8,7 +8,7 @@
 //!
 //! Writing: one header line, commas, full precision, `nan` for NaN.
 
-use super::columns::{assemble, columns, ColourLayout};
+use super::columns::{assemble, columns, write_rows, ColourLayout, RowEncoding};
 use super::text::parse_f64;
 use crate::bail_format;
 use crate::cloud::{FieldData, PointCloud};
@@ -144,18 +144,7 @@ pub fn write<W: Write>(cloud: &PointCloud, w: &mut W) -> io::Result<Vec<String>>
     let cols = columns(cloud, ColourLayout::Separate, true);
     let header: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
     writeln!(w, "{}", header.join(","))?;
-    let mut line = String::with_capacity(256);
-    for i in 0..cloud.len() {
-        line.clear();
-        for (k, c) in cols.iter().enumerate() {
-            if k > 0 {
-                line.push(',');
-            }
-            c.data.fmt_value(i, &mut line);
-        }
-        line.push('\n');
-        w.write_all(line.as_bytes())?;
-    }
+    write_rows(&cols, cloud.len(), RowEncoding::Text(','), w)?;
     let mut lost = Vec::new();
     if cloud.origin.is_known() {
         lost.push("the sensor origin (CSV has no place for it; pass --origin when reading)".into());

@@ -5,7 +5,7 @@
 //! fields hold no data and are skipped. A packed `rgb`/`rgba` field becomes
 //! the cloud's colour.
 
-use super::columns::{assemble, columns, decode_column, ColourLayout};
+use super::columns::{assemble, columns, decode_column, write_rows, ColourLayout, RowEncoding};
 use super::text::{parse_value, Tokens};
 use crate::bail_format;
 use crate::cloud::{FieldData, Grid, PointCloud, Rgb, ScalarType, SensorOrigin};
@@ -403,20 +403,7 @@ pub fn write<W: Write>(
     );
     w.write_all(head.as_bytes())?;
     match encoding {
-        super::Encoding::Ascii => {
-            let mut line = String::new();
-            for i in 0..n {
-                line.clear();
-                for (k, c) in cols.iter().enumerate() {
-                    if k > 0 {
-                        line.push(' ');
-                    }
-                    c.data.fmt_value(i, &mut line);
-                }
-                line.push('\n');
-                w.write_all(line.as_bytes())?;
-            }
-        }
+        super::Encoding::Ascii => write_rows(&cols, n, RowEncoding::Text(' '), w)?,
         super::Encoding::Compressed => {
             let mut raw =
                 Vec::with_capacity(n * cols.iter().map(|c| c.scalar_type().size()).sum::<usize>());
@@ -430,17 +417,7 @@ pub fn write<W: Write>(
             w.write_all(&(raw.len() as u32).to_le_bytes())?;
             w.write_all(&packed)?;
         }
-        _ => {
-            let mut buf = Vec::with_capacity(1 << 16);
-            for i in 0..n {
-                cols.iter().for_each(|c| c.data.write_le(i, &mut buf));
-                if buf.len() >= 1 << 16 {
-                    w.write_all(&buf)?;
-                    buf.clear();
-                }
-            }
-            w.write_all(&buf)?;
-        }
+        _ => write_rows(&cols, n, RowEncoding::LittleEndian, w)?,
     }
     Ok(lost)
 }

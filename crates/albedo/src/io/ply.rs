@@ -5,7 +5,7 @@
 //! `comment albedo_origin x y z`, `comment albedo_scan_origin i x y z` and
 //! `comment albedo_grid rows cols`.
 
-use super::columns::{assemble, columns, decode_column, ColourLayout};
+use super::columns::{assemble, columns, decode_column, write_rows, ColourLayout, RowEncoding};
 use super::text::{parse_value, Tokens};
 use crate::bail_format;
 use crate::cloud::{FieldData, PointCloud, ScalarType, SensorOrigin};
@@ -389,31 +389,12 @@ pub fn write<W: Write>(
     }
     head += "end_header\n";
     w.write_all(head.as_bytes())?;
-    let n = cloud.len();
-    let mut buf = Vec::with_capacity(1 << 16);
-    let mut line = String::new();
-    for i in 0..n {
-        match format {
-            PlyFormat::Ascii => {
-                line.clear();
-                for (k, c) in cols.iter().enumerate() {
-                    if k > 0 {
-                        line.push(' ');
-                    }
-                    c.data.fmt_value(i, &mut line);
-                }
-                line.push('\n');
-                buf.extend_from_slice(line.as_bytes());
-            }
-            PlyFormat::LittleEndian => cols.iter().for_each(|c| c.data.write_le(i, &mut buf)),
-            PlyFormat::BigEndian => cols.iter().for_each(|c| c.data.write_be(i, &mut buf)),
-        }
-        if buf.len() >= 1 << 16 {
-            w.write_all(&buf)?;
-            buf.clear();
-        }
-    }
-    w.write_all(&buf)?;
+    let encoding = match format {
+        PlyFormat::Ascii => RowEncoding::Text(' '),
+        PlyFormat::LittleEndian => RowEncoding::LittleEndian,
+        PlyFormat::BigEndian => RowEncoding::BigEndian,
+    };
+    write_rows(&cols, cloud.len(), encoding, w)?;
     Ok(Vec::new())
 }
 
