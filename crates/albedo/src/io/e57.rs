@@ -96,7 +96,8 @@ fn rotation(q: &e57::Quaternion) -> [[f64; 3]; 3] {
     ]
 }
 
-pub fn read(path: &Path) -> Result<PointCloud> {
+/// Reads every scan, with notes on what albedo does not keep (images).
+pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
     let bad = |e: e57::Error| Error::bad_input(path, e.to_string());
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
@@ -352,7 +353,15 @@ pub fn read(path: &Path) -> Result<PointCloud> {
         }
     };
     cloud.coordinate_resolution = None;
-    Ok(cloud)
+    let images = reader.images().len();
+    let notes = if images > 0 {
+        vec![format!(
+            "{images} embedded image(s) are not kept (albedo reads the points)"
+        )]
+    } else {
+        Vec::new()
+    };
+    Ok((cloud, notes))
 }
 
 fn e57_err(e: e57::Error) -> io::Error {

@@ -157,7 +157,9 @@ fn check_size(path: &Path, file: &mut std::fs::File, len: u64) -> Result<()> {
     Ok(())
 }
 
-pub fn read(path: &Path) -> Result<PointCloud> {
+/// Reads a LAS or LAZ file, with notes on what albedo does not keep
+/// (waveform packets).
+pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if len == 0 {
@@ -368,7 +370,13 @@ pub fn read(path: &Path) -> Result<PointCloud> {
     }
     super::per_scan_origin(&mut cloud, origins);
     super::grid_from_fields(&mut cloud, dims);
-    Ok(cloud)
+    let mut notes = Vec::new();
+    if format.has_waveform {
+        notes.push(
+            "waveform packet descriptors (point formats 4, 5, 9, 10) are not kept".to_string(),
+        );
+    }
+    Ok((cloud, notes))
 }
 
 fn to_las_err(e: las::Error) -> io::Error {

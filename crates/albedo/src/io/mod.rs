@@ -134,15 +134,27 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<ReadOutput>
     let bad = |e: FormatError| Error::bad_input(path, e.0);
     let mut notes = Vec::new();
     let mut cloud = match format {
-        Format::Las | Format::Laz => las::read(path)?,
-        Format::E57 => e57::read(path)?,
+        Format::Las | Format::Laz => {
+            let (c, n) = las::read(path)?;
+            notes.extend(n);
+            c
+        }
+        Format::E57 => {
+            let (c, n) = e57::read(path)?;
+            notes.extend(n);
+            c
+        }
         other => {
             let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
             if bytes.is_empty() {
                 return Err(Error::bad_input(path, "the file is empty"));
             }
             match other {
-                Format::Ply => ply::parse(&bytes).map_err(bad)?,
+                Format::Ply => {
+                    let (c, n) = ply::parse_with_notes(&bytes).map_err(bad)?;
+                    notes.extend(n);
+                    c
+                }
                 Format::Pcd => pcd::parse(&bytes).map_err(bad)?,
                 Format::Csv => csv::parse(&bytes).map_err(bad)?,
                 Format::Kitti => {

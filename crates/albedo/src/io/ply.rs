@@ -204,6 +204,11 @@ fn binary_record_len(
 }
 
 pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
+    parse_with_notes(bytes).map(|(c, _)| c)
+}
+
+/// Like [`parse`], with notes on what was not read (faces, edges).
+pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), FormatError> {
     let header = parse_header(bytes)?;
     let Some(vertex_index) = header.elements.iter().position(|e| e.name == "vertex") else {
         bail_format!("no vertex element (a PLY with faces only holds no points)");
@@ -307,7 +312,13 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
     }
     let mut cloud = assemble(cols)?;
     apply_comments(&mut cloud, &header.comments);
-    Ok(cloud)
+    let notes = header
+        .elements
+        .iter()
+        .filter(|e| e.name != "vertex" && e.count > 0)
+        .map(|e| format!("{} '{}' records (not points) are not read", e.count, e.name))
+        .collect();
+    Ok((cloud, notes))
 }
 
 fn parse_floats<const N: usize>(words: &[&str]) -> Option<[f64; N]> {
@@ -429,6 +440,17 @@ mod tests {
     fn regression_fuzz_faces_past_the_end() {
         let bytes = b"ply\nformat binary_little_endian 1.0\nelement face 2\nproperty list uchar int vi\nelement vertex 0\nproperty double x\nproperty double y\nproperty double z\nend_header\n\x03";
         assert!(parse(bytes).unwrap_err().0.contains("truncated data"));
+    }
+
+    #[test]
+    fn faces_are_reported_not_dropped_silently() {
+        let bytes = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        let (c, notes) = parse_with_notes(bytes).unwrap();
+        assert_eq!(c.len(), 3);
+        assert_eq!(
+            notes,
+            vec!["1 'face' records (not points) are not read".to_string()]
+        );
     }
 
     #[test]
