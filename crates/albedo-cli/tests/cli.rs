@@ -486,3 +486,15 @@ fn degenerate_neighbourhoods_get_nan_normals_and_a_warning() {
         "{written}"
     );
 }
+
+#[test]
+fn writing_a_read_only_format_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let input = d.path().join("p.csv");
+    std::fs::write(&input, "x,y,z\n1,2,3\n").unwrap();
+    let out = d.path().join("sweep.pcd.bin");
+    let o = albedo(&["convert", input.to_str().unwrap(), out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("does not write"), "{}", stderr(&o));
+    assert!(!out.exists());
+}

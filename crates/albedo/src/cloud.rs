@@ -384,17 +384,6 @@ impl Rgb {
             (self.b[i] >> s) as u8,
         ]
     }
-
-    /// The i-th colour as 16 bits per channel (8-bit values are replicated so
-    /// that 255 becomes 65535).
-    #[inline]
-    pub fn rgb16(&self, i: usize) -> [u16; 3] {
-        if self.bits > 8 {
-            [self.r[i], self.g[i], self.b[i]]
-        } else {
-            [self.r[i] * 257, self.g[i] * 257, self.b[i] * 257]
-        }
-    }
 }
 
 /// Where the scanner was. Never a silent (0, 0, 0).

@@ -57,11 +57,6 @@ impl Error {
             source,
         }
     }
-
-    /// True when the error is about the user's input rather than the system.
-    pub fn is_bad_input(&self) -> bool {
-        matches!(self, Error::BadInput { .. } | Error::Usage(_))
-    }
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

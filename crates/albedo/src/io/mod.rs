@@ -321,16 +321,10 @@ pub fn write(
         .or_else(|| Format::from_path(path))
         .ok_or_else(|| {
             Error::Usage(format!(
-                "{}: cannot tell the format from the file name; use --format",
+                "{}: cannot tell the format from the file name; use --to",
                 path.display()
             ))
         })?;
-    if !format.can_write() {
-        return Err(Error::Usage(format!(
-            "{}: albedo reads {format} but does not write it; write kitti (.bin) or another format",
-            path.display()
-        )));
-    }
     cloud
         .check_lengths()
         .map_err(|m| Error::Usage(format!("{}: {m}", path.display())))?;
@@ -348,15 +342,11 @@ pub fn write(
             kitti::write_labels(path, cloud)?;
             Ok(lost)
         }
-        Format::Nuscenes => unreachable_format(path),
+        Format::Nuscenes => Err(Error::Usage(format!(
+            "{}: albedo reads {format} but does not write it; write kitti (.bin) or another format",
+            path.display()
+        ))),
     }
-}
-
-fn unreachable_format(path: &Path) -> Result<Vec<String>> {
-    Err(Error::Usage(format!(
-        "{}: format cannot be written",
-        path.display()
-    )))
 }
 
 /// Runs `body` on a temporary file next to `path`, then renames it into place;
