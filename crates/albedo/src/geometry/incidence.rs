@@ -17,38 +17,42 @@ pub struct RangeIncidence {
 
 pub fn range_and_incidence(cloud: &PointCloud, normals: &Normals) -> RangeIncidence {
     let n = cloud.len();
-    let per_point: Vec<(f32, f32, bool)> = (0..n)
-        .into_par_iter()
-        .map(|i| {
+    let mut out = RangeIncidence {
+        range: vec![f32::NAN; n],
+        incidence_deg: vec![f32::NAN; n],
+        facing_away: 0,
+    };
+    // Written in place: no per-point tuple buffer on top of the outputs.
+    out.facing_away = out
+        .range
+        .par_iter_mut()
+        .zip(out.incidence_deg.par_iter_mut())
+        .enumerate()
+        .map(|(i, (range, incidence))| {
             let Some(o) = cloud.origin.of_point(i) else {
-                return (f32::NAN, f32::NAN, false);
+                return 0;
             };
             let d = [cloud.x[i] - o[0], cloud.y[i] - o[1], cloud.z[i] - o[2]];
             let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             if !cloud.is_valid(i) || r <= 0.0 {
-                return (f32::NAN, f32::NAN, false);
+                return 0;
             }
+            *range = r as f32;
             let nrm = [
                 normals.nx[i] as f64,
                 normals.ny[i] as f64,
                 normals.nz[i] as f64,
             ];
             let dot = (nrm[0] * d[0] + nrm[1] * d[1] + nrm[2] * d[2]) / r;
-            let theta = dot.abs().min(1.0).acos().to_degrees();
+            // No normal, no angle (f64::min would turn NaN into 1, i.e. 0°).
+            if dot.is_nan() {
+                return 0;
+            }
+            *incidence = dot.abs().min(1.0).acos().to_degrees() as f32;
             // The normal faces the sensor when it points against the ray; a
             // normal at right angles to the ray (|cos| < 1e-6) is neither.
-            (r as f32, theta as f32, dot > 1e-6)
+            usize::from(dot > 1e-6)
         })
-        .collect();
-    let mut out = RangeIncidence {
-        range: Vec::with_capacity(n),
-        incidence_deg: Vec::with_capacity(n),
-        facing_away: 0,
-    };
-    for (r, t, away) in per_point {
-        out.range.push(r);
-        out.incidence_deg.push(t);
-        out.facing_away += away as usize;
-    }
+        .sum();
     out
 }
