@@ -120,7 +120,9 @@ pub struct NormalsArgs {
     /// (least predicted normal variance); robust uses 200.
     #[arg(long)]
     pub k: Option<usize>,
-    /// pca: plain PCA. robust: best half-neighbourhood plane refined by reweighted PCA (holds at edges and outliers).
+    /// pca: PCA (adaptive k unless --k). robust: best half-neighbourhood plane refined by
+    /// reweighted PCA (holds at edges and outliers). auto: pca, and robust where a
+    /// neighbourhood spans an edge (slower on cluttered scans).
     #[arg(long, value_enum, default_value_t = MethodArg::Pca)]
     pub method: MethodArg,
     /// knn: nearest neighbours in space. grid: a row/column window of an organized scan, cut at depth jumps.
@@ -140,6 +142,7 @@ pub struct NormalsArgs {
 pub enum MethodArg {
     Pca,
     Robust,
+    Auto,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]

@@ -19,6 +19,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
     let options = NormalOptions {
         k: args.k,
         method: match args.method {
+            MethodArg::Auto => NormalMethod::Auto,
             MethodArg::Pca => NormalMethod::Pca,
             MethodArg::Robust => NormalMethod::Robust,
         },

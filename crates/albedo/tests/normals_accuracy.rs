@@ -329,9 +329,23 @@ fn robust_normals_hold_near_a_box_edge_where_pca_does_not() {
         "robust: median {rm:.2}° p90 {r90:.2}°"
     );
     assert!(pm > 5.0, "PCA should fail here (median {pm:.2}°)");
-    // The adaptive default does better than fixed-k PCA but still not 2°.
+    // Adaptive PCA (the default) is no help right at an edge; `auto`
+    // switches to the robust fit there.
     let mut ea = measure(&cloud, &truth, &near_edge, &NormalOptions::default());
     let am = percentile(&mut ea.normal, 0.5);
-    eprintln!("adaptive PCA near the edge: median {am:.2}°");
+    let auto = NormalOptions {
+        method: NormalMethod::Auto,
+        ..Default::default()
+    };
+    let mut ed = measure(&cloud, &truth, &near_edge, &auto);
+    let (dm, d90) = (
+        percentile(&mut ed.normal, 0.5),
+        percentile(&mut ed.normal, 0.9),
+    );
+    eprintln!("near the edge: adaptive PCA median {am:.2}°; auto median {dm:.2}° p90 {d90:.2}°");
     assert!(am > 2.0);
+    assert!(
+        dm <= 1.0 && d90 <= 2.5,
+        "auto: median {dm:.2}° p90 {d90:.2}°"
+    );
 }

@@ -25,8 +25,14 @@ use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum NormalMethod {
+    /// PCA (adaptive k unless fixed).
     #[default]
     Pca,
+    /// Adaptive PCA, and the robust fit where the neighbourhood looks like
+    /// an edge (its smallest eigenvalue grows with k instead of staying at
+    /// the noise level). On cluttered real scans this flags many points and
+    /// runs ~3.5× slower than `Pca`, so it is not the default.
+    Auto,
     Robust,
 }
 
@@ -278,13 +284,29 @@ struct Scratch {
 }
 
 fn fit_pca(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<Plane> {
+    fit_pca_checked(pts, ks, adaptive).map(|(p, _)| p)
+}
+
+/// Neighbourhood size at which the noise-level λ0 is measured.
+const EDGE_PROBE_K: usize = 20;
+/// λ0 at the chosen size over λ0 at the probe size beyond which a
+/// neighbourhood is taken to span an edge: on a noisy plane λ0 stays near
+/// σ² at every size; across an edge it grows with the size.
+const EDGE_RATIO: f64 = 4.0;
+
+/// PCA fit, and whether the neighbourhood looks like it spans an edge.
+fn fit_pca_checked(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<(Plane, bool)> {
     let mut m = Moments::default();
     // (score, moments at the best size, size)
     let mut best: Option<(f64, Moments, usize)> = None;
+    let mut probe: Option<f64> = None;
     let mut next = 0;
     for (i, p) in pts.iter().enumerate() {
         m.add(*p, 1.0);
         let count = i + 1;
+        if count == EDGE_PROBE_K {
+            probe = m.eigenvalues().map(|ev| ev[0]);
+        }
         if next < ks.len() && count == ks[next] {
             next += 1;
             if !adaptive {
@@ -298,11 +320,13 @@ fn fit_pca(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<Plane> {
             }
         }
     }
-    match best {
-        Some((_, moments, count)) => moments.plane(count),
+    let plane = match best {
+        Some((_, moments, count)) => moments.plane(count)?,
         // Fixed k, or fewer neighbours than the smallest candidate: use them all.
-        None => m.plane(pts.len()),
-    }
+        None => m.plane(pts.len())?,
+    };
+    let edge = probe.is_some_and(|l0| plane.eigenvalues[0] > EDGE_RATIO * l0.max(1e-30));
+    Some((plane, edge))
 }
 
 /// Plane through `centre` with unit `normal`: signed distance of `p`.
@@ -442,14 +466,23 @@ pub fn estimate_normals(
     let ks = match (options.k, options.method) {
         (Some(k), _) => vec![k],
         (None, NormalMethod::Robust) => vec![options.robust_k.max(3)],
-        (None, NormalMethod::Pca) => candidates(options.k_min, options.k_max),
+        (None, NormalMethod::Pca | NormalMethod::Auto) => candidates(options.k_min, options.k_max),
     };
     let adaptive = ks.len() > 1;
-    let k_query = *ks.last().unwrap_or(&20);
+    // The robust re-fit of `auto` works on the nearest `robust_k` (or k) points.
+    let robust_ks = [options.k.unwrap_or(options.robust_k).max(3)];
+    let k_query = match options.method {
+        NormalMethod::Auto => (*ks.last().unwrap_or(&20)).max(robust_ks[0]),
+        _ => *ks.last().unwrap_or(&20),
+    };
     let n = cloud.len();
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
         NormalMethod::Pca => fit_pca(pts, &ks, adaptive),
         NormalMethod::Robust => fit_robust(pts, &ks, adaptive, buf),
+        NormalMethod::Auto => match fit_pca_checked(pts, &ks, adaptive)? {
+            (plane, false) => Some(plane),
+            (_, true) => fit_robust(pts, &robust_ks, false, buf),
+        },
     };
     let valid: Vec<bool> = (0..n).into_par_iter().map(|i| cloud.is_valid(i)).collect();
     let invalid = valid.iter().filter(|v| !**v).count();
@@ -464,7 +497,7 @@ pub fn estimate_normals(
             // point's nearest few) need the neighbours ordered by distance.
             let fits = index.map_knn(
                 k_query,
-                adaptive || options.method == NormalMethod::Robust,
+                adaptive || options.method != NormalMethod::Pca,
                 || Scratch {
                     pts: Vec::with_capacity(k_query),
                     residuals: Vec::with_capacity(k_query),
