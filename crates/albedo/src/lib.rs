@@ -8,7 +8,8 @@
 //! The crate is organised by the stages of the data's path:
 //! - [`cloud`]: the in-memory struct-of-arrays point cloud;
 //! - [`io`]: readers and writers for LAS/LAZ, E57, PLY, PCD, KITTI, nuScenes and CSV;
-//! - [`geometry`]: neighbours, normals, range and incidence angle.
+//! - [`geometry`]: neighbours, normals, range and incidence angle;
+//! - [`reflectance`]: the reflectance models of eq. 1–5 and Oren–Nayar, behind one trait.
 //!
 //! ```no_run
 //! let read = albedo::io::read("scan.laz", &albedo::io::ReadOptions::default())?;
@@ -22,6 +23,7 @@ pub mod cloud;
 pub mod error;
 pub mod geometry;
 pub mod io;
+pub mod reflectance;
 pub mod stats;
 
 pub use cloud::{
