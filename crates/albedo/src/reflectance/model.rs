@@ -65,10 +65,19 @@ mod tests {
                 .collect();
             let mut jac = vec![0.0; model.parameter_count()];
             model.jacobian(&p, theta, &mut jac);
-            for j in 0..p.len() {
+            for (j, &analytic) in jac.iter().enumerate() {
                 let num = numeric(model, &p, theta, j);
                 let tol = 1e-5 * (1.0 + num.abs());
-                prop_assert!((jac[j] - num).abs() <= tol, "{} d/d{}: {} vs {} at θ {} p {:?}", model.name(), model.parameter_names()[j], jac[j], num, theta, p);
+                prop_assert!(
+                    (analytic - num).abs() <= tol,
+                    "{} d/d{}: {} vs {} at θ {} p {:?}",
+                    model.name(),
+                    model.parameter_names()[j],
+                    analytic,
+                    num,
+                    theta,
+                    p
+                );
             }
         }
     }
