@@ -7,7 +7,9 @@
 //! micro-facet angle β both equal θ (eq. 3). A model here evaluates the
 //! bracket, `R / Z_att`, as a function of θ; attenuation is separate.
 
+pub mod attenuation;
 pub mod model;
 pub mod models;
 
+pub use attenuation::Attenuation;
 pub use model::{model_by_name, ReflectanceModel, MODELS};
