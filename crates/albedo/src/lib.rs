@@ -24,6 +24,7 @@ pub mod error;
 pub mod geometry;
 pub mod io;
 pub mod reflectance;
+pub mod simulate;
 pub mod stats;
 
 pub use cloud::{

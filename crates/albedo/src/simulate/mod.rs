@@ -1,0 +1,16 @@
+//! A ray-casting LiDAR simulator with materials: scans with a known truth.
+//!
+//! So far: plane, box, sphere and cylinder primitives with poses, named
+//! materials with any reflectance model and micro-normal roughness, and a
+//! terrestrial scanner with range/intensity noise, Z_att, quantisation,
+//! maximum range and dropouts. Output is an ordinary cloud with the truth
+//! fields `label material kd_true ks_true nx_true ny_true nz_true
+//! incidence_true_deg range_true`, identical for the same seed.
+
+mod scan;
+pub mod scanner;
+pub mod shapes;
+
+pub use scan::{scan_terrestrial, truth, Material, Object, Scene, Simulated};
+pub use scanner::{Quantisation, Receiver, Terrestrial};
+pub use shapes::{Hit, Shape};
