@@ -11,6 +11,6 @@ mod scan;
 pub mod scanner;
 pub mod shapes;
 
-pub use scan::{scan_terrestrial, truth, Material, Object, Scene, Simulated};
-pub use scanner::{Quantisation, Receiver, Terrestrial};
+pub use scan::{scan, truth, Material, Object, Scene, Simulated};
+pub use scanner::{LineScanner, Quantisation, Ray, Receiver, Scanner, Spinning, Terrestrial};
 pub use shapes::{Hit, Shape};

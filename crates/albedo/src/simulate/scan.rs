@@ -1,6 +1,6 @@
 //! Casting a scanner's rays into a scene and reporting what it would see.
 
-use super::scanner::{Quantisation, Receiver, Terrestrial};
+use super::scanner::{Quantisation, Receiver, Scanner};
 use super::shapes::Shape;
 use crate::cloud::{names, FieldData, Grid, Intensity, PointCloud, SensorOrigin};
 use crate::reflectance::ReflectanceModel;
@@ -77,6 +77,7 @@ pub mod truth {
 struct Sample {
     row: u32,
     col: u32,
+    ring: u16,
     position: [f64; 3],
     intensity: f64,
     label: u32,
@@ -156,74 +157,89 @@ pub struct Simulated {
     pub materials: Vec<String>,
 }
 
-/// Scans `scene` with a terrestrial scanner. Intensity is
-/// `Z_att(r) · model(θ_micro)` (eq. 1), θ_micro the angle between the ray and
-/// the jittered micro-normal, then noise, clamping to [0, 1] and
-/// quantisation. Misses, returns beyond the maximum range and dropouts give
-/// no point; the grid keeps every return's row and column.
-pub fn scan_terrestrial(
-    scene: &Scene,
-    scanner: &Terrestrial,
-    receiver: &Receiver,
-    seed: u64,
-) -> Simulated {
-    let (rows, cols) = (scanner.rows(), scanner.cols());
-    let origin = Point3::from(scanner.pose.translation.vector);
-    let per_row: Vec<Vec<Sample>> = (0..rows)
+/// Scans `scene`. Intensity is `Z_att(r) · model(θ_micro)` (eq. 1),
+/// θ_micro the angle between the ray and the jittered micro-normal, then
+/// noise, clamping to [0, 1] and quantisation. Misses, returns beyond the
+/// maximum range and dropouts give no point; the grid keeps every return's
+/// row and column, and multi-beam scanners add `ring`.
+pub fn scan(scene: &Scene, scanner: &Scanner, receiver: &Receiver, seed: u64) -> Simulated {
+    const CHUNK: usize = 4096;
+    let (rows, cols) = scanner.grid();
+    let n = scanner.ray_count();
+    let origin = Point3::from(scanner.pose().translation.vector);
+    let per_chunk: Vec<Vec<Sample>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|row| {
+        .map(|c| {
             let mut out = Vec::new();
-            for col in 0..cols {
-                let ray = (row * cols + col) as u64;
-                let mut rng = RayRng::new(seed, ray);
-                let dir = scanner.direction(row, col);
-                let Some((t, normal, k)) = cast(scene, &origin, &dir, receiver.max_range_m) else {
-                    continue;
-                };
-                if receiver.dropout > 0.0 && rng.uniform() < receiver.dropout {
-                    continue;
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                if let Some(s) = trace(scene, scanner, receiver, seed, origin, i) {
+                    out.push(s);
                 }
-                let object = &scene.objects[k];
-                let Some(material) = scene.materials.get(object.material) else {
-                    continue;
-                };
-                let incidence = (-normal.dot(&dir)).clamp(-1.0, 1.0).acos();
-                let micro = jitter(&normal, material.roughness_deg.to_radians(), &mut rng);
-                let micro_incidence = (-micro.dot(&dir)).clamp(0.0, 1.0).acos();
-                let mut r = receiver.attenuation.evaluate(t)
-                    * material.model.evaluate(&material.params, micro_incidence);
-                if receiver.intensity_noise > 0.0 {
-                    r *= 1.0 + receiver.intensity_noise * rng.gaussian();
-                }
-                let measured_t = t + receiver.range_noise_m * rng.gaussian();
-                let p = origin + dir * measured_t;
-                out.push(Sample {
-                    row: row as u32,
-                    col: col as u32,
-                    position: [p.x, p.y, p.z],
-                    intensity: r.clamp(0.0, 1.0),
-                    label: object.label,
-                    material: object.material as u16,
-                    normal: [normal.x as f32, normal.y as f32, normal.z as f32],
-                    incidence_deg: incidence.to_degrees() as f32,
-                    range: t as f32,
-                });
             }
             out
         })
         .collect();
-    let samples: Vec<Sample> = per_row.into_iter().flatten().collect();
+    let samples: Vec<Sample> = per_chunk.into_iter().flatten().collect();
+    let mut cloud = to_cloud(
+        &samples,
+        scene,
+        receiver.quantisation,
+        [origin.x, origin.y, origin.z],
+        rows,
+        cols,
+    );
+    if matches!(scanner, Scanner::Spinning(_)) {
+        cloud.set_field(
+            names::RING,
+            FieldData::U16(samples.iter().map(|s| s.ring).collect()),
+        );
+    }
     Simulated {
-        cloud: to_cloud(
-            &samples,
-            scene,
-            receiver.quantisation,
-            [origin.x, origin.y, origin.z],
-            rows,
-            cols,
-        ),
+        cloud,
         materials: scene.materials.iter().map(|m| m.name.clone()).collect(),
     }
+}
+
+/// The return of ray `i`, if any.
+fn trace(
+    scene: &Scene,
+    scanner: &Scanner,
+    receiver: &Receiver,
+    seed: u64,
+    origin: Point3<f64>,
+    i: usize,
+) -> Option<Sample> {
+    let ray = scanner.ray(i);
+    let mut rng = RayRng::new(seed, i as u64);
+    let dir = ray.direction;
+    let (t, normal, k) = cast(scene, &origin, &dir, receiver.max_range_m)?;
+    if receiver.dropout > 0.0 && rng.uniform() < receiver.dropout {
+        return None;
+    }
+    let object = &scene.objects[k];
+    let material = scene.materials.get(object.material)?;
+    let incidence = (-normal.dot(&dir)).clamp(-1.0, 1.0).acos();
+    let micro = jitter(&normal, material.roughness_deg.to_radians(), &mut rng);
+    let micro_incidence = (-micro.dot(&dir)).clamp(0.0, 1.0).acos();
+    let mut r = receiver.attenuation.evaluate(t)
+        * material.model.evaluate(&material.params, micro_incidence);
+    if receiver.intensity_noise > 0.0 {
+        r *= 1.0 + receiver.intensity_noise * rng.gaussian();
+    }
+    let measured_t = t + receiver.range_noise_m * rng.gaussian();
+    let p = origin + dir * measured_t;
+    Some(Sample {
+        row: ray.row,
+        col: ray.col,
+        ring: ray.ring.unwrap_or(0),
+        position: [p.x, p.y, p.z],
+        intensity: r.clamp(0.0, 1.0),
+        label: object.label,
+        material: object.material as u16,
+        normal: [normal.x as f32, normal.y as f32, normal.z as f32],
+        incidence_deg: incidence.to_degrees() as f32,
+        range: t as f32,
+    })
 }
 
 fn to_cloud(
@@ -326,6 +342,7 @@ fn to_cloud(
 mod tests {
     use super::*;
     use crate::reflectance::{model_by_name, Attenuation};
+    use crate::simulate::{LineScanner, Spinning, Terrestrial};
     use nalgebra::{Translation3, UnitQuaternion};
 
     fn wall(kd: f64, distance: f64) -> Scene {
@@ -349,12 +366,47 @@ mod tests {
         }
     }
 
-    fn scanner(step: f64) -> Terrestrial {
-        Terrestrial {
+    fn scanner(step: f64) -> Scanner {
+        Scanner::Terrestrial(Terrestrial {
             pose: Isometry3::identity(),
             azimuth_deg: (-5.0, 5.0, step),
             elevation_deg: (-5.0, 5.0, step),
-        }
+        })
+    }
+
+    #[test]
+    fn spinning_scanner_records_rings_firing_by_firing() {
+        // A 16-beam sensor inside a 10 m sphere: every ray hits.
+        let mut scene = wall(0.5, 4.0);
+        scene.objects[0].shape = Shape::Sphere { radius: 10.0 };
+        scene.objects[0].pose = Isometry3::identity();
+        let s = Scanner::Spinning(Spinning::even(Isometry3::identity(), 16, 2.0, -24.8, 1.0));
+        let sim = scan(&scene, &s, &Receiver::default(), 3);
+        let c = &sim.cloud;
+        assert_eq!(c.len(), 16 * 360);
+        let ring = &c.field("ring").unwrap().data;
+        assert_eq!(
+            (ring.get_f64(0), ring.get_f64(15), ring.get_f64(16)),
+            (0.0, 15.0, 0.0)
+        );
+        // Beam 15 looks 24.8° down.
+        let el = (c.z[15] / 10.0).asin().to_degrees();
+        assert!((el + 24.8).abs() < 1e-6, "{el}");
+        assert_eq!(c.grid.as_ref().map(|g| (g.rows, g.cols)), Some((16, 360)));
+    }
+
+    #[test]
+    fn line_scanner_records_profile_by_profile() {
+        let s = Scanner::Line(LineScanner {
+            pose: Isometry3::identity(),
+            fan_deg: (-5.0, 5.0, 1.0),
+            pan_deg: (-5.0, 5.0, 1.0),
+        });
+        let sim = scan(&wall(0.5, 4.0), &s, &Receiver::default(), 3);
+        let g = sim.cloud.grid.as_ref().unwrap();
+        // The first profile (column 0) comes first, all 11 fan angles.
+        assert!((0..11).all(|i| g.col[i] == 0));
+        assert_eq!(g.col[11], 1);
     }
 
     #[test]
@@ -365,7 +417,7 @@ mod tests {
             ..Default::default()
         };
         // The central ray (row 5, col 5 of an 11 × 11 grid at 1°) is normal to the wall.
-        let sim = scan_terrestrial(&wall(0.6, 4.0), &scanner(1.0), &receiver, 1);
+        let sim = scan(&wall(0.6, 4.0), &scanner(1.0), &receiver, 1);
         let c = &sim.cloud;
         let g = c.grid.as_ref().unwrap();
         let centre = (0..c.len())
@@ -395,9 +447,9 @@ mod tests {
             ..Default::default()
         };
         let scene = wall(0.5, 6.0);
-        let a = scan_terrestrial(&scene, &scanner(0.5), &receiver, 42);
-        let b = scan_terrestrial(&scene, &scanner(0.5), &receiver, 42);
-        let c = scan_terrestrial(&scene, &scanner(0.5), &receiver, 43);
+        let a = scan(&scene, &scanner(0.5), &receiver, 42);
+        let b = scan(&scene, &scanner(0.5), &receiver, 42);
+        let c = scan(&scene, &scanner(0.5), &receiver, 43);
         assert_eq!(a.cloud, b.cloud);
         assert_ne!(a.cloud.x, c.cloud.x);
         let kept = a.cloud.len() as f64 / (21.0 * 21.0);
