@@ -9,8 +9,10 @@
 
 mod scan;
 pub mod scanner;
+pub mod scene_file;
 pub mod shapes;
 
 pub use scan::{scan, truth, Material, Object, Scene, Simulated};
 pub use scanner::{LineScanner, Quantisation, Ray, Receiver, Scanner, Spinning, Terrestrial};
+pub use scene_file::{LoadedScene, SceneError, SceneFile};
 pub use shapes::{Hit, Shape};

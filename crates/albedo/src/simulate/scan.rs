@@ -200,6 +200,44 @@ pub fn scan(scene: &Scene, scanner: &Scanner, receiver: &Receiver, seed: u64) ->
     }
 }
 
+/// One sub-ray's hit: distance, normal, object, and the reflected
+/// intensity before receiver noise.
+fn sub_ray(
+    scene: &Scene,
+    receiver: &Receiver,
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    rng: &mut RayRng,
+) -> Option<(f64, Vector3<f64>, usize, f64)> {
+    let (t, normal, k) = cast(scene, origin, dir, receiver.max_range_m)?;
+    let material = scene.materials.get(scene.objects[k].material)?;
+    let micro = jitter(&normal, material.roughness_deg.to_radians(), rng);
+    let micro_incidence = (-micro.dot(dir)).clamp(0.0, 1.0).acos();
+    let r = receiver.attenuation.evaluate(t)
+        * material.model.evaluate(&material.params, micro_incidence);
+    Some((t, normal, k, r))
+}
+
+/// Directions sampling a beam of full divergence `mrad` around `dir`: the
+/// centre and six on the ring at half the divergence.
+fn footprint(dir: &Vector3<f64>, mrad: f64) -> [Vector3<f64>; 7] {
+    let half = mrad * 1e-3 / 2.0;
+    let u = dir
+        .cross(&if dir.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
+    let v = dir.cross(&u);
+    let mut out = [*dir; 7];
+    for (k, o) in out.iter_mut().enumerate().skip(1) {
+        let a = (k - 1) as f64 * std::f64::consts::TAU / 6.0;
+        *o = (dir + (u * a.cos() + v * a.sin()) * half.tan()).normalize();
+    }
+    out
+}
+
 /// The return of ray `i`, if any.
 fn trace(
     scene: &Scene,
@@ -212,17 +250,26 @@ fn trace(
     let ray = scanner.ray(i);
     let mut rng = RayRng::new(seed, i as u64);
     let dir = ray.direction;
-    let (t, normal, k) = cast(scene, &origin, &dir, receiver.max_range_m)?;
+    let (t, normal, k, mut r) = if receiver.beam_divergence_mrad > 0.0 {
+        // The footprint's mean return; the geometry of the first sub-ray that hits.
+        let mut first = None;
+        let mut sum = 0.0;
+        for d in footprint(&dir, receiver.beam_divergence_mrad) {
+            if let Some((t, n, k, r)) = sub_ray(scene, receiver, &origin, &d, &mut rng) {
+                sum += r;
+                first.get_or_insert((t, n, k));
+            }
+        }
+        let (t, n, k) = first?;
+        (t, n, k, sum / 7.0)
+    } else {
+        sub_ray(scene, receiver, &origin, &dir, &mut rng)?
+    };
     if receiver.dropout > 0.0 && rng.uniform() < receiver.dropout {
         return None;
     }
     let object = &scene.objects[k];
-    let material = scene.materials.get(object.material)?;
     let incidence = (-normal.dot(&dir)).clamp(-1.0, 1.0).acos();
-    let micro = jitter(&normal, material.roughness_deg.to_radians(), &mut rng);
-    let micro_incidence = (-micro.dot(&dir)).clamp(0.0, 1.0).acos();
-    let mut r = receiver.attenuation.evaluate(t)
-        * material.model.evaluate(&material.params, micro_incidence);
     if receiver.intensity_noise > 0.0 {
         r *= 1.0 + receiver.intensity_noise * rng.gaussian();
     }
@@ -393,6 +440,31 @@ mod tests {
         let el = (c.z[15] / 10.0).asin().to_degrees();
         assert!((el + 24.8).abs() < 1e-6, "{el}");
         assert_eq!(c.grid.as_ref().map(|g| (g.rows, g.cols)), Some((16, 360)));
+    }
+
+    #[test]
+    fn a_footprint_half_off_the_edge_returns_about_half() {
+        let receiver = Receiver {
+            beam_divergence_mrad: 20.0,
+            ..Default::default()
+        };
+        // A wall edge at y = 1 seen from 4 m: aim straight at the edge.
+        let scene = wall(0.6, 4.0);
+        let edge_az = (1.0f64 / 4.0).atan().to_degrees();
+        let s = Scanner::Terrestrial(Terrestrial {
+            pose: Isometry3::identity(),
+            azimuth_deg: (0.0, edge_az, edge_az),
+            elevation_deg: (0.0, 0.0, 1.0),
+        });
+        let sim = scan(&scene, &s, &receiver, 1);
+        let i = sim.cloud.intensity.as_ref().unwrap();
+        assert_eq!(sim.cloud.len(), 2);
+        // Centre of the wall: the whole footprint hits (cos of 10 mrad ≈ 1).
+        assert!((i.values[0] as f64 - 0.6).abs() < 1e-3, "{}", i.values[0]);
+        // On the edge only part of the footprint hits (between 2 and 6 of 7
+        // sub-rays, and the edge ray meets the wall at 14°).
+        let ratio = i.values[1] as f64 / i.values[0] as f64;
+        assert!((1.5 / 7.0..6.5 / 7.0).contains(&ratio), "{ratio}");
     }
 
     #[test]

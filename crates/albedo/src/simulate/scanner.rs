@@ -25,6 +25,10 @@ pub struct Receiver {
     pub max_range_m: f64,
     /// Probability that a return is lost.
     pub dropout: f64,
+    /// Full beam divergence (mrad): above 0 the footprint is sampled by a
+    /// centre ray and six rays on a ring at half the divergence, and the
+    /// return is their mean (a footprint half on an object returns half).
+    pub beam_divergence_mrad: f64,
 }
 
 impl Default for Receiver {
@@ -38,6 +42,7 @@ impl Default for Receiver {
             quantisation: Quantisation::Float,
             max_range_m: 200.0,
             dropout: 0.0,
+            beam_divergence_mrad: 0.0,
         }
     }
 }

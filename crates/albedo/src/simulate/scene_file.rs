@@ -1,0 +1,476 @@
+//! Scene files in TOML: the scanner, named materials and placed objects.
+//!
+//! ```toml
+//! seed = 1                          # optional; --seed overrides it
+//!
+//! [scanner]
+//! type = "terrestrial"              # terrestrial | line | spinning
+//! position = [0, 0, 1.5]
+//! rotation_deg = [0, 0, 0]          # about x, y, z, applied in that order
+//! azimuth_deg = [-45, 45, 0.1]      # terrestrial: first, last, step
+//! elevation_deg = [-20, 30, 0.1]
+//! # line:     fan_deg = [-90, 90, 0.5] and pan_deg = [-30, 30, 0.25]
+//! # spinning: beams = 64, top_deg = 2, bottom_deg = -24.8 (or beams_deg = [...]),
+//! #           azimuth_step_deg = 0.17
+//! range_noise_m = 0.004
+//! intensity_noise = 0.02            # relative σ
+//! quantisation = "float"            # float | 8bit | 16bit
+//! max_range_m = 120
+//! dropout = 0.0                     # probability a return is lost
+//! beam_divergence_mrad = 0.0        # footprint: 0 casts one ray, else 7
+//!
+//! [scanner.attenuation]             # as calibration.toml's [attenuation]
+//! model = "inverse-square"
+//! a = 16.0
+//! near = 0.0
+//!
+//! [[material]]
+//! name = "aluminium"
+//! model = "blinn-phong"             # lambertian | blinn-phong | gaussian | beckmann | oren-nayar
+//! kd = 0.35
+//! ks = 0.4                          # k_BP for blinn-phong
+//! n = 30                            # or m (gaussian), B (beckmann), sigma (oren-nayar)
+//! roughness_deg = 1.0               # σ of the micro-normal tilt
+//!
+//! [[object]]
+//! shape = "plane"                   # plane | box | sphere | cylinder
+//! material = "aluminium"
+//! position = [6, 0, 0]
+//! normal = [-1, 0, 0]               # plane only; or rotation_deg
+//! size = [0.6, 0.6]                 # plane: width, height (omit: unbounded); box: x, y, z
+//! radius = 0.5                      # sphere, cylinder
+//! height = 2.0                      # cylinder (along its local z)
+//! label = 1                         # object id; default: its 1-based index
+//! ```
+
+use super::scan::{Material, Object, Scene};
+use super::scanner::{LineScanner, Quantisation, Receiver, Scanner, Spinning, Terrestrial};
+use super::shapes::Shape;
+use crate::reflectance::{model_by_name, Attenuation};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub seed: Option<u64>,
+    pub scanner: ScannerSpec,
+    #[serde(rename = "material", default)]
+    pub materials: Vec<MaterialSpec>,
+    #[serde(rename = "object", default)]
+    pub objects: Vec<ObjectSpec>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScannerSpec {
+    #[serde(rename = "type")]
+    pub kind: String,
+    #[serde(default)]
+    pub position: [f64; 3],
+    #[serde(default)]
+    pub rotation_deg: [f64; 3],
+    pub azimuth_deg: Option<[f64; 3]>,
+    pub elevation_deg: Option<[f64; 3]>,
+    pub fan_deg: Option<[f64; 3]>,
+    pub pan_deg: Option<[f64; 3]>,
+    pub beams: Option<usize>,
+    pub top_deg: Option<f64>,
+    pub bottom_deg: Option<f64>,
+    pub beams_deg: Option<Vec<f64>>,
+    pub azimuth_step_deg: Option<f64>,
+    #[serde(default)]
+    pub range_noise_m: f64,
+    #[serde(default)]
+    pub intensity_noise: f64,
+    #[serde(default = "default_quantisation")]
+    pub quantisation: String,
+    #[serde(default = "default_max_range")]
+    pub max_range_m: f64,
+    #[serde(default)]
+    pub dropout: f64,
+    #[serde(default)]
+    pub beam_divergence_mrad: f64,
+    pub attenuation: Option<Attenuation>,
+}
+
+fn default_quantisation() -> String {
+    "float".into()
+}
+
+fn default_max_range() -> f64 {
+    200.0
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    pub name: String,
+    pub model: String,
+    pub kd: f64,
+    pub ks: Option<f64>,
+    pub n: Option<f64>,
+    pub m: Option<f64>,
+    #[serde(rename = "B")]
+    pub b: Option<f64>,
+    pub sigma: Option<f64>,
+    #[serde(default)]
+    pub roughness_deg: f64,
+    /// Where the values come from (free text, kept in the sidecar).
+    pub source: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    pub shape: String,
+    pub material: String,
+    #[serde(default)]
+    pub position: [f64; 3],
+    pub rotation_deg: Option<[f64; 3]>,
+    pub normal: Option<[f64; 3]>,
+    pub size: Option<Vec<f64>>,
+    pub radius: Option<f64>,
+    pub height: Option<f64>,
+    pub label: Option<u32>,
+}
+
+/// What is wrong with a scene file (the caller adds the file name).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct SceneError(pub String);
+
+fn err<T>(msg: impl Into<String>) -> Result<T, SceneError> {
+    Err(SceneError(msg.into()))
+}
+
+fn rotation(deg: [f64; 3]) -> UnitQuaternion<f64> {
+    let [rx, ry, rz] = deg.map(f64::to_radians);
+    // x first, then y, then z (extrinsic).
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rz)
+        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), ry)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), rx)
+}
+
+fn pose(position: [f64; 3], rot: UnitQuaternion<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        rot,
+    )
+}
+
+/// A scene ready to scan.
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    pub scene: Scene,
+    pub scanner: Scanner,
+    pub receiver: Receiver,
+    pub seed: Option<u64>,
+    /// Material sources, by material index (for the sidecar).
+    pub sources: Vec<Option<String>>,
+}
+
+impl SceneFile {
+    pub fn parse(text: &str) -> Result<SceneFile, SceneError> {
+        toml::from_str(text).map_err(|e| SceneError(e.to_string()))
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Builds the scene, checking every name and value.
+    pub fn load(&self) -> Result<LoadedScene, SceneError> {
+        let mut materials = Vec::new();
+        let mut sources = Vec::new();
+        for m in &self.materials {
+            let Some(model) = model_by_name(&m.model) else {
+                return err(format!(
+                    "material '{}': unknown model '{}' (lambertian, blinn-phong, gaussian, beckmann, oren-nayar)",
+                    m.name, m.model
+                ));
+            };
+            let mut params = Vec::new();
+            for (k, &name) in model.parameter_names().iter().enumerate() {
+                let v = match name {
+                    "kd" => Some(m.kd),
+                    "ks" => m.ks,
+                    "n" => m.n,
+                    "m" => m.m,
+                    "B" => m.b,
+                    "sigma" => m.sigma,
+                    _ => None,
+                };
+                let Some(v) = v else {
+                    return err(format!(
+                        "material '{}': model {} needs '{name}'",
+                        m.name,
+                        model.name()
+                    ));
+                };
+                let (lo, hi) = model.bounds()[k];
+                if !(lo..=hi).contains(&v) {
+                    return err(format!(
+                        "material '{}': {name} = {v} is outside [{lo}, {hi}]",
+                        m.name
+                    ));
+                }
+                params.push(v);
+            }
+            if materials.iter().any(|x: &Material| x.name == m.name) {
+                return err(format!("material '{}' is defined twice", m.name));
+            }
+            materials.push(Material {
+                name: m.name.clone(),
+                model,
+                params,
+                roughness_deg: m.roughness_deg.max(0.0),
+            });
+            sources.push(m.source.clone());
+        }
+        let mut objects = Vec::new();
+        for (i, o) in self.objects.iter().enumerate() {
+            let what = format!("object {} ({})", i + 1, o.shape);
+            let Some(material) = materials.iter().position(|m| m.name == o.material) else {
+                return err(format!("{what}: no material named '{}'", o.material));
+            };
+            let positive = |v: Option<f64>, name: &str| -> Result<f64, SceneError> {
+                match v {
+                    Some(x) if x > 0.0 && x.is_finite() => Ok(x),
+                    Some(x) => err(format!("{what}: {name} = {x} must be positive")),
+                    None => err(format!("{what}: needs {name}")),
+                }
+            };
+            let size = |n: usize| -> Result<Vec<f64>, SceneError> {
+                match &o.size {
+                    Some(s) if s.len() == n && s.iter().all(|v| *v > 0.0) => Ok(s.clone()),
+                    Some(s) => err(format!("{what}: size needs {n} positive values, has {s:?}")),
+                    None => err(format!("{what}: needs size")),
+                }
+            };
+            let mut rot = rotation(o.rotation_deg.unwrap_or([0.0; 3]));
+            let shape = match o.shape.as_str() {
+                "plane" => {
+                    if let Some(n) = o.normal {
+                        let n = Vector3::from(n);
+                        if n.norm() == 0.0 {
+                            return err(format!("{what}: normal is zero"));
+                        }
+                        rot = UnitQuaternion::rotation_between(&Vector3::z(), &n).unwrap_or_else(
+                            || {
+                                UnitQuaternion::from_axis_angle(
+                                    &Vector3::x_axis(),
+                                    std::f64::consts::PI,
+                                )
+                            },
+                        );
+                    }
+                    let half_extents = match &o.size {
+                        None => None,
+                        Some(_) => {
+                            let s = size(2)?;
+                            Some([s[0] / 2.0, s[1] / 2.0])
+                        }
+                    };
+                    Shape::Plane { half_extents }
+                }
+                "box" => {
+                    let s = size(3)?;
+                    Shape::Cuboid {
+                        half_extents: [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0],
+                    }
+                }
+                "sphere" => Shape::Sphere {
+                    radius: positive(o.radius, "radius")?,
+                },
+                "cylinder" => Shape::Cylinder {
+                    radius: positive(o.radius, "radius")?,
+                    half_height: positive(o.height, "height")? / 2.0,
+                },
+                other => {
+                    return err(format!(
+                        "object {}: unknown shape '{other}' (plane, box, sphere, cylinder)",
+                        i + 1
+                    ))
+                }
+            };
+            objects.push(Object {
+                shape,
+                pose: pose(o.position, rot),
+                material,
+                label: o.label.unwrap_or(i as u32 + 1),
+            });
+        }
+        let s = &self.scanner;
+        let scanner_pose = pose(s.position, rotation(s.rotation_deg));
+        let range3 = |v: Option<[f64; 3]>, name: &str| -> Result<(f64, f64, f64), SceneError> {
+            match v {
+                Some([a, b, c]) if c > 0.0 && b >= a => Ok((a, b, c)),
+                Some(v) => err(format!(
+                    "scanner: {name} must be [first, last, step] with step > 0, has {v:?}"
+                )),
+                None => err(format!("scanner: a {} scanner needs {name}", s.kind)),
+            }
+        };
+        let scanner = match s.kind.as_str() {
+            "terrestrial" => Scanner::Terrestrial(Terrestrial {
+                pose: scanner_pose,
+                azimuth_deg: range3(s.azimuth_deg, "azimuth_deg")?,
+                elevation_deg: range3(s.elevation_deg, "elevation_deg")?,
+            }),
+            "line" => Scanner::Line(LineScanner {
+                pose: scanner_pose,
+                fan_deg: range3(s.fan_deg, "fan_deg")?,
+                pan_deg: range3(s.pan_deg, "pan_deg")?,
+            }),
+            "spinning" => {
+                let step = match s.azimuth_step_deg {
+                    Some(v) if v > 0.0 => v,
+                    _ => return err("scanner: a spinning scanner needs azimuth_step_deg > 0"),
+                };
+                match (&s.beams_deg, s.beams, s.top_deg, s.bottom_deg) {
+                    (Some(b), _, _, _) if !b.is_empty() => Scanner::Spinning(Spinning {
+                        pose: scanner_pose,
+                        beams_deg: b.clone(),
+                        azimuth_step_deg: step,
+                    }),
+                    (None, Some(n), Some(t), Some(b)) if n > 0 => {
+                        Scanner::Spinning(Spinning::even(scanner_pose, n, t, b, step))
+                    }
+                    _ => return err("scanner: a spinning scanner needs beams_deg, or beams with top_deg and bottom_deg"),
+                }
+            }
+            other => {
+                return err(format!(
+                    "scanner: unknown type '{other}' (terrestrial, line, spinning)"
+                ))
+            }
+        };
+        let quantisation = match s.quantisation.as_str() {
+            "float" => Quantisation::Float,
+            "8bit" => Quantisation::Bits8,
+            "16bit" => Quantisation::Bits16,
+            other => {
+                return err(format!(
+                    "scanner: unknown quantisation '{other}' (float, 8bit, 16bit)"
+                ))
+            }
+        };
+        let attenuation = s.attenuation.clone().unwrap_or(Attenuation::Polynomial {
+            coefficients: vec![1.0],
+        });
+        attenuation
+            .validate()
+            .map_err(|e| SceneError(format!("scanner: {e}")))?;
+        if !(0.0..1.0).contains(&s.dropout) {
+            return err(format!(
+                "scanner: dropout = {} must be in [0, 1)",
+                s.dropout
+            ));
+        }
+        for (name, v) in [
+            ("range_noise_m", s.range_noise_m),
+            ("intensity_noise", s.intensity_noise),
+            ("beam_divergence_mrad", s.beam_divergence_mrad),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return err(format!("scanner: {name} = {v} must be ≥ 0"));
+            }
+        }
+        Ok(LoadedScene {
+            scene: Scene { objects, materials },
+            scanner,
+            receiver: Receiver {
+                range_noise_m: s.range_noise_m,
+                intensity_noise: s.intensity_noise,
+                attenuation,
+                quantisation,
+                max_range_m: s.max_range_m,
+                dropout: s.dropout,
+                beam_divergence_mrad: s.beam_divergence_mrad,
+            },
+            seed: self.seed,
+            sources,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SCENE: &str = r#"
+seed = 7
+[scanner]
+type = "terrestrial"
+position = [0, 0, 0]
+azimuth_deg = [-2, 2, 0.5]
+elevation_deg = [-2, 2, 0.5]
+[scanner.attenuation]
+model = "power"
+a = 4.0
+b = 1.0
+[[material]]
+name = "white foam"
+model = "lambertian"
+kd = 0.85
+[[object]]
+shape = "plane"
+material = "white foam"
+position = [5, 0, 0]
+normal = [-1, 0, 0]
+size = [2, 2]
+label = 3
+"#;
+
+    #[test]
+    fn a_scene_file_loads_and_scans() {
+        let loaded = SceneFile::parse(SCENE).unwrap().load().unwrap();
+        assert_eq!(loaded.seed, Some(7));
+        let sim = super::super::scan(&loaded.scene, &loaded.scanner, &loaded.receiver, 7);
+        assert_eq!(sim.cloud.len(), 81);
+        assert_eq!(sim.materials, vec!["white foam".to_string()]);
+        // Centre ray: kd · a / r at normal incidence.
+        let c = &sim.cloud;
+        let g = c.grid.as_ref().unwrap();
+        let i = (0..c.len())
+            .find(|&i| g.row[i] == 4 && g.col[i] == 4)
+            .unwrap();
+        assert!((c.intensity.as_ref().unwrap().values[i] as f64 - 0.85 * 4.0 / 5.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn mistakes_are_named() {
+        let bad = SCENE.replace("kd = 0.85", "kd = 0.85\nn = 3");
+        assert!(
+            SceneFile::parse(&bad).unwrap().load().is_ok(),
+            "extra parameters of other models are allowed"
+        );
+        let bad = SCENE.replace("model = \"lambertian\"", "model = \"phong\"");
+        assert!(SceneFile::parse(&bad)
+            .unwrap()
+            .load()
+            .unwrap_err()
+            .0
+            .contains("unknown model 'phong'"));
+        let bad = SCENE.replace(
+            "material = \"white foam\"\nposition",
+            "material = \"black foam\"\nposition",
+        );
+        assert!(SceneFile::parse(&bad)
+            .unwrap()
+            .load()
+            .unwrap_err()
+            .0
+            .contains("no material named 'black foam'"));
+        let bad = SCENE.replace("label = 3", "lable = 3");
+        assert!(SceneFile::parse(&bad).unwrap_err().0.contains("lable"));
+        let bad = SCENE.replace("model = \"lambertian\"", "model = \"blinn-phong\"");
+        assert!(SceneFile::parse(&bad)
+            .unwrap()
+            .load()
+            .unwrap_err()
+            .0
+            .contains("needs 'ks'"));
+    }
+}
