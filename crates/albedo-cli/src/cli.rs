@@ -36,6 +36,16 @@ Examples:\n  albedo normals scan.e57 scan_normals.ply\n  albedo normals frame.bi
 albedo normals edges.las out.las --method robust --origin 10,20,1.5\n  albedo normals pump.e57 out.pcd --neighbours grid --json"
     )]
     Normals(NormalsArgs),
+    /// Simulate a LiDAR scan of a scene with known materials: a cloud plus its ground truth.
+    #[command(
+        after_help = "Writes x y z intensity plus the truth fields label material kd_true ks_true \
+nx_true ny_true nz_true incidence_true_deg range_true, and NAME.materials.json (material ids to names) \
+beside the output. The same --seed gives the same file, byte for byte.\n\n\
+Examples:\n  albedo simulate scene.toml scan.ply --seed 7\n  albedo simulate --preset sculpture sculpture.ply\n  \
+albedo simulate --preset setup1 setup1/   (a folder: one file per material and distance)\n  \
+albedo simulate --preset setup2 setup2/ --to csv\n  albedo simulate --preset sculpture --write-scene sculpture.toml sculpture.ply"
+    )]
+    Simulate(SimulateArgs),
 }
 
 /// Flags shared by every command that reads a cloud.
@@ -134,6 +144,27 @@ pub struct NormalsArgs {
     #[command(flatten)]
     pub output: OutputArgs,
     /// Print a JSON summary (counts and shares) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// SCENE.toml OUT, or just OUT with --preset (a folder for setup1 and setup2).
+    #[arg(required = true, num_args = 1..=2, value_name = "SCENE.toml OUT")]
+    pub paths: Vec<std::path::PathBuf>,
+    /// A built-in scene: setup1, setup2 or sculpture.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+    /// Random seed (default: the scene file's `seed`, else 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Also write the scene (for a preset, its TOML) to this file.
+    #[arg(long, value_name = "PATH")]
+    pub write_scene: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub output: OutputArgs,
+    /// Print a JSON summary (points, rays, rays per second, files).
     #[arg(long)]
     pub json: bool,
 }

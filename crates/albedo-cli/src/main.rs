@@ -8,6 +8,7 @@ mod convert;
 mod info;
 mod normals;
 mod output;
+mod simulate;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -18,6 +19,7 @@ fn main() -> ExitCode {
         cli::Command::Info(a) => info::run(a),
         cli::Command::Convert(a) => convert::run(a),
         cli::Command::Normals(a) => normals::run(a),
+        cli::Command::Simulate(a) => simulate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

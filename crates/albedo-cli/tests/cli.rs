@@ -282,7 +282,7 @@ fn convert_keeps_order_and_fields_and_honours_origin() {
 
 #[test]
 fn help_has_examples() {
-    for cmd in ["info", "convert"] {
+    for cmd in ["info", "convert", "normals", "simulate"] {
         let o = albedo(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));
         let text = String::from_utf8_lossy(&o.stdout);
@@ -497,4 +497,104 @@ fn writing_a_read_only_format_is_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("does not write"), "{}", stderr(&o));
     assert!(!out.exists());
+}
+
+#[test]
+fn simulate_is_reproducible_and_writes_truth_and_a_sidecar() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b, c) = (
+        d.path().join("a.ply"),
+        d.path().join("b.ply"),
+        d.path().join("c.ply"),
+    );
+    for (out, seed) in [(&a, "5"), (&b, "5"), (&c, "6")] {
+        let o = albedo(&[
+            "simulate",
+            "--preset",
+            "sculpture",
+            out.to_str().unwrap(),
+            "--seed",
+            seed,
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    }
+    let (ba, bb, bc) = (
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&b).unwrap(),
+        std::fs::read(&c).unwrap(),
+    );
+    assert!(ba == bb, "same seed, same bytes");
+    assert!(ba != bc, "another seed, other noise");
+    let info = json_of(&albedo(&["info", a.to_str().unwrap(), "--json"]));
+    let points = info["points"].as_u64().unwrap();
+    assert!((80_000..=120_000).contains(&points), "{points}");
+    let names: Vec<&str> = info["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    for want in [
+        "label",
+        "material",
+        "kd_true",
+        "ks_true",
+        "nx_true",
+        "ny_true",
+        "nz_true",
+        "incidence_true_deg",
+        "range_true",
+    ] {
+        assert!(names.contains(&want), "{want} missing: {names:?}");
+    }
+    assert_eq!(info["origin"], serde_json::json!([0.0, 0.0, 1.6]));
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("a.materials.json")).unwrap())
+            .unwrap();
+    let mats = side["materials"].as_array().unwrap();
+    assert!(mats.iter().any(|m| m["name"] == "bronze"));
+    assert_eq!(mats[0]["id"], 0);
+}
+
+#[test]
+fn simulate_presets_write_folders_and_bad_scenes_fail_cleanly() {
+    let d = tempfile::tempdir().unwrap();
+    let folder = d.path().join("setup2");
+    let o = albedo(&[
+        "simulate",
+        "--preset",
+        "setup2",
+        folder.to_str().unwrap(),
+        "--to",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let files: Vec<_> = std::fs::read_dir(&folder)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .collect();
+    assert_eq!(
+        files.len(),
+        8 * 6 + 1,
+        "one file per material and position, plus materials.json"
+    );
+    assert!(folder.join("black_foam_45deg.csv").is_file());
+    let scene = d.path().join("bad.toml");
+    std::fs::write(&scene, "[scanner]\ntype = \"terrestrial\"\nazimuth_deg = [0, 1, 0.5]\nelevation_deg = [0, 1, 0.5]\n[[material]]\nname = \"x\"\nmodel = \"phong\"\nkd = 0.5\n").unwrap();
+    let out = d.path().join("bad.ply");
+    let o = albedo(&["simulate", scene.to_str().unwrap(), out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("bad.toml") && stderr(&o).contains("unknown model 'phong'"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    let o = albedo(&["simulate", "--preset", "nope", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("setup1, setup2, sculpture"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -7,6 +7,7 @@
 //! fields `label material kd_true ks_true nx_true ny_true nz_true
 //! incidence_true_deg range_true`, identical for the same seed.
 
+pub mod presets;
 mod scan;
 pub mod scanner;
 pub mod scene_file;
