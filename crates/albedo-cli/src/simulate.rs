@@ -34,9 +34,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         (None, _) => bail!("give SCENE.toml OUT, or --preset NAME OUT"),
     };
     // Check every scene before writing anything.
+    let base = match (&args.preset, args.paths.first()) {
+        (None, Some(scene)) => scene.parent().map(Path::to_path_buf).unwrap_or_default(),
+        _ => PathBuf::from("."),
+    };
     let loaded: Vec<(String, LoadedScene)> = scans
         .iter()
-        .map(|p| p.scene.load().map(|l| (p.name.clone(), l)))
+        .map(|p| p.scene.load_from(&base).map(|l| (p.name.clone(), l)))
         .collect::<Result<_, _>>()
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.paths[0].display()))?;
     if let Some(path) = &args.write_scene {

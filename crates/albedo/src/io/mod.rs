@@ -10,6 +10,7 @@ pub mod e57;
 pub mod kitti;
 pub mod las;
 pub mod lzf;
+pub mod mesh;
 pub mod nuscenes;
 pub mod pcd;
 pub mod ply;

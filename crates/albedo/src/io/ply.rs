@@ -321,6 +321,83 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
     Ok((cloud, notes))
 }
 
+/// A triangle mesh from a PLY: the vertex positions and the faces
+/// (`vertex_indices` or `vertex_index` lists), polygons split into fans.
+pub fn parse_mesh(bytes: &[u8]) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), FormatError> {
+    let header = parse_header(bytes)?;
+    let body = &bytes[header.body_start..];
+    let big = header.format == PlyFormat::BigEndian;
+    let mut vertices: Vec<[f64; 3]> = Vec::new();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let mut tokens = match header.format {
+        PlyFormat::Ascii => Some(Tokens::new(
+            std::str::from_utf8(body).map_err(|_| FormatError::new("ascii data is not text"))?,
+        )),
+        _ => None,
+    };
+    let mut at = 0usize;
+    // Reads one value of type `ty`, from text or bytes.
+    let mut read = |ty: ScalarType, tokens: &mut Option<Tokens<'_>>| -> Result<f64, FormatError> {
+        if let Some(t) = tokens.as_mut() {
+            let tok = t.next().ok_or_else(|| FormatError::new("truncated data"))?;
+            return super::text::parse_f64(tok)
+                .ok_or_else(|| FormatError::new(format!("'{tok}' is not a number")));
+        }
+        let Some(raw) = body.get(at..at + ty.size()) else {
+            bail_format!("truncated data");
+        };
+        at += ty.size();
+        let mut one = FieldData::with_capacity(ty, 1);
+        one.push_bytes(raw, big);
+        Ok(one.get_f64(0))
+    };
+    for e in &header.elements {
+        let is_vertex = e.name == "vertex";
+        let is_face = e.name == "face";
+        for _ in 0..e.count {
+            let mut xyz = [f64::NAN; 3];
+            for p in &e.properties {
+                match p {
+                    Property::Scalar(name, ty) => {
+                        let v = read(*ty, &mut tokens)?;
+                        if is_vertex {
+                            match name.as_str() {
+                                "x" => xyz[0] = v,
+                                "y" => xyz[1] = v,
+                                "z" => xyz[2] = v,
+                                _ => {}
+                            }
+                        }
+                    }
+                    Property::List(name, count_ty, item_ty) => {
+                        let count = read(*count_ty, &mut tokens)?;
+                        if !(0.0..=1.0e6).contains(&count) {
+                            bail_format!("list '{name}' has {count} items");
+                        }
+                        let mut items = Vec::with_capacity(count as usize);
+                        for _ in 0..count as usize {
+                            items.push(read(*item_ty, &mut tokens)?);
+                        }
+                        if is_face && (name == "vertex_indices" || name == "vertex_index") {
+                            for k in 1..items.len().saturating_sub(1) {
+                                let tri = [items[0], items[k], items[k + 1]];
+                                if tri.iter().any(|&v| v < 0.0 || v > u32::MAX as f64) {
+                                    bail_format!("face index out of range: {tri:?}");
+                                }
+                                triangles.push(tri.map(|v| v as u32));
+                            }
+                        }
+                    }
+                }
+            }
+            if is_vertex {
+                vertices.push(xyz);
+            }
+        }
+    }
+    Ok((vertices, triangles))
+}
+
 fn parse_floats<const N: usize>(words: &[&str]) -> Option<[f64; N]> {
     if words.len() != N {
         return None;

@@ -7,12 +7,14 @@
 //! fields `label material kd_true ks_true nx_true ny_true nz_true
 //! incidence_true_deg range_true`, identical for the same seed.
 
+pub mod mesh;
 pub mod presets;
 mod scan;
 pub mod scanner;
 pub mod scene_file;
 pub mod shapes;
 
+pub use mesh::TriMesh;
 pub use scan::{scan, truth, Material, Object, Scene, Simulated};
 pub use scanner::{LineScanner, Quantisation, Ray, Receiver, Scanner, Spinning, Terrestrial};
 pub use scene_file::{LoadedScene, SceneError, SceneFile};

@@ -142,6 +142,8 @@ fn swatch(material: &str, position: [f64; 3], side: f64) -> ObjectSpec {
         size: Some(vec![side, side]),
         radius: None,
         height: None,
+        path: None,
+        scale: None,
         label: Some(1),
     }
 }
@@ -207,6 +209,8 @@ fn object(shape: &str, material: &str, position: [f64; 3], label: u32) -> Object
         size: None,
         radius: None,
         height: None,
+        path: None,
+        scale: None,
         label: Some(label),
     }
 }

@@ -33,13 +33,15 @@
 //! roughness_deg = 1.0               # σ of the micro-normal tilt
 //!
 //! [[object]]
-//! shape = "plane"                   # plane | box | sphere | cylinder
+//! shape = "plane"                   # plane | box | sphere | cylinder | mesh
 //! material = "aluminium"
 //! position = [6, 0, 0]
 //! normal = [-1, 0, 0]               # plane only; or rotation_deg
 //! size = [0.6, 0.6]                 # plane: width, height (omit: unbounded); box: x, y, z
 //! radius = 0.5                      # sphere, cylinder
 //! height = 2.0                      # cylinder (along its local z)
+//! path = "statue.ply"               # mesh: .ply or .obj, relative to this file
+//! scale = 1.0                       # mesh
 //! label = 1                         # object id; default: its 1-based index
 //! ```
 
@@ -132,6 +134,10 @@ pub struct ObjectSpec {
     pub size: Option<Vec<f64>>,
     pub radius: Option<f64>,
     pub height: Option<f64>,
+    /// Mesh: a `.ply` or `.obj` file, relative to the scene file.
+    pub path: Option<String>,
+    /// Mesh: a uniform scale applied before the pose.
+    pub scale: Option<f64>,
     pub label: Option<u32>,
 }
 
@@ -179,8 +185,14 @@ impl SceneFile {
         toml::to_string(self).unwrap_or_default()
     }
 
-    /// Builds the scene, checking every name and value.
+    /// Builds the scene, checking every name and value; mesh paths are
+    /// relative to the current folder.
     pub fn load(&self) -> Result<LoadedScene, SceneError> {
+        self.load_from(std::path::Path::new("."))
+    }
+
+    /// Builds the scene with mesh paths relative to `base`.
+    pub fn load_from(&self, base: &std::path::Path) -> Result<LoadedScene, SceneError> {
         let mut materials = Vec::new();
         let mut sources = Vec::new();
         for m in &self.materials {
@@ -287,9 +299,26 @@ impl SceneFile {
                     radius: positive(o.radius, "radius")?,
                     half_height: positive(o.height, "height")? / 2.0,
                 },
+                "mesh" => {
+                    let Some(rel) = &o.path else {
+                        return err(format!("{what}: needs path (a .ply or .obj file)"));
+                    };
+                    let (mut v, t) = crate::io::mesh::read_mesh(&base.join(rel))
+                        .map_err(|e| SceneError(format!("{what}: {e}")))?;
+                    let scale = o.scale.unwrap_or(1.0);
+                    if !(scale > 0.0 && scale.is_finite()) {
+                        return err(format!("{what}: scale = {scale} must be positive"));
+                    }
+                    for p in &mut v {
+                        *p = p.map(|c| c * scale);
+                    }
+                    let mesh = super::mesh::TriMesh::new(v, t)
+                        .map_err(|e| SceneError(format!("{what}: {e}")))?;
+                    Shape::Mesh(std::sync::Arc::new(mesh))
+                }
                 other => {
                     return err(format!(
-                        "object {}: unknown shape '{other}' (plane, box, sphere, cylinder)",
+                        "object {}: unknown shape '{other}' (plane, box, sphere, cylinder, mesh)",
                         i + 1
                     ))
                 }
@@ -437,6 +466,37 @@ label = 3
             .find(|&i| g.row[i] == 4 && g.col[i] == 4)
             .unwrap();
         assert!((c.intensity.as_ref().unwrap().values[i] as f64 - 0.85 * 4.0 / 5.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_mesh_object_is_read_relative_to_the_scene() {
+        let dir = tempfile::tempdir().unwrap();
+        // A 2 m square wall as two triangles in an OBJ, facing -x at x = 5.
+        std::fs::write(
+            dir.path().join("wall.obj"),
+            "v 5 -1 -1\nv 5 1 -1\nv 5 1 1\nv 5 -1 1\nf 1 2 3 4\n",
+        )
+        .unwrap();
+        let text = SCENE.replace(
+            "shape = \"plane\"\nmaterial = \"white foam\"\nposition = [5, 0, 0]\nnormal = [-1, 0, 0]\nsize = [2, 2]",
+            "shape = \"mesh\"\nmaterial = \"white foam\"\npath = \"wall.obj\"",
+        );
+        assert!(text.contains("wall.obj"));
+        let loaded = SceneFile::parse(&text)
+            .unwrap()
+            .load_from(dir.path())
+            .unwrap();
+        let sim = super::super::scan(&loaded.scene, &loaded.scanner, &loaded.receiver, 7);
+        assert_eq!(
+            sim.cloud.len(),
+            81,
+            "the mesh wall sees what the plane wall sees"
+        );
+        let missing = SceneFile::parse(&text)
+            .unwrap()
+            .load_from(&dir.path().join("nope"))
+            .unwrap_err();
+        assert!(missing.0.contains("wall.obj"), "{missing}");
     }
 
     #[test]

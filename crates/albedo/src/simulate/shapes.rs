@@ -31,6 +31,8 @@ pub enum Shape {
         radius: f64,
         half_height: f64,
     },
+    /// A triangle mesh with its BVH.
+    Mesh(std::sync::Arc<super::mesh::TriMesh>),
 }
 
 /// Hits closer than this are ignored (a ray leaving a surface).
@@ -41,6 +43,7 @@ impl Shape {
     /// EPS < t ≤ max_t, in the local frame.
     pub fn cast_local(&self, origin: &Point3<f64>, dir: &Vector3<f64>, max_t: f64) -> Option<Hit> {
         match self {
+            Shape::Mesh(mesh) => mesh.cast_local(origin, dir, max_t),
             Shape::Plane { half_extents } => {
                 if dir.z.abs() < 1e-15 {
                     return None;
@@ -229,7 +232,7 @@ mod tests {
                 radius,
                 half_height,
             } => p.x * p.x + p.y * p.y < radius * radius && p.z.abs() < *half_height,
-            Shape::Plane { .. } => false,
+            Shape::Plane { .. } | Shape::Mesh(_) => false,
         }
     }
 
