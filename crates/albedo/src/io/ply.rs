@@ -323,7 +323,7 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
 
 /// A triangle mesh from a PLY: the vertex positions and the faces
 /// (`vertex_indices` or `vertex_index` lists), polygons split into fans.
-pub fn parse_mesh(bytes: &[u8]) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), FormatError> {
+pub fn parse_mesh(bytes: &[u8]) -> Result<super::mesh::Mesh, FormatError> {
     let header = parse_header(bytes)?;
     let body = &bytes[header.body_start..];
     let big = header.format == PlyFormat::BigEndian;
