@@ -554,6 +554,34 @@ fn simulate_is_reproducible_and_writes_truth_and_a_sidecar() {
     let mats = side["materials"].as_array().unwrap();
     assert!(mats.iter().any(|m| m["name"] == "bronze"));
     assert_eq!(mats[0]["id"], 0);
+    // A preset written as a scene file scans to the same bytes.
+    let (scene, from_file) = (
+        d.path().join("sculpture.toml"),
+        d.path().join("from_file.ply"),
+    );
+    let o = albedo(&[
+        "simulate",
+        "--preset",
+        "sculpture",
+        "--write-scene",
+        scene.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--seed",
+        "5",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = albedo(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        from_file.to_str().unwrap(),
+        "--seed",
+        "5",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        std::fs::read(&from_file).unwrap() == ba,
+        "the written scene is the preset"
+    );
 }
 
 #[test]

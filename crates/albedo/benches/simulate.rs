@@ -5,12 +5,17 @@
 //! beam footprint, and a 125k-triangle mesh through its BVH.
 
 use albedo::simulate::presets::preset;
-use albedo::simulate::{scan, Material, Object, Receiver, Scanner, Scene, Shape, Terrestrial, TriMesh};
+use albedo::simulate::{
+    scan, Material, Object, Receiver, Scanner, Scene, Shape, Terrestrial, TriMesh,
+};
 use nalgebra::{Isometry3, Translation3};
 use std::time::Instant;
 
 fn report(name: &str, rays: usize, points: usize, secs: f64) {
-    println!("{name:<44} {rays:>9} rays {points:>9} points {secs:>7.2} s {:>7.2} M rays/s", rays as f64 / secs / 1e6);
+    println!(
+        "{name:<44} {rays:>9} rays {points:>9} points {secs:>7.2} s {:>7.2} M rays/s",
+        rays as f64 / secs / 1e6
+    );
 }
 
 fn main() {
@@ -18,7 +23,10 @@ fn main() {
         eprintln!("simulate bench: run with `cargo bench -p albedo --bench simulate`");
         return;
     }
-    println!("albedo simulate bench, {} threads", rayon::current_num_threads());
+    println!(
+        "albedo simulate bench, {} threads",
+        rayon::current_num_threads()
+    );
     let mut file = preset("sculpture").expect("preset").remove(0).scene;
     if let Some(a) = file.scanner.azimuth_deg.as_mut() {
         a[2] = 0.03;
@@ -31,7 +39,12 @@ fn main() {
         let l = file.load().expect("scene");
         let t = Instant::now();
         let sim = scan(&l.scene, &l.scanner, &l.receiver, 1);
-        report(&format!("sculpture, footprint {divergence} mrad"), l.scanner.ray_count(), sim.cloud.len(), t.elapsed().as_secs_f64());
+        report(
+            &format!("sculpture, footprint {divergence} mrad"),
+            l.scanner.ray_count(),
+            sim.cloud.len(),
+            t.elapsed().as_secs_f64(),
+        );
     }
     // A UV sphere of 250 × 250 quads (125k triangles) filling the view.
     let (stacks, slices) = (250usize, 250usize);
@@ -46,7 +59,10 @@ fn main() {
     let mut t = Vec::new();
     for i in 0..stacks {
         for j in 0..slices {
-            let (a, b) = ((i * slices + j) as u32, (i * slices + (j + 1) % slices) as u32);
+            let (a, b) = (
+                (i * slices + j) as u32,
+                (i * slices + (j + 1) % slices) as u32,
+            );
             t.push([a, b, b + slices as u32]);
             t.push([a, b + slices as u32, a + slices as u32]);
         }
@@ -73,5 +89,10 @@ fn main() {
     });
     let t0 = Instant::now();
     let sim = scan(&scene, &scanner, &Receiver::default(), 1);
-    report("mesh, 125k triangles (BVH)", scanner.ray_count(), sim.cloud.len(), t0.elapsed().as_secs_f64());
+    report(
+        "mesh, 125k triangles (BVH)",
+        scanner.ray_count(),
+        sim.cloud.len(),
+        t0.elapsed().as_secs_f64(),
+    );
 }
