@@ -8,8 +8,10 @@
 //! bracket, `R / Z_att`, as a function of θ; attenuation is separate.
 
 pub mod attenuation;
+pub mod fit;
 pub mod model;
 pub mod models;
 
 pub use attenuation::Attenuation;
+pub use fit::{fit_model, FitError, FitOptions, ModelFit};
 pub use model::{model_by_name, ReflectanceModel, MODELS};
