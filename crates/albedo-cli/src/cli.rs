@@ -46,6 +46,14 @@ albedo simulate --preset setup1 setup1/   (a folder: one file per material and d
 albedo simulate --preset setup2 setup2/ --to csv\n  albedo simulate --preset sculpture --write-scene sculpture.toml sculpture.ply"
     )]
     Simulate(SimulateArgs),
+    /// Fit the range attenuation Z_att from scans of one target of known reflectance at several distances.
+    #[command(
+        after_help = "Each file is a scan of the same target (known diffuse reflectance K) at one distance \
+(the paper's setup I). Every model (table, power, polynomial, inverse-square) is fitted; the best by AIC is \
+written unless --model names one.\n\nExamples:\n  albedo calibrate grey_*.ply --reflectance 0.25 -o calibration.toml\n  \
+albedo simulate --preset setup1 setup1/ && albedo calibrate setup1/grey_foam_*.ply --reflectance 0.25 -o cal.toml --model table"
+    )]
+    Calibrate(CalibrateArgs),
 }
 
 /// Flags shared by every command that reads a cloud.
@@ -165,6 +173,30 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub output: OutputArgs,
     /// Print a JSON summary (points, rays, rays per second, files).
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct CalibrateArgs {
+    /// Scans of the target, one per distance.
+    #[arg(required = true)]
+    pub files: Vec<std::path::PathBuf>,
+    /// The target's diffuse reflectance K.
+    #[arg(long)]
+    pub reflectance: f64,
+    /// Where to write calibration.toml.
+    #[arg(short = 'o', long = "output", value_name = "calibration.toml")]
+    pub output: std::path::PathBuf,
+    /// Keep this model instead of the best by AIC: table, power, polynomial or inverse-square.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Fixed neighbourhood size for the normals (default: adaptive).
+    #[arg(long)]
+    pub k: Option<usize>,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
 }

@@ -3,6 +3,7 @@
 //! The binary is glue: every command parses its flags, calls the library and
 //! prints. Errors go to stderr with the file named, and exit with status 2.
 
+mod calibrate;
 mod cli;
 mod convert;
 mod info;
@@ -20,6 +21,7 @@ fn main() -> ExitCode {
         cli::Command::Convert(a) => convert::run(a),
         cli::Command::Normals(a) => normals::run(a),
         cli::Command::Simulate(a) => simulate::run(a),
+        cli::Command::Calibrate(a) => calibrate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -282,7 +282,7 @@ fn convert_keeps_order_and_fields_and_honours_origin() {
 
 #[test]
 fn help_has_examples() {
-    for cmd in ["info", "convert", "normals", "simulate"] {
+    for cmd in ["info", "convert", "normals", "simulate", "calibrate"] {
         let o = albedo(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));
         let text = String::from_utf8_lossy(&o.stdout);
@@ -625,4 +625,71 @@ fn simulate_presets_write_folders_and_bad_scenes_fail_cleanly() {
         "{}",
         stderr(&o)
     );
+}
+
+#[test]
+fn calibrate_recovers_the_simulated_attenuation_of_setup1() {
+    let d = tempfile::tempdir().unwrap();
+    let folder = d.path().join("setup1");
+    let o = albedo(&["simulate", "--preset", "setup1", folder.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let mut files: Vec<String> = std::fs::read_dir(&folder)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().display().to_string())
+        .filter(|p| p.contains("grey_foam_"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 6);
+    let out = d.path().join("calibration.toml");
+    let mut args = vec!["calibrate"];
+    args.extend(files.iter().map(String::as_str));
+    args.extend([
+        "--reflectance",
+        "0.25",
+        "-o",
+        out.to_str().unwrap(),
+        "--model",
+        "table",
+    ]);
+    let o = albedo(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let cal = albedo::reflectance::calibrate::CalibrationFile::parse(
+        &std::fs::read_to_string(&out).unwrap(),
+    )
+    .unwrap();
+    // The preset's Z_att table (simulate/presets.rs).
+    let truth = albedo::reflectance::Attenuation::Table {
+        range: vec![1.6, 4.0, 6.4, 8.0, 12.0, 20.0],
+        factor: vec![1.0, 0.92, 0.76, 0.64, 0.46, 0.28],
+    };
+    for r in [1.6, 4.0, 6.4, 8.0, 12.0, 20.0] {
+        let e = cal.attenuation.evaluate(r) / truth.evaluate(r) - 1.0;
+        assert!(e.abs() < 0.01, "Z_att at {r} m off by {:.2} %", e * 100.0);
+    }
+    for r in [2.8, 5.2, 7.2, 10.0, 16.0] {
+        let e = cal.attenuation.evaluate(r) / truth.evaluate(r) - 1.0;
+        assert!(
+            e.abs() < 0.03,
+            "Z_att at {r} m (between distances) off by {:.2} %",
+            e * 100.0
+        );
+    }
+    assert_eq!(cal.quality.reflectance, Some(0.25));
+    assert_eq!(cal.candidates.len(), 4);
+    // One distance cannot determine a power law: a clear failure, no file.
+    let lone = d.path().join("lone.toml");
+    let o = albedo(&[
+        "calibrate",
+        &files[0],
+        "--reflectance",
+        "0.25",
+        "-o",
+        lone.to_str().unwrap(),
+        "--model",
+        "power",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cannot determine"), "{}", stderr(&o));
+    assert!(!lone.exists());
 }

@@ -363,7 +363,11 @@ pub fn atomic_write<T>(
         w.flush().map_err(|e| Error::io(path, e))?;
         v
     };
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    if is_special(path) {
+        copy_into_special(tmp, path)?;
+    } else {
+        tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    }
     Ok(value)
 }
 
@@ -375,11 +379,39 @@ pub fn atomic_write_file<T>(
     let tmp = temp_beside(path)?;
     let file = tmp.as_file().try_clone().map_err(|e| Error::io(path, e))?;
     let value = body(file).map_err(|e| Error::io(path, e))?;
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    if is_special(path) {
+        copy_into_special(tmp, path)?;
+    } else {
+        tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    }
     Ok(value)
 }
 
+/// True when `path` exists and is not a regular file (a device such as
+/// /dev/null or /dev/stdout, a FIFO): renaming over it would replace it.
+fn is_special(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
+}
+
+/// Copies a finished temporary file into a special target, then drops it.
+fn copy_into_special(tmp: tempfile::NamedTempFile, path: &Path) -> Result<()> {
+    let mut src = tmp.reopen().map_err(|e| Error::io(path, e))?;
+    let mut dst = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| Error::io(path, e))?;
+    std::io::copy(&mut src, &mut dst).map_err(|e| Error::io(path, e))?;
+    Ok(())
+}
+
 fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
+    if is_special(path) {
+        return tempfile::Builder::new()
+            .prefix(".albedo-")
+            .suffix(".tmp")
+            .tempfile()
+            .map_err(|e| Error::io(path, e));
+    }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),

@@ -8,6 +8,7 @@
 //! bracket, `R / Z_att`, as a function of θ; attenuation is separate.
 
 pub mod attenuation;
+pub mod calibrate;
 pub mod fit;
 pub mod model;
 pub mod models;
