@@ -54,6 +54,15 @@ written unless --model names one.\n\nExamples:\n  albedo calibrate grey_*.ply --
 albedo simulate --preset setup1 setup1/ && albedo calibrate setup1/grey_foam_*.ply --reflectance 0.25 -o cal.toml --model table"
     )]
     Calibrate(CalibrateArgs),
+    /// Fit every reflectance model to scans of a material at several angles.
+    #[command(
+        after_help = "The files are scans of one material at several view angles (the paper's setup II). \
+Every model (lambertian, blinn-phong, gaussian, beckmann, oren-nayar) is fitted to all their points together; \
+without --name each file is its own material, named after its stem.\n\nExamples:\n  \
+albedo characterize alu_*.ply --name aluminium --calibration calibration.toml -o aluminium.toml\n  \
+albedo characterize --merge aluminium.toml foam.toml -o materials.toml"
+    )]
+    Characterize(CharacterizeArgs),
 }
 
 /// Flags shared by every command that reads a cloud.
@@ -191,6 +200,35 @@ pub struct CalibrateArgs {
     /// Keep this model instead of the best by AIC: table, power, polynomial or inverse-square.
     #[arg(long)]
     pub model: Option<String>,
+    /// Fixed neighbourhood size for the normals (default: adaptive).
+    #[arg(long)]
+    pub k: Option<usize>,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct CharacterizeArgs {
+    /// Scans of the material at several angles.
+    pub files: Vec<std::path::PathBuf>,
+    /// The material's name (all files are one material); default: one per file.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Z_att from `albedo calibrate`.
+    #[arg(long, value_name = "calibration.toml")]
+    pub calibration: Option<std::path::PathBuf>,
+    /// Merge these materials.toml files instead of fitting.
+    #[arg(long, num_args = 1.., value_name = "FILE")]
+    pub merge: Vec<std::path::PathBuf>,
+    /// Where to write materials.toml.
+    #[arg(short = 'o', long = "output", value_name = "materials.toml")]
+    pub output: std::path::PathBuf,
+    /// Huber loss with this threshold in robust σ (1.345 is usual).
+    #[arg(long)]
+    pub huber: Option<f64>,
     /// Fixed neighbourhood size for the normals (default: adaptive).
     #[arg(long)]
     pub k: Option<usize>,

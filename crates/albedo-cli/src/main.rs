@@ -4,6 +4,7 @@
 //! prints. Errors go to stderr with the file named, and exit with status 2.
 
 mod calibrate;
+mod characterize;
 mod cli;
 mod convert;
 mod info;
@@ -22,6 +23,7 @@ fn main() -> ExitCode {
         cli::Command::Normals(a) => normals::run(a),
         cli::Command::Simulate(a) => simulate::run(a),
         cli::Command::Calibrate(a) => calibrate::run(a),
+        cli::Command::Characterize(a) => characterize::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

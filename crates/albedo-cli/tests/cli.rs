@@ -282,7 +282,14 @@ fn convert_keeps_order_and_fields_and_honours_origin() {
 
 #[test]
 fn help_has_examples() {
-    for cmd in ["info", "convert", "normals", "simulate", "calibrate"] {
+    for cmd in [
+        "info",
+        "convert",
+        "normals",
+        "simulate",
+        "calibrate",
+        "characterize",
+    ] {
         let o = albedo(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));
         let text = String::from_utf8_lossy(&o.stdout);
@@ -692,4 +699,134 @@ fn calibrate_recovers_the_simulated_attenuation_of_setup1() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cannot determine"), "{}", stderr(&o));
     assert!(!lone.exists());
+}
+
+#[test]
+fn characterize_recovers_setup2_materials() {
+    let d = tempfile::tempdir().unwrap();
+    let (s1, s2) = (d.path().join("s1"), d.path().join("s2"));
+    for (preset, dir) in [("setup1", &s1), ("setup2", &s2)] {
+        let o = albedo(&["simulate", "--preset", preset, dir.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    }
+    let files = |dir: &Path, prefix: &str| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .map(|e| e.path().display().to_string())
+            .filter(|p| {
+                Path::new(p)
+                    .file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with(prefix)
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let cal = d.path().join("cal.toml");
+    let mut args = vec!["calibrate".to_string()];
+    args.extend(files(&s1, "grey_foam_"));
+    args.extend(
+        [
+            "--reflectance",
+            "0.25",
+            "-o",
+            cal.to_str().unwrap(),
+            "--model",
+            "table",
+        ]
+        .map(String::from),
+    );
+    let o = albedo(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let alu = d.path().join("alu.toml");
+    let mut args = vec!["characterize".to_string()];
+    args.extend(files(&s2, "aluminium_"));
+    args.extend(
+        [
+            "--name",
+            "aluminium",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "-o",
+            alu.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    let o = albedo(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m = albedo::reflectance::materials::MaterialsFile::parse(
+        &std::fs::read_to_string(&alu).unwrap(),
+    )
+    .unwrap();
+    let best: Vec<_> = m.materials.iter().filter(|e| e.best).collect();
+    assert_eq!(best.len(), 1);
+    let bp = m
+        .materials
+        .iter()
+        .find(|e| e.model == "blinn-phong")
+        .expect("blinn-phong fitted");
+    // The preset: kd 0.30, k_BP 0.45, n 40.
+    assert!((bp.kd / 0.30 - 1.0).abs() < 0.02, "kd {}", bp.kd);
+    assert!((bp.n.unwrap() / 40.0 - 1.0).abs() < 0.10, "n {:?}", bp.n);
+    assert!(bp.kd_stderr > 0.0 && bp.n_stderr.unwrap() > 0.0);
+    // One angle cannot determine a specular shape: reported, not written.
+    let one = d.path().join("one.toml");
+    let o = albedo(&[
+        "characterize",
+        &files(&s2, "white_foam_0deg")[0],
+        "--calibration",
+        cal.to_str().unwrap(),
+        "-o",
+        one.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not fitted: the incidence angles span only"),
+        "{}",
+        stderr(&o)
+    );
+    let one_file = albedo::reflectance::materials::MaterialsFile::parse(
+        &std::fs::read_to_string(&one).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        one_file.materials.iter().all(|e| e.model == "lambertian"),
+        "{one_file:?}"
+    );
+    assert!(
+        (one_file.materials[0].kd / 0.85 - 1.0).abs() < 0.02,
+        "white foam kd {}",
+        one_file.materials[0].kd
+    );
+    // Merge.
+    let all = d.path().join("all.toml");
+    let o = albedo(&[
+        "characterize",
+        "--merge",
+        alu.to_str().unwrap(),
+        one.to_str().unwrap(),
+        "-o",
+        all.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let merged = albedo::reflectance::materials::MaterialsFile::parse(
+        &std::fs::read_to_string(&all).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(merged.materials.iter().filter(|e| e.best).count(), 2);
+    // Unreadable TOML names the file.
+    let bad = d.path().join("bad.toml");
+    std::fs::write(&bad, "[[material]]\nname = 3\n").unwrap();
+    let o = albedo(&[
+        "characterize",
+        "--merge",
+        bad.to_str().unwrap(),
+        "-o",
+        all.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.toml"), "{}", stderr(&o));
 }

@@ -10,6 +10,7 @@
 pub mod attenuation;
 pub mod calibrate;
 pub mod fit;
+pub mod materials;
 pub mod model;
 pub mod models;
 

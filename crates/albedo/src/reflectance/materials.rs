@@ -1,0 +1,167 @@
+//! `materials.toml`: one `[[material]]` table for each fitted (material,
+//! model) pair, with its parameters (`kd`, `ks` — k_BP for Blinn–Phong —
+//! and the shape parameter `n`, `m`, `B` or `sigma`), a matching `_stderr`
+//! for each, the fit quality (`rmse`, `r2`, `aic`, `points`) and
+//! `best = true` on the best model (by AIC) of each material.
+
+use super::fit::ModelFit;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MaterialEntry {
+    pub name: String,
+    pub model: String,
+    pub kd: f64,
+    pub kd_stderr: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ks: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ks_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub m_stderr: Option<f64>,
+    #[serde(default, rename = "B", skip_serializing_if = "Option::is_none")]
+    pub b: Option<f64>,
+    #[serde(default, rename = "B_stderr", skip_serializing_if = "Option::is_none")]
+    pub b_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_stderr: Option<f64>,
+    pub rmse: f64,
+    pub r2: f64,
+    pub aic: f64,
+    pub points: usize,
+    #[serde(default)]
+    pub best: bool,
+}
+
+impl MaterialEntry {
+    pub fn from_fit(name: &str, fit: &ModelFit) -> MaterialEntry {
+        let mut e = MaterialEntry {
+            name: name.to_string(),
+            model: fit.model.name().to_string(),
+            rmse: fit.rmse,
+            r2: fit.r2,
+            aic: fit.aic,
+            points: fit.points,
+            ..Default::default()
+        };
+        for ((p, v), s) in fit
+            .model
+            .parameter_names()
+            .iter()
+            .zip(&fit.params)
+            .zip(&fit.stderr)
+        {
+            let (v, s) = (*v, *s);
+            match *p {
+                "kd" => (e.kd, e.kd_stderr) = (v, s),
+                "ks" => (e.ks, e.ks_stderr) = (Some(v), Some(s)),
+                "n" => (e.n, e.n_stderr) = (Some(v), Some(s)),
+                "m" => (e.m, e.m_stderr) = (Some(v), Some(s)),
+                "B" => (e.b, e.b_stderr) = (Some(v), Some(s)),
+                "sigma" => (e.sigma, e.sigma_stderr) = (Some(v), Some(s)),
+                _ => {}
+            }
+        }
+        e
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MaterialsFile {
+    #[serde(default, rename = "material")]
+    pub materials: Vec<MaterialEntry>,
+}
+
+impl MaterialsFile {
+    pub fn parse(text: &str) -> Result<MaterialsFile, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Adds `other`; a (name, model) pair already present is replaced, and
+    /// `best` is recomputed per material.
+    pub fn merge(&mut self, other: MaterialsFile) {
+        for e in other.materials {
+            match self
+                .materials
+                .iter_mut()
+                .find(|x| x.name == e.name && x.model == e.model)
+            {
+                Some(x) => *x = e,
+                None => self.materials.push(e),
+            }
+        }
+        self.mark_best();
+    }
+
+    /// `best = true` on the lowest-AIC model of each material.
+    pub fn mark_best(&mut self) {
+        let names: Vec<String> = self.materials.iter().map(|e| e.name.clone()).collect();
+        for name in names {
+            let best = self
+                .materials
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| e.name == name)
+                .min_by(|a, b| a.1.aic.total_cmp(&b.1.aic))
+                .map(|(i, _)| i);
+            for (i, e) in self.materials.iter_mut().enumerate() {
+                if e.name == name {
+                    e.best = Some(i) == best;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_replaces_pairs_and_marks_one_best_per_material() {
+        let entry = |name: &str, model: &str, aic: f64| MaterialEntry {
+            name: name.into(),
+            model: model.into(),
+            aic,
+            ..Default::default()
+        };
+        let mut a = MaterialsFile {
+            materials: vec![
+                entry("foam", "lambertian", -10.0),
+                entry("foam", "gaussian", -5.0),
+            ],
+        };
+        a.merge(MaterialsFile {
+            materials: vec![
+                entry("foam", "gaussian", -20.0),
+                entry("steel", "beckmann", 1.0),
+            ],
+        });
+        assert_eq!(a.materials.len(), 3);
+        let best: Vec<(&str, &str)> = a
+            .materials
+            .iter()
+            .filter(|e| e.best)
+            .map(|e| (e.name.as_str(), e.model.as_str()))
+            .collect();
+        assert_eq!(best, vec![("foam", "gaussian"), ("steel", "beckmann")]);
+        let text = a.to_toml();
+        assert!(
+            text.contains("[[material]]") && text.contains("best = true"),
+            "{text}"
+        );
+        assert_eq!(MaterialsFile::parse(&text).unwrap(), a);
+    }
+}
