@@ -73,6 +73,36 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     atomic_write(&args.output, |w| {
         std::io::Write::write_all(w, text.as_bytes())
     })?;
+    // Fig. 4: Z against distance with every fitted model.
+    let plot = crate::output::beside(&args.output, "attenuation");
+    let (r, z): (Vec<f64>, Vec<f64>) = series
+        .iter()
+        .flat_map(|s| s.range.iter().copied().zip(s.z.iter().copied()))
+        .unzip();
+    let (lo, hi) = r
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    let curves: Vec<(String, Vec<(f64, f64)>)> = fits
+        .iter()
+        .map(|f| {
+            let pts = (0..=200)
+                .map(|i| lo * 0.9 + (hi * 1.05 - lo * 0.9) * i as f64 / 200.0)
+                .map(|x| (x, f.attenuation.evaluate(x)))
+                .collect();
+            (f.attenuation.name().to_string(), pts)
+        })
+        .collect();
+    albedo::render::plots::scatter_with_curves(
+        &plot,
+        "Intensity against distance (Z_att)",
+        "range (m)",
+        "I / (K cos θ)",
+        &r,
+        &z,
+        &curves,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", plot.display()))?;
+    eprintln!("plot: {}", plot.display());
     if args.json {
         let v = json!({
             "output": args.output.display().to_string(),

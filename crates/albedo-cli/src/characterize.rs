@@ -30,6 +30,7 @@ pub fn run(args: CharacterizeArgs) -> anyhow::Result<()> {
         atomic_write(&args.output, |w| {
             std::io::Write::write_all(w, text.as_bytes())
         })?;
+        write_bars(&all, &args.output)?;
         eprintln!(
             "merged {} entries into {}",
             all.materials.len(),
@@ -133,6 +134,39 @@ pub fn run(args: CharacterizeArgs) -> anyhow::Result<()> {
         if fitted.is_empty() {
             bail!("{name}: no model could be fitted");
         }
+        // Fig. 5, 6, 9: intensity against view angle with every kept model.
+        let plot = crate::output::beside(
+            &args.output,
+            &format!("{}_angle", name.replace([' ', '/'], "_")),
+        );
+        let deg: Vec<f64> = theta.iter().map(|t| t.to_degrees()).collect();
+        let hi = theta.iter().fold(0.0f64, |a, &t| a.max(t));
+        let curves: Vec<(String, Vec<(f64, f64)>)> = fitted
+            .iter()
+            .filter_map(|e| {
+                let model = albedo::reflectance::model_by_name(&e.model)?;
+                let p: Vec<f64> = model
+                    .parameter_names()
+                    .iter()
+                    .map(|n| parameter(e, n))
+                    .collect();
+                let pts = (0..=200)
+                    .map(|i| hi * i as f64 / 200.0)
+                    .map(|t| (t.to_degrees(), model.evaluate(&p, t)))
+                    .collect();
+                Some((e.model.clone(), pts))
+            })
+            .collect();
+        albedo::render::plots::scatter_with_curves(
+            &plot,
+            &format!("{name}: intensity against view angle"),
+            "view angle θ (°)",
+            "I / Z_att",
+            &deg,
+            &value,
+            &curves,
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {e}", plot.display()))?;
         summary.push(json!({"name": name, "points": theta.len(), "angle_span_deg": span_deg, "models": fitted.iter().map(|e| e.model.clone()).collect::<Vec<_>>()}));
         out.merge(MaterialsFile { materials: fitted });
     }
@@ -140,6 +174,7 @@ pub fn run(args: CharacterizeArgs) -> anyhow::Result<()> {
     atomic_write(&args.output, |w| {
         std::io::Write::write_all(w, text.as_bytes())
     })?;
+    write_bars(&out, &args.output)?;
     if args.json {
         print_stdout(
             &(serde_json::to_string_pretty(
@@ -158,6 +193,60 @@ pub fn run(args: CharacterizeArgs) -> anyhow::Result<()> {
             out.materials.len(),
             args.output.display()
         );
+    }
+    Ok(())
+}
+
+/// A parameter of a materials.toml entry by its name.
+fn parameter(e: &MaterialEntry, name: &str) -> f64 {
+    match name {
+        "kd" => e.kd,
+        "ks" => e.ks.unwrap_or(0.0),
+        "n" => e.n.unwrap_or(1.0),
+        "m" => e.m.unwrap_or(1.0),
+        "B" => e.b.unwrap_or(1.0),
+        "sigma" => e.sigma.unwrap_or(0.0),
+        _ => f64::NAN,
+    }
+}
+
+/// Fig. 7 and 8: k_d (best model) and k_BP (Blinn–Phong) per material.
+fn write_bars(out: &MaterialsFile, output: &Path) -> anyhow::Result<()> {
+    let kd: Vec<(String, f64, f64)> = out
+        .materials
+        .iter()
+        .filter(|e| e.best)
+        .map(|e| (e.name.clone(), e.kd, e.kd_stderr))
+        .collect();
+    let plot = crate::output::beside(output, "kd");
+    albedo::render::plots::bars(
+        &plot,
+        "Diffuse reflection coefficient k_d (best model)",
+        "k_d",
+        &kd,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", plot.display()))?;
+    let kbp: Vec<(String, f64, f64)> = out
+        .materials
+        .iter()
+        .filter(|e| e.model == "blinn-phong")
+        .map(|e| {
+            (
+                e.name.clone(),
+                e.ks.unwrap_or(f64::NAN),
+                e.ks_stderr.unwrap_or(f64::NAN),
+            )
+        })
+        .collect();
+    if !kbp.is_empty() {
+        let plot = crate::output::beside(output, "kbp");
+        albedo::render::plots::bars(
+            &plot,
+            "Specular coefficient k_BP (Blinn-Phong)",
+            "k_BP",
+            &kbp,
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {e}", plot.display()))?;
     }
     Ok(())
 }

@@ -59,3 +59,11 @@ pub fn print_stdout(text: &str) -> anyhow::Result<()> {
         _ => Ok(()),
     }
 }
+
+/// `dir/calibration.toml` + "attenuation" → `dir/calibration_attenuation.png`.
+pub fn beside(output: &Path, what: &str) -> std::path::PathBuf {
+    let stem = output
+        .file_stem()
+        .map_or("albedo".into(), |s| s.to_string_lossy().into_owned());
+    output.with_file_name(format!("{stem}_{what}.png"))
+}

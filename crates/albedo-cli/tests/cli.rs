@@ -684,6 +684,8 @@ fn calibrate_recovers_the_simulated_attenuation_of_setup1() {
     }
     assert_eq!(cal.quality.reflectance, Some(0.25));
     assert_eq!(cal.candidates.len(), 4);
+    let png = std::fs::read(d.path().join("calibration_attenuation.png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG", "Fig. 4 plot beside the output");
     // One distance cannot determine a power law: a clear failure, no file.
     let lone = d.path().join("lone.toml");
     let o = albedo(&[
@@ -772,6 +774,10 @@ fn characterize_recovers_setup2_materials() {
     assert!((bp.kd / 0.30 - 1.0).abs() < 0.02, "kd {}", bp.kd);
     assert!((bp.n.unwrap() / 40.0 - 1.0).abs() < 0.10, "n {:?}", bp.n);
     assert!(bp.kd_stderr > 0.0 && bp.n_stderr.unwrap() > 0.0);
+    for plot in ["alu_aluminium_angle.png", "alu_kd.png", "alu_kbp.png"] {
+        let png = std::fs::read(d.path().join(plot)).unwrap_or_else(|e| panic!("{plot}: {e}"));
+        assert_eq!(&png[..4], b"\x89PNG", "{plot}");
+    }
     // One angle cannot determine a specular shape: reported, not written.
     let one = d.path().join("one.toml");
     let o = albedo(&[

@@ -24,6 +24,7 @@ pub mod error;
 pub mod geometry;
 pub mod io;
 pub mod reflectance;
+pub mod render;
 pub mod simulate;
 pub mod stats;
 

@@ -1,0 +1,4 @@
+//! Pictures: PNG plots drawn with plotters and an embedded font (DejaVu
+//! Sans, Bitstream Vera licence in `assets/`), so no system fonts are needed.
+
+pub mod plots;

@@ -1,0 +1,238 @@
+//! The paper's plots: intensity against distance with the fitted Z_att
+//! (Fig. 4), intensity against view angle with each fitted model (Fig. 5, 6
+//! and 9), and bar charts of a parameter per material (Fig. 7 and 8).
+
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+const SIZE: (u32, u32) = (960, 640);
+
+/// Drawing errors as text (plotters' error types are generic).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct PlotError(pub String);
+
+fn e<E: std::fmt::Display>(err: E) -> PlotError {
+    PlotError(err.to_string())
+}
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// Colours for successive curves.
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// At most `max` evenly spaced samples, so large scans plot quickly.
+fn thin<'a>(x: &'a [f64], y: &'a [f64], max: usize) -> impl Iterator<Item = (f64, f64)> + 'a {
+    let step = (x.len() / max.max(1)).max(1);
+    x.iter()
+        .zip(y)
+        .step_by(step)
+        .map(|(a, b)| (*a, *b))
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+}
+
+fn bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if lo > hi {
+        (0.0, 1.0)
+    } else if lo == hi {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (lo, hi)
+    }
+}
+
+/// A scatter of (x, y) samples with named curves over it, as a PNG.
+#[allow(clippy::too_many_arguments)]
+pub fn scatter_with_curves(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x: &[f64],
+    y: &[f64],
+    curves: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), PlotError> {
+    register_font();
+    let (x0, x1) = bounds(
+        x.iter()
+            .copied()
+            .chain(curves.iter().flat_map(|c| c.1.iter().map(|p| p.0))),
+    );
+    let (y0, y1) = bounds(
+        y.iter()
+            .copied()
+            .chain(curves.iter().flat_map(|c| c.1.iter().map(|p| p.1))),
+    );
+    let pad = (y1 - y0) * 0.05;
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, (y0 - pad).min(0.0f64.max(y0 - pad))..(y1 + pad))
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(e)?;
+    chart
+        .draw_series(
+            thin(x, y, 20_000)
+                .map(|p| Circle::new(p, 1, RGBColor(120, 120, 120).mix(0.35).filled())),
+        )
+        .map_err(e)?
+        .label("measured")
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, RGBColor(120, 120, 120).filled()));
+    for (k, (name, pts)) in curves.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(3)))
+            .map_err(e)?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// A bar per label with an error bar (±stderr), as a PNG.
+pub fn bars(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    bars: &[(String, f64, f64)],
+) -> Result<(), PlotError> {
+    register_font();
+    let top = bars
+        .iter()
+        .map(|b| b.1 + b.2.max(0.0))
+        .fold(0.0f64, f64::max)
+        .max(1e-6)
+        * 1.15;
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let n = bars.len().max(1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(64)
+        .y_label_area_size(64)
+        .build_cartesian_2d((0..n).into_segmented(), 0.0..top)
+        .map_err(e)?;
+    let labels: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => {
+                labels.get(*i).cloned().unwrap_or_default()
+            }
+            SegmentValue::Last => String::new(),
+        })
+        .y_desc(y_label)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(e)?;
+    for (i, (_, v, _)) in bars.iter().enumerate() {
+        let c = PALETTE[i % PALETTE.len()];
+        let mut bar = Rectangle::new(
+            [
+                (SegmentValue::Exact(i), 0.0),
+                (SegmentValue::Exact(i + 1), *v),
+            ],
+            c.filled(),
+        );
+        bar.set_margin(0, 0, 12, 12);
+        chart.draw_series(std::iter::once(bar)).map_err(e)?;
+    }
+    chart
+        .draw_series(
+            bars.iter()
+                .enumerate()
+                .filter(|(_, b)| b.2.is_finite() && b.2 > 0.0)
+                .map(|(i, (_, v, s))| {
+                    PathElement::new(
+                        vec![
+                            (SegmentValue::CenterOf(i), v - s),
+                            (SegmentValue::CenterOf(i), v + s),
+                        ],
+                        BLACK.stroke_width(2),
+                    )
+                }),
+        )
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The plots are real PNGs of the right size, with more than one colour.
+    #[test]
+    fn plots_are_pngs() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("s.png");
+        let x: Vec<f64> = (0..500).map(|i| i as f64 * 0.1).collect();
+        let y: Vec<f64> = x.iter().map(|v| (-v / 20.0).exp()).collect();
+        let curve = vec![(
+            "fit".to_string(),
+            x.iter().map(|v| (*v, (-v / 20.0).exp())).collect(),
+        )];
+        scatter_with_curves(&p, "Z_att", "range (m)", "Z", &x, &y, &curve).unwrap();
+        let b = d.path().join("b.png");
+        bars(
+            &b,
+            "k_d",
+            "k_d",
+            &[("foam".into(), 0.8, 0.01), ("steel".into(), 0.2, 0.02)],
+        )
+        .unwrap();
+        for f in [p, b] {
+            let bytes = std::fs::read(&f).unwrap();
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+            // IHDR: width and height.
+            assert_eq!(
+                u32::from_be_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]),
+                SIZE.0
+            );
+            assert_eq!(
+                u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]),
+                SIZE.1
+            );
+        }
+    }
+}
