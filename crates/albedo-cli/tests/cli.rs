@@ -823,6 +823,23 @@ fn characterize_recovers_setup2_materials() {
     )
     .unwrap();
     assert_eq!(merged.materials.iter().filter(|e| e.best).count(), 2);
+    // A calibration whose table is broken is refused, naming the file.
+    let broken = d.path().join("broken_cal.toml");
+    std::fs::write(&broken, "[attenuation]\nmodel = \"table\"\nrange = [2, 1]\nfactor = [1, 0.5]\n[quality]\nmodel = \"table\"\nrmse = 0\nr2 = 1\naic = 0\nbic = 0\npoints = 1\n").unwrap();
+    let o = albedo(&[
+        "characterize",
+        &files(&s2, "white_foam_0deg")[0],
+        "--calibration",
+        broken.to_str().unwrap(),
+        "-o",
+        one.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("broken_cal.toml") && stderr(&o).contains("increase"),
+        "{}",
+        stderr(&o)
+    );
     // Unreadable TOML names the file.
     let bad = d.path().join("bad.toml");
     std::fs::write(&bad, "[[material]]\nname = 3\n").unwrap();
