@@ -11,6 +11,21 @@ pub mod normals;
 pub use incidence::{range_and_incidence, RangeIncidence};
 pub use normals::{estimate_normals, NeighbourMode, NormalMethod, NormalOptions, Normals};
 
+/// Two unit vectors that, with the unit vector `n`, make a right-handed
+/// orthonormal basis (u, v, n).
+pub fn tangent_basis(
+    n: &nalgebra::Vector3<f64>,
+) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    // Cross with the axis least aligned with n, so the result never vanishes.
+    let axis = if n.x.abs() < 0.9 {
+        nalgebra::Vector3::x()
+    } else {
+        nalgebra::Vector3::y()
+    };
+    let u = n.cross(&axis).normalize();
+    (u, n.cross(&u))
+}
+
 /// Why the geometry stage cannot run.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]

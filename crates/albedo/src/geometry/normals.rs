@@ -396,14 +396,7 @@ fn fit_robust(pts: &[[f64; 3]], ks: &[usize], adaptive: bool, buf: &mut Vec<f64>
     };
     let p0 = pts[0];
     let n = first.normal;
-    let u = n
-        .cross(&if n.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
-        .normalize();
-    let v = n.cross(&u);
+    let (u, v) = crate::geometry::tangent_basis(&n);
     let near = &pts[..pts.len().min(5)];
     let mut best: Option<(f64, Plane)> = None;
     let mut consider = |start: Plane, centre: [f64; 3]| {
@@ -658,14 +651,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn plane_cloud(normal: Vector3<f64>, offset: [f64; 3], n: usize) -> PointCloud {
-        let u = normal
-            .cross(&if normal.x.abs() < 0.9 {
-                Vector3::x()
-            } else {
-                Vector3::y()
-            })
-            .normalize();
-        let v = normal.cross(&u);
+        let (u, v) = crate::geometry::tangent_basis(&normal);
         let side = (n as f64).sqrt() as usize;
         let mut c = PointCloud {
             origin: SensorOrigin::Single([

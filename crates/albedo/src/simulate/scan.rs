@@ -137,14 +137,7 @@ fn jitter(n: &Vector3<f64>, sigma_rad: f64, rng: &mut RayRng) -> Vector3<f64> {
     if sigma_rad <= 0.0 {
         return *n;
     }
-    let u = n
-        .cross(&if n.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
-        .normalize();
-    let v = n.cross(&u);
+    let (u, v) = crate::geometry::tangent_basis(n);
     let (a, b) = (rng.gaussian() * sigma_rad, rng.gaussian() * sigma_rad);
     (n + u * a.tan() + v * b.tan()).normalize()
 }
@@ -222,14 +215,7 @@ fn sub_ray(
 /// centre and six on the ring at half the divergence.
 fn footprint(dir: &Vector3<f64>, mrad: f64) -> [Vector3<f64>; 7] {
     let half = mrad * 1e-3 / 2.0;
-    let u = dir
-        .cross(&if dir.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
-        .normalize();
-    let v = dir.cross(&u);
+    let (u, v) = crate::geometry::tangent_basis(dir);
     let mut out = [*dir; 7];
     for (k, o) in out.iter_mut().enumerate().skip(1) {
         let a = (k - 1) as f64 * std::f64::consts::TAU / 6.0;
