@@ -21,10 +21,12 @@
 
 pub mod cloud;
 pub mod error;
+pub mod eval;
 pub mod geometry;
 pub mod io;
 pub mod reflectance;
 pub mod render;
+pub mod segment;
 pub mod simulate;
 pub mod stats;
 

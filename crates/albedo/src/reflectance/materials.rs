@@ -72,6 +72,25 @@ impl MaterialEntry {
         }
         e
     }
+
+    /// The parameters in the order of its model's `parameter_names`, or None
+    /// when the model is unknown or a parameter is missing.
+    pub fn params(&self) -> Option<Vec<f64>> {
+        let model = super::model_by_name(&self.model)?;
+        model
+            .parameter_names()
+            .iter()
+            .map(|p| match *p {
+                "kd" => Some(self.kd),
+                "ks" => self.ks,
+                "n" => self.n,
+                "m" => self.m,
+                "B" => self.b,
+                "sigma" => self.sigma,
+                _ => None,
+            })
+            .collect()
+    }
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

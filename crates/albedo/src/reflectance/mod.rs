@@ -10,10 +10,12 @@
 pub mod attenuation;
 pub mod calibrate;
 pub mod fit;
+pub mod kd_map;
 pub mod materials;
 pub mod model;
 pub mod models;
 
 pub use attenuation::Attenuation;
 pub use fit::{fit_model, FitError, FitOptions, ModelFit};
+pub use kd_map::{kd_map, Basis, KdMap, KdOptions, Signature};
 pub use model::{model_by_name, ReflectanceModel, MODELS};

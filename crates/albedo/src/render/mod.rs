@@ -2,3 +2,5 @@
 //! Sans, Bitstream Vera licence in `assets/`), so no system fonts are needed.
 
 pub mod plots;
+
+pub mod image;

@@ -18,7 +18,7 @@ fn e<E: std::fmt::Display>(err: E) -> PlotError {
     PlotError(err.to_string())
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);

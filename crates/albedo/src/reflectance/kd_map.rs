@@ -1,0 +1,472 @@
+//! The per-point k_d map (section V): eq. 1 inverted with the calibrated
+//! Z_att and each point's incidence angle, by weighted least squares over its
+//! neighbourhood.
+//!
+//! A single return is noisy, so point i's k_d (and k_s where the data allow)
+//! comes from its k nearest neighbours `j`, each weighted by
+//! - distance: `exp(−½ (d_ij / h)²)`, h half the distance to the k-th neighbour;
+//! - intensity similarity (bilateral): `exp(−½ (δ_j / 2.5 s)²)` with `δ_j` the
+//!   relative difference of neighbour j's single-point k_d estimate from the
+//!   neighbourhood's median and `s` the scan's typical relative k_d noise,
+//!   so a neighbour across a material boundary gets almost no weight.
+//!
+//! The model is `y = I / Z_att(r) = k_d f_d(θ) + k_s f_s(θ)` (eq. 1–5), linear
+//! in (k_d, k_s) once the shape parameter (n, m, B or σ) is fixed. k_s is
+//! fitted only where the neighbourhood spans enough incidence angles for
+//! f_d and f_s to differ; elsewhere it is NaN and k_d is fitted alone.
+//!
+//! With material signatures (a `materials.toml`), each point first takes the
+//! signature whose whole curve `f_m(θ)` best matches its neighbourhood, and
+//! k_d is then fitted under that material's model, using only the neighbours
+//! that chose the same material.
+
+use super::materials::MaterialEntry;
+use super::{Attenuation, ReflectanceModel};
+use crate::geometry::neighbours::KnnIndex;
+use crate::PointCloud;
+use rayon::prelude::*;
+
+/// The angular shape of eq. 1's bracket: a model with its shape parameters.
+#[derive(Clone)]
+pub struct Basis {
+    pub model: &'static dyn ReflectanceModel,
+    /// Every parameter of the model; k_d and k_s are ignored.
+    pub params: Vec<f64>,
+}
+
+impl std::fmt::Debug for Basis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}{:?}", self.model.name(), self.params)
+    }
+}
+
+impl Basis {
+    /// The model with these shape parameters (after k_d and k_s).
+    pub fn new(model: &'static dyn ReflectanceModel, shape: &[f64]) -> Basis {
+        let names = model.parameter_names();
+        let mut params = vec![0.0; names.len()];
+        let first_shape = names.iter().filter(|n| **n == "kd" || **n == "ks").count();
+        for (p, v) in params[first_shape..].iter_mut().zip(shape) {
+            *p = *v;
+        }
+        Basis { model, params }
+    }
+
+    pub fn has_specular(&self) -> bool {
+        self.model.parameter_names().get(1) == Some(&"ks")
+    }
+
+    /// (f_d(θ), f_s(θ)): the bracket for k_d = 1, k_s = 0 and for k_d = 0, k_s = 1.
+    pub fn terms(&self, theta: f64) -> (f64, f64) {
+        let mut p = self.params.clone();
+        p[0] = 1.0;
+        if self.has_specular() {
+            p[1] = 0.0;
+            let fd = self.model.evaluate(&p, theta);
+            p[0] = 0.0;
+            p[1] = 1.0;
+            (fd, self.model.evaluate(&p, theta))
+        } else {
+            (self.model.evaluate(&p, theta), 0.0)
+        }
+    }
+}
+
+/// A known material: its name and full curve (eq. 1 bracket with its k_d, k_s).
+#[derive(Clone, Debug)]
+pub struct Signature {
+    pub name: String,
+    pub basis: Basis,
+    pub kd: f64,
+    pub ks: f64,
+}
+
+impl Signature {
+    /// The signature of a `materials.toml` entry, if its model is known.
+    pub fn from_entry(e: &MaterialEntry) -> Option<Signature> {
+        let model = super::model_by_name(&e.model)?;
+        let params = e.params()?;
+        let has_ks = model.parameter_names().get(1) == Some(&"ks");
+        Some(Signature {
+            name: e.name.clone(),
+            kd: params[0],
+            ks: if has_ks { params[1] } else { 0.0 },
+            basis: Basis { model, params },
+        })
+    }
+
+    /// The predicted `I / Z_att` at incidence θ (radians).
+    pub fn predict(&self, theta: f64) -> f64 {
+        let (fd, fs) = self.basis.terms(theta);
+        self.kd * fd + self.ks * fs
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct KdOptions {
+    /// Neighbourhood size of the weighted fit.
+    pub k: usize,
+    /// Points seen at a larger incidence angle get NaN.
+    pub grazing_limit_deg: f64,
+    /// The model fitted when no signatures are given.
+    pub basis: Basis,
+    /// Known materials: each point is inverted under the best-matching one.
+    pub signatures: Vec<Signature>,
+    /// Weight neighbours by intensity similarity as well as distance.
+    pub bilateral: bool,
+    /// k_s is fitted only where the neighbours' incidence angles span this much.
+    pub min_ks_spread_deg: f64,
+}
+
+impl Default for KdOptions {
+    fn default() -> Self {
+        KdOptions {
+            k: 20,
+            grazing_limit_deg: 80.0,
+            basis: Basis::new(&super::models::BlinnPhong, &[20.0]),
+            signatures: Vec::new(),
+            bilateral: true,
+            min_ks_spread_deg: 4.0,
+        }
+    }
+}
+
+/// The k_d map, in the cloud's point order.
+#[derive(Clone, Debug, Default)]
+pub struct KdMap {
+    pub kd: Vec<f32>,
+    pub kd_stderr: Vec<f32>,
+    /// NaN where the neighbourhood cannot tell k_s from k_d.
+    pub ks: Vec<f32>,
+    /// Index into `signatures` of the material each point was inverted under
+    /// (`u16::MAX` where none, or when no signatures were given).
+    pub signature: Vec<u16>,
+    /// Points above the grazing limit.
+    pub grazing: usize,
+    /// Points without intensity, range or incidence angle (no normal).
+    pub no_geometry: usize,
+    pub with_kd: usize,
+    pub with_ks: usize,
+    /// The typical relative noise of a single point's k_d (the bilateral scale).
+    pub relative_noise: f64,
+}
+
+/// Per-point inputs in the index's (Morton) order.
+struct Samples {
+    y: Vec<f32>,
+    theta: Vec<f32>,
+    /// Single-point k_d under the default basis: y / f_d(θ).
+    q: Vec<f32>,
+}
+
+/// Per-worker buffers.
+#[derive(Default)]
+struct Scratch {
+    tmp: Vec<f32>,
+}
+
+/// Weighted sums of one linear fit `y = a f_d + b f_s`.
+#[derive(Default)]
+struct Sums {
+    w: f64,
+    w2: f64,
+    dd: f64,
+    ds: f64,
+    ss: f64,
+    yd: f64,
+    ys: f64,
+    yy: f64,
+    // For the sandwich covariance (weights are reliabilities, not 1/σ²).
+    dd2: f64,
+    ds2: f64,
+    ss2: f64,
+    tmin: f64,
+    tmax: f64,
+}
+
+impl Sums {
+    fn new() -> Sums {
+        Sums {
+            tmin: f64::INFINITY,
+            tmax: f64::NEG_INFINITY,
+            ..Default::default()
+        }
+    }
+
+    fn add(&mut self, w: f64, y: f64, fd: f64, fs: f64, theta: f64) {
+        self.w += w;
+        self.w2 += w * w;
+        self.dd += w * fd * fd;
+        self.ds += w * fd * fs;
+        self.ss += w * fs * fs;
+        self.yd += w * y * fd;
+        self.ys += w * y * fs;
+        self.yy += w * y * y;
+        self.dd2 += w * w * fd * fd;
+        self.ds2 += w * w * fd * fs;
+        self.ss2 += w * w * fs * fs;
+        if w > 0.1 {
+            self.tmin = self.tmin.min(theta);
+            self.tmax = self.tmax.max(theta);
+        }
+    }
+
+    /// Effective number of samples (Kish).
+    fn n_eff(&self) -> f64 {
+        if self.w2 > 0.0 {
+            self.w * self.w / self.w2
+        } else {
+            0.0
+        }
+    }
+
+    /// k_d alone: (k_d, stderr).
+    fn solve_kd(&self) -> Option<(f64, f64)> {
+        if self.dd <= 0.0 || self.n_eff() < 1.5 {
+            return None;
+        }
+        let kd = self.yd / self.dd;
+        let rss = (self.yy - 2.0 * kd * self.yd + kd * kd * self.dd).max(0.0);
+        let sigma2 = rss / self.w * self.n_eff() / (self.n_eff() - 1.0).max(0.5);
+        let var = sigma2 * self.dd2 / (self.dd * self.dd);
+        Some((kd, var.sqrt()))
+    }
+
+    /// k_d and k_s: (k_d, stderr, k_s), or None when f_d and f_s are too alike.
+    fn solve_both(&self, min_spread: f64) -> Option<(f64, f64, f64)> {
+        let det = self.dd * self.ss - self.ds * self.ds;
+        // 1 − ρ² of the two terms over the neighbourhood.
+        let decorrelation = det / (self.dd * self.ss).max(1e-300);
+        if self.tmax - self.tmin < min_spread || decorrelation < 0.05 || self.n_eff() < 4.0 {
+            return None;
+        }
+        let kd = (self.ss * self.yd - self.ds * self.ys) / det;
+        let ks = (self.dd * self.ys - self.ds * self.yd) / det;
+        if ks < 0.0 {
+            // The non-negative solution: the lobe is absent, k_s = 0.
+            let (kd, se) = self.solve_kd()?;
+            return Some((kd, se, 0.0));
+        }
+        let rss = (self.yy - 2.0 * (kd * self.yd + ks * self.ys)
+            + kd * kd * self.dd
+            + 2.0 * kd * ks * self.ds
+            + ks * ks * self.ss)
+            .max(0.0);
+        let n = self.n_eff();
+        let sigma2 = rss / self.w * n / (n - 2.0).max(0.5);
+        // Var = σ² (FᵀWF)⁻¹ FᵀW²F (FᵀWF)⁻¹, first diagonal element.
+        let inv = [self.ss / det, -self.ds / det];
+        let var = sigma2
+            * (inv[0] * inv[0] * self.dd2
+                + 2.0 * inv[0] * inv[1] * self.ds2
+                + inv[1] * inv[1] * self.ss2);
+        Some((kd, var.max(0.0).sqrt(), ks))
+    }
+}
+
+/// Median of `v` (reordered in place); NaN when empty.
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return f32::NAN;
+    }
+    let m = v.len() / 2;
+    let (_, x, _) = v.select_nth_unstable_by(m, f32::total_cmp);
+    *x
+}
+
+/// Computes the k_d map. `range` (m) and `incidence_deg` are per point (NaN
+/// where unknown); `progress` gets the number of points done since its last call.
+pub fn kd_map(
+    cloud: &PointCloud,
+    range: &[f32],
+    incidence_deg: &[f32],
+    attenuation: &Attenuation,
+    options: &KdOptions,
+    progress: &(dyn Fn(usize) + Sync),
+) -> KdMap {
+    let n = cloud.len();
+    let mut out = KdMap {
+        kd: vec![f32::NAN; n],
+        kd_stderr: vec![f32::NAN; n],
+        ks: vec![f32::NAN; n],
+        signature: vec![u16::MAX; n],
+        ..Default::default()
+    };
+    let Some(intensity) = &cloud.intensity else {
+        out.no_geometry = n;
+        return out;
+    };
+    let limit = options.grazing_limit_deg;
+    let usable = |i: usize| {
+        let (r, t, v) = (range[i], incidence_deg[i], intensity.values[i]);
+        cloud.is_valid(i) && r.is_finite() && r > 0.0 && t.is_finite() && v.is_finite()
+    };
+    let flags: Vec<u8> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if !usable(i) {
+                0
+            } else if incidence_deg[i] as f64 > limit {
+                1
+            } else {
+                2
+            }
+        })
+        .collect();
+    out.no_geometry = flags.iter().filter(|f| **f == 0).count();
+    out.grazing = flags.iter().filter(|f| **f == 1).count();
+    let index = KnnIndex::build(cloud, |i| flags[i] == 2);
+    let m = index.len();
+    if m == 0 {
+        return out;
+    }
+    let samples = {
+        let mut s = Samples {
+            y: vec![0.0; m],
+            theta: vec![0.0; m],
+            q: vec![0.0; m],
+        };
+        s.y.par_iter_mut()
+            .zip(s.theta.par_iter_mut())
+            .zip(s.q.par_iter_mut())
+            .enumerate()
+            .for_each(|(j, ((y, t), q))| {
+                let i = index.sorted[j] as usize;
+                let theta = (incidence_deg[i] as f64).to_radians();
+                let z = attenuation.evaluate(range[i] as f64);
+                let v = intensity.values[i] as f64 / z;
+                *y = v as f32;
+                *t = theta as f32;
+                let (fd, _) = options.basis.terms(theta);
+                *q = (v / fd.max(1e-6)) as f32;
+            });
+        s
+    };
+    let k = options.k.max(3);
+    // Pass 1: each neighbourhood's relative spread of single-point k_d (the
+    // noise scale of the bilateral weight) and, with signatures, the material
+    // whose curve fits it best.
+    let pass1: Vec<(f32, u16)> = index.map_knn(k, false, Scratch::default, |s, _j, ids| {
+        s.tmp.clear();
+        s.tmp.extend(ids.iter().map(|&q| samples.q[q as usize]));
+        let med = median(&mut s.tmp);
+        for v in s.tmp.iter_mut() {
+            *v = (*v - med).abs();
+        }
+        let mad = median(&mut s.tmp);
+        let rel = if med > 0.0 {
+            1.4826 * mad / med
+        } else {
+            f32::NAN
+        };
+        let best = if options.signatures.is_empty() {
+            u16::MAX
+        } else {
+            // Mean squared relative misfit of each signature's curve.
+            let mut best = (f64::INFINITY, u16::MAX);
+            for (c, sig) in options.signatures.iter().enumerate() {
+                let mut e = 0.0;
+                for &q in ids {
+                    let q = q as usize;
+                    let p = sig.predict(samples.theta[q] as f64);
+                    let y = samples.y[q] as f64;
+                    e += ((y - p) / p.max(1e-6)).powi(2).min(1.0);
+                }
+                if e < best.0 {
+                    best = (e, c as u16);
+                }
+            }
+            best.1
+        };
+        (rel, best)
+    });
+    let mut rels: Vec<f32> = pass1
+        .iter()
+        .map(|p| p.0)
+        .filter(|v| v.is_finite())
+        .collect();
+    let noise = (median(&mut rels) as f64).max(1e-3);
+    out.relative_noise = noise;
+    const CHUNK: usize = 4096;
+    let fits: Vec<(f32, f32, f32)> = index.map_knn(k, true, Scratch::default, |s, j, ids| {
+        if j % CHUNK == 0 {
+            progress(CHUNK.min(m - j));
+        }
+        let sig = pass1[j].1;
+        let basis = match options.signatures.get(sig as usize) {
+            Some(s) => &s.basis,
+            None => &options.basis,
+        };
+        // Bilateral centre: the median single-point k_d of the neighbours
+        // that chose the same material.
+        s.tmp.clear();
+        s.tmp.extend(
+            ids.iter()
+                .filter(|&&q| pass1[q as usize].1 == sig)
+                .map(|&q| samples.q[q as usize]),
+        );
+        let centre = median(&mut s.tmp) as f64;
+        let p = index.local[j];
+        let far = ids
+            .last()
+            .map_or(0.0, |&q| dist(&index.local[q as usize], &p));
+        let h = (far / 2.0).max(1e-6);
+        let mut sums = Sums::new();
+        // The scale of a signature's whole curve, for when k_s cannot be
+        // told apart: y = k_d (f_d + (k_s,m / k_d,m) f_s).
+        let signature = options.signatures.get(sig as usize);
+        let ratio = signature.map_or(0.0, |s| s.ks / s.kd.max(1e-9));
+        let mut whole = Sums::new();
+        for &q in ids {
+            let q = q as usize;
+            if pass1[q].1 != sig {
+                continue;
+            }
+            let d = dist(&index.local[q], &p) / h;
+            let mut w = (-0.5 * d * d).exp();
+            if options.bilateral && centre > 0.0 {
+                let delta = (samples.q[q] as f64 - centre) / centre / (2.5 * noise);
+                w *= (-0.5 * delta * delta).exp();
+            }
+            let theta = samples.theta[q] as f64;
+            let (fd, fs) = basis.terms(theta);
+            sums.add(w, samples.y[q] as f64, fd, fs, theta);
+            whole.add(w, samples.y[q] as f64, fd + ratio * fs, 0.0, theta);
+        }
+        let both = basis
+            .has_specular()
+            .then(|| sums.solve_both(options.min_ks_spread_deg.to_radians()))
+            .flatten();
+        match both {
+            Some((kd, se, ks)) => (kd as f32, se as f32, ks as f32),
+            None => match if signature.is_some() {
+                whole.solve_kd()
+            } else {
+                sums.solve_kd()
+            } {
+                Some((kd, se)) => (kd as f32, se as f32, f32::NAN),
+                None => (f32::NAN, f32::NAN, f32::NAN),
+            },
+        }
+    });
+    for (j, &(kd, se, ks)) in fits.iter().enumerate() {
+        let i = index.sorted[j] as usize;
+        out.kd[i] = kd;
+        out.kd_stderr[i] = se;
+        out.ks[i] = ks;
+        out.signature[i] = pass1[j].1;
+    }
+    out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
+    out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
+    out
+}
+
+#[inline]
+fn dist(a: &[f32; 3], b: &[f32; 3]) -> f64 {
+    let d = [
+        (a[0] - b[0]) as f64,
+        (a[1] - b[1]) as f64,
+        (a[2] - b[2]) as f64,
+    ];
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}

@@ -1,0 +1,453 @@
+//! Colour-mapped pictures of a cloud: any field, in a panorama (the scan's
+//! azimuth and elevation, as the paper's Fig. 10–12), from the top, from the
+//! front or in perspective, with a colour bar and a title.
+
+use super::plots::{register_font, PlotError};
+use plotters::prelude::*;
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum View {
+    /// Azimuth across, elevation up, as seen from the sensor (or the scan grid).
+    #[default]
+    Panorama,
+    /// x across, y up.
+    Top,
+    /// Looking horizontally from the sensor toward the cloud's centre, z up.
+    Front,
+    /// A pinhole camera at the sensor looking at the cloud's centre.
+    Perspective,
+}
+
+impl View {
+    pub fn from_name(s: &str) -> Option<View> {
+        Some(match s {
+            "panorama" => View::Panorama,
+            "top" => View::Top,
+            "front" => View::Front,
+            "perspective" => View::Perspective,
+            _ => return None,
+        })
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Colormap {
+    /// MATLAB's jet: 0 blue, 1 red, as the paper's k_d maps.
+    #[default]
+    Jet,
+    Turbo,
+    Viridis,
+    Gray,
+}
+
+impl Colormap {
+    pub fn from_name(s: &str) -> Option<Colormap> {
+        Some(match s {
+            "jet" => Colormap::Jet,
+            "turbo" => Colormap::Turbo,
+            "viridis" => Colormap::Viridis,
+            "gray" | "grey" => Colormap::Gray,
+            _ => return None,
+        })
+    }
+
+    /// The colour of `t` in [0, 1] (clamped).
+    pub fn rgb(self, t: f64) -> [u8; 3] {
+        let t = if t.is_finite() {
+            t.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        match self {
+            Colormap::Jet => {
+                // Piecewise linear: dark blue, blue, cyan, yellow, red, dark red.
+                let ch = |c: f64| (1.5 - (4.0 * t - c).abs()).clamp(0.0, 1.0);
+                [
+                    (ch(3.0) * 255.0) as u8,
+                    (ch(2.0) * 255.0) as u8,
+                    (ch(1.0) * 255.0) as u8,
+                ]
+            }
+            Colormap::Turbo => colorous::TURBO.eval_continuous(t).into_array(),
+            Colormap::Viridis => colorous::VIRIDIS.eval_continuous(t).into_array(),
+            Colormap::Gray => {
+                let v = (t * 255.0) as u8;
+                [v, v, v]
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub view: View,
+    pub colormap: Colormap,
+    /// Values mapped to the ends of the colour bar; None: the 1st and 99th percentiles.
+    pub range: Option<(f64, f64)>,
+    /// Width of the picture of the cloud (pixels), without the colour bar.
+    pub width: u32,
+    pub title: String,
+    /// The colour bar's caption (the field name).
+    pub label: String,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            view: View::Panorama,
+            colormap: Colormap::Jet,
+            range: None,
+            width: 1400,
+            title: String::new(),
+            label: String::new(),
+        }
+    }
+}
+
+/// What was drawn.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RenderStats {
+    pub width: u32,
+    pub height: u32,
+    /// Points with a finite value drawn (others are grey).
+    pub coloured: usize,
+    pub grey: usize,
+    pub range: (f64, f64),
+}
+
+const BAR: u32 = 140;
+const TITLE: u32 = 44;
+const MARGIN: u32 = 10;
+
+/// Projects every finite point to (u, v, depth), u right and v up, in any unit.
+fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
+    let n = cloud.len();
+    let origin = |i: usize| cloud.origin.of_point(i);
+    let centre = {
+        let (mut s, mut c) = ([0.0; 3], 0usize);
+        for i in (0..n).filter(|&i| cloud.is_valid(i)) {
+            s[0] += cloud.x[i];
+            s[1] += cloud.y[i];
+            s[2] += cloud.z[i];
+            c += 1;
+        }
+        s.map(|v| v / c.max(1) as f64)
+    };
+    let o0 = (0..n).find_map(origin);
+    // The horizontal look direction: from the sensor to the centre.
+    let look = match o0 {
+        Some(o) => {
+            let d = [centre[0] - o[0], centre[1] - o[1]];
+            let l = d[0].hypot(d[1]);
+            if l > 1e-9 {
+                [d[0] / l, d[1] / l]
+            } else {
+                [1.0, 0.0]
+            }
+        }
+        None => [0.0, 1.0],
+    };
+    let grid_panorama = view == View::Panorama && o0.is_none() && cloud.grid.is_some();
+    let mut uv: Vec<Option<[f64; 3]>> = (0..n)
+        .map(|i| {
+            if !cloud.is_valid(i) {
+                return None;
+            }
+            let p = [cloud.x[i], cloud.y[i], cloud.z[i]];
+            match view {
+                View::Panorama if grid_panorama => {
+                    let g = cloud.grid.as_ref()?;
+                    Some([g.col[i] as f64, -(g.row[i] as f64), 0.0])
+                }
+                View::Panorama => {
+                    let o = origin(i)?;
+                    let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let az = d[1].atan2(d[0]);
+                    let el = d[2].atan2(d[0].hypot(d[1]));
+                    // Azimuth grows to the left as seen from the sensor.
+                    Some([-az, el, r])
+                }
+                View::Top => Some([p[0], p[1], -p[2]]),
+                View::Front => {
+                    let o = o0.unwrap_or([centre[0], centre[1] - 1.0, centre[2]]);
+                    let rel = [p[0] - o[0], p[1] - o[1]];
+                    let depth = rel[0] * look[0] + rel[1] * look[1];
+                    let u = rel[0] * look[1] - rel[1] * look[0];
+                    Some([u, p[2], depth])
+                }
+                View::Perspective => {
+                    let o = o0.unwrap_or([centre[0], centre[1] - 10.0, centre[2] + 5.0]);
+                    let rel = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+                    let depth = rel[0] * look[0] + rel[1] * look[1];
+                    if depth <= 1e-3 {
+                        return None;
+                    }
+                    let u = (rel[0] * look[1] - rel[1] * look[0]) / depth;
+                    Some([u, rel[2] / depth, depth])
+                }
+            }
+        })
+        .collect();
+    // A panorama that spans the ±180° seam is turned so that its widest
+    // empty azimuth sector is at the edges.
+    if view == View::Panorama && !grid_panorama {
+        let mut used = [false; 360];
+        for p in uv.iter().flatten() {
+            let b = ((p[0].to_degrees() + 180.0).floor() as i64).rem_euclid(360) as usize;
+            used[b] = true;
+        }
+        let (mut best, mut run, mut best_end) = (0, 0, 0);
+        for k in 0..720 {
+            if used[k % 360] {
+                run = 0;
+            } else {
+                run += 1;
+                if run > best {
+                    best = run;
+                    best_end = k % 360;
+                }
+            }
+        }
+        if best > 0 && best < 360 {
+            // Rotate so that the first used sector after the gap is at −180°.
+            let shift = (best_end as f64 + 1.0).to_radians();
+            for p in uv.iter_mut().flatten() {
+                let mut a = p[0] - shift;
+                while a < -std::f64::consts::PI {
+                    a += std::f64::consts::TAU;
+                }
+                while a >= std::f64::consts::PI {
+                    a -= std::f64::consts::TAU;
+                }
+                p[0] = a;
+            }
+        }
+    }
+    uv
+}
+
+/// The `q`-quantile of the finite values.
+fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((v.len() - 1) as f64 * q).round() as usize;
+    let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
+    *x
+}
+
+/// Draws the cloud coloured by `values` (one per point; NaN drawn grey) to
+/// an RGB buffer; returns (buffer, width, height, stats).
+pub fn render_rgb(
+    cloud: &crate::PointCloud,
+    values: &[f64],
+    options: &RenderOptions,
+) -> Result<(Vec<u8>, u32, u32, RenderStats), PlotError> {
+    register_font();
+    let uv = project(cloud, options.view);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in uv.iter().flatten() {
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    if lo[0] > hi[0] {
+        return Err(PlotError("no point to draw".into()));
+    }
+    let span = [(hi[0] - lo[0]).max(1e-9), (hi[1] - lo[1]).max(1e-9)];
+    let w = options.width.clamp(64, 8000);
+    let h = ((w as f64 * span[1] / span[0]).round() as u32).clamp(48, 4000);
+    let drawn = uv.iter().flatten().count();
+    // Splat radius: fill the gaps between points at the picture's density.
+    let radius = (((w as f64 * h as f64) / drawn.max(1) as f64).sqrt() / 2.0)
+        .ceil()
+        .clamp(0.0, 4.0) as i64;
+    let (vlo, vhi) = options
+        .range
+        .unwrap_or_else(|| (quantile(values, 0.01), quantile(values, 0.99)));
+    let (vlo, vhi) = if vlo.is_finite() && vhi.is_finite() && vhi > vlo {
+        (vlo, vhi)
+    } else if vlo.is_finite() {
+        (vlo - 0.5, vlo + 0.5)
+    } else {
+        (0.0, 1.0)
+    };
+    let mut depth = vec![f32::INFINITY; (w * h) as usize];
+    let mut image = vec![255u8; (w * h * 3) as usize];
+    let mut stats = RenderStats {
+        range: (vlo, vhi),
+        ..Default::default()
+    };
+    for (i, p) in uv.iter().enumerate() {
+        let Some(p) = p else { continue };
+        let px = ((p[0] - lo[0]) / span[0] * (w - 1) as f64).round() as i64;
+        let py = ((hi[1] - p[1]) / span[1] * (h - 1) as f64).round() as i64;
+        let v = values[i];
+        let colour = if v.is_finite() {
+            stats.coloured += 1;
+            options.colormap.rgb((v - vlo) / (vhi - vlo))
+        } else {
+            stats.grey += 1;
+            [170, 170, 170]
+        };
+        for dy in -radius..=radius {
+            for dx in -radius..=radius {
+                let (x, y) = (px + dx, py + dy);
+                if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
+                    continue;
+                }
+                let k = (y * w as i64 + x) as usize;
+                // Nearer points win; the point's own pixel beats a neighbour's splat.
+                let d = p[2] as f32 + (dx.abs() + dy.abs()) as f32 * 1e-3;
+                if d < depth[k] {
+                    depth[k] = d;
+                    image[3 * k..3 * k + 3].copy_from_slice(&colour);
+                }
+            }
+        }
+    }
+    // Compose: title above, colour bar right.
+    let (cw, ch) = (w + BAR + 2 * MARGIN, h + TITLE + 2 * MARGIN);
+    let mut canvas = vec![255u8; (cw * ch * 3) as usize];
+    for y in 0..h {
+        let src = (y * w * 3) as usize;
+        let dst = (((y + TITLE + MARGIN) * cw + MARGIN) * 3) as usize;
+        canvas[dst..dst + (w * 3) as usize].copy_from_slice(&image[src..src + (w * 3) as usize]);
+    }
+    {
+        let root = BitMapBackend::with_buffer(&mut canvas, (cw, ch)).into_drawing_area();
+        let e = |err: DrawingAreaErrorKind<_>| PlotError(err.to_string());
+        root.draw(&Text::new(
+            options.title.clone(),
+            (MARGIN as i32, 10),
+            ("sans-serif", 24).into_font().color(&BLACK),
+        ))
+        .map_err(e)?;
+        let (bx, by0, by1) = (
+            (w + 2 * MARGIN + 16) as i32,
+            (TITLE + MARGIN + 20) as i32,
+            (TITLE + MARGIN + h) as i32 - 20,
+        );
+        let by1 = by1.max(by0 + 20);
+        for y in by0..=by1 {
+            let t = (by1 - y) as f64 / (by1 - by0) as f64;
+            let [r, g, b] = options.colormap.rgb(t);
+            root.draw(&Rectangle::new(
+                [(bx, y), (bx + 22, y + 1)],
+                RGBColor(r, g, b).filled(),
+            ))
+            .map_err(e)?;
+        }
+        root.draw(&Rectangle::new(
+            [(bx, by0), (bx + 22, by1 + 1)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(e)?;
+        for k in 0..=4 {
+            let t = k as f64 / 4.0;
+            let y = by1 - ((by1 - by0) as f64 * t) as i32;
+            let value = vlo + t * (vhi - vlo);
+            root.draw(&Text::new(
+                format!("{value:.3}"),
+                (bx + 28, y - 8),
+                ("sans-serif", 15).into_font().color(&BLACK),
+            ))
+            .map_err(e)?;
+        }
+        root.draw(&Text::new(
+            options.label.clone(),
+            (bx - 4, by0 - 20),
+            ("sans-serif", 16).into_font().color(&BLACK),
+        ))
+        .map_err(e)?;
+        root.present().map_err(e)?;
+    }
+    stats.width = cw;
+    stats.height = ch;
+    Ok((canvas, cw, ch, stats))
+}
+
+/// Encodes an RGB buffer as PNG into `out`.
+pub fn encode_png(
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+    out: impl std::io::Write,
+) -> std::io::Result<()> {
+    let mut enc = png::Encoder::new(out, width, height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+    writer
+        .write_image_data(rgb)
+        .map_err(std::io::Error::other)?;
+    writer.finish().map_err(std::io::Error::other)
+}
+
+/// Renders `values` over the cloud to a PNG at `path` (written atomically).
+pub fn render_png(
+    path: &Path,
+    cloud: &crate::PointCloud,
+    values: &[f64],
+    options: &RenderOptions,
+) -> Result<RenderStats, crate::Error> {
+    let (rgb, w, h, stats) = render_rgb(cloud, values, options)
+        .map_err(|e| crate::Error::Usage(format!("{}: {e}", path.display())))?;
+    crate::io::atomic_write(path, |f| encode_png(&rgb, w, h, f))?;
+    Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jet_maps_zero_to_blue_and_one_to_red() {
+        let [r, g, b] = Colormap::Jet.rgb(0.0);
+        assert!(b > 120 && r == 0 && g == 0, "{r} {g} {b}");
+        let [r, g, b] = Colormap::Jet.rgb(1.0);
+        assert!(r > 120 && g == 0 && b == 0, "{r} {g} {b}");
+        assert_eq!(Colormap::Jet.rgb(0.5)[1], 255);
+        assert_eq!(Colormap::Gray.rgb(1.0), [255, 255, 255]);
+    }
+
+    #[test]
+    fn a_panorama_puts_a_red_wall_where_it_is() {
+        // A wall ahead-left (kd 1) and ahead-right (kd 0), seen from the origin.
+        let mut c = crate::PointCloud::default();
+        let mut v = Vec::new();
+        for a in 0..200 {
+            for e in 0..50 {
+                let az = (a as f64 * 0.2 - 20.0).to_radians();
+                let el = (e as f64 * 0.2 - 5.0).to_radians();
+                c.x.push(5.0 * az.cos());
+                c.y.push(5.0 * az.sin());
+                c.z.push(5.0 * el.tan());
+                v.push(if az > 0.0 { 1.0 } else { 0.0 });
+            }
+        }
+        c.origin = crate::SensorOrigin::Single([0.0; 3]);
+        let (rgb, w, h, stats) = render_rgb(
+            &c,
+            &v,
+            &RenderOptions {
+                range: Some((0.0, 1.0)),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(stats.coloured, 10_000);
+
+        let px = |x: u32, y: u32| &rgb[((y * w + x) * 3) as usize..((y * w + x) * 3 + 3) as usize];
+        let mid = TITLE + MARGIN + (h - TITLE - 2 * MARGIN) / 2;
+        // Left half of the picture: positive azimuth, red.
+        let left = px(MARGIN + 100, mid);
+        let right = px(MARGIN + 1300, mid);
+        assert!(left[0] > 100 && left[2] == 0, "{left:?}");
+        assert!(right[2] > 100 && right[0] == 0, "{right:?}");
+    }
+}

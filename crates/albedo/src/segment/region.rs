@@ -1,0 +1,330 @@
+//! Region growing over the k-nearest-neighbour graph: neighbours join when
+//! their k_d differs by less than a tolerance (and, optionally, when their
+//! normals agree). The tolerance defaults to a multiple of the k_d noise,
+//! measured on the scan itself as the spread of neighbour differences.
+
+use super::NO_SEGMENT;
+use crate::geometry::neighbours::KnnIndex;
+use crate::PointCloud;
+use rayon::prelude::*;
+
+/// Graph degree: enough to bridge the anisotropic spacing of scan lines.
+const MAX_K: usize = 16;
+
+#[derive(Clone, Debug)]
+pub struct RegionOptions {
+    /// Neighbours per point in the graph (≤ 16).
+    pub k: usize,
+    /// Largest relative k_d difference |a − b| / mean(a, b) across an edge;
+    /// None: `noise_factor` × the scan's typical neighbour difference.
+    pub tolerance: Option<f64>,
+    pub noise_factor: f64,
+    /// Largest angle between neighbours' normals (degrees); None: ignored.
+    pub max_normal_angle_deg: Option<f64>,
+    /// Regions with fewer points are dissolved.
+    pub min_size: usize,
+    /// Give points without k_d, and those of dissolved regions, the segment
+    /// most of their neighbours belong to.
+    pub attach_leftovers: bool,
+}
+
+impl Default for RegionOptions {
+    fn default() -> Self {
+        RegionOptions {
+            k: 10,
+            tolerance: None,
+            noise_factor: 4.0,
+            max_normal_angle_deg: None,
+            min_size: 50,
+            attach_leftovers: true,
+        }
+    }
+}
+
+/// Segment ids per point (largest segment 0, [`NO_SEGMENT`] for none).
+#[derive(Clone, Debug, Default)]
+pub struct Regions {
+    pub segment: Vec<i32>,
+    pub count: usize,
+    /// The relative k_d tolerance used.
+    pub tolerance: f64,
+    /// Points given a segment by their neighbours' majority.
+    pub attached: usize,
+    /// Points in no segment.
+    pub unassigned: usize,
+}
+
+fn find(parent: &mut [u32], mut a: u32) -> u32 {
+    while parent[a as usize] != a {
+        let p = parent[a as usize];
+        parent[a as usize] = parent[p as usize];
+        a = p;
+    }
+    a
+}
+
+/// Grows regions on `kd`; `normals` (nx, ny, nz) when normal agreement is asked for.
+pub fn region_grow(
+    cloud: &PointCloud,
+    kd: &[f32],
+    normals: Option<[&[f32]; 3]>,
+    options: &RegionOptions,
+) -> Regions {
+    let n = cloud.len();
+    let k = options.k.clamp(2, MAX_K);
+    let index = KnnIndex::build(cloud, |i| cloud.is_valid(i));
+    let m = index.len();
+    let kd_sorted: Vec<f32> = index.sorted.iter().map(|&i| kd[i as usize]).collect();
+    // The k+1 nearest (the point itself first), as sorted positions.
+    let graph: Vec<[u32; MAX_K]> = index.map_knn(
+        k + 1,
+        false,
+        || (),
+        |_, _, ids| {
+            let mut row = [u32::MAX; MAX_K];
+            for (slot, &q) in row.iter_mut().zip(ids.iter().skip(1)) {
+                *slot = q;
+            }
+            row
+        },
+    );
+    let relative = |a: f32, b: f32| ((a - b).abs() / ((a + b) / 2.0).max(1e-6)) as f64;
+    // Noise: the median relative difference across edges (most edges lie
+    // inside a surface, so the median is the within-surface spread).
+    let tolerance = options.tolerance.unwrap_or_else(|| {
+        let mut d: Vec<f64> = graph
+            .par_iter()
+            .enumerate()
+            .step_by(7)
+            .filter_map(|(j, row)| {
+                let a = kd_sorted[j];
+                let b = kd_sorted[*row.first()? as usize];
+                (a.is_finite() && b.is_finite() && row[0] != u32::MAX).then(|| relative(a, b))
+            })
+            .collect();
+        if d.is_empty() {
+            return 0.05;
+        }
+        let mid = d.len() / 2;
+        let (_, med, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+        (options.noise_factor * *med).max(0.005)
+    });
+    let cos_max = options.max_normal_angle_deg.map(|a| a.to_radians().cos());
+    let agree = |a: usize, b: usize| match (normals, cos_max) {
+        (Some([x, y, z]), Some(c)) => {
+            let dot = (x[a] * x[b] + y[a] * y[b] + z[a] * z[b]) as f64;
+            dot.abs() >= c
+        }
+        _ => true,
+    };
+    let mut parent: Vec<u32> = (0..m as u32).collect();
+    for (j, row) in graph.iter().enumerate() {
+        let a = kd_sorted[j];
+        if !a.is_finite() {
+            continue;
+        }
+        for &q in row.iter().take_while(|&&q| q != u32::MAX) {
+            let b = kd_sorted[q as usize];
+            if b.is_finite()
+                && relative(a, b) <= tolerance
+                && agree(index.sorted[j] as usize, index.sorted[q as usize] as usize)
+            {
+                let (ra, rb) = (find(&mut parent, j as u32), find(&mut parent, q));
+                if ra != rb {
+                    parent[ra.max(rb) as usize] = ra.min(rb);
+                }
+            }
+        }
+    }
+    let mut size = vec![0u32; m];
+    let roots: Vec<u32> = (0..m as u32).map(|j| find(&mut parent, j)).collect();
+    for (j, &r) in roots.iter().enumerate() {
+        if kd_sorted[j].is_finite() {
+            size[r as usize] += 1;
+        }
+    }
+    // Keep regions of min_size points, numbered by size (largest first).
+    let mut kept: Vec<u32> = (0..m as u32)
+        .filter(|&r| size[r as usize] as usize >= options.min_size.max(1))
+        .collect();
+    kept.sort_by_key(|&r| (std::cmp::Reverse(size[r as usize]), r));
+    let mut id_of_root = vec![NO_SEGMENT; m];
+    for (id, &r) in kept.iter().enumerate() {
+        id_of_root[r as usize] = id as i32;
+    }
+    let mut seg: Vec<i32> = (0..m)
+        .map(|j| {
+            if kd_sorted[j].is_finite() {
+                id_of_root[roots[j] as usize]
+            } else {
+                NO_SEGMENT
+            }
+        })
+        .collect();
+    let mut attached = 0;
+    if options.attach_leftovers {
+        // Two sweeps let leftovers a little inside a gap reach a segment.
+        for _ in 0..2 {
+            let next: Vec<i32> = (0..m)
+                .into_par_iter()
+                .map(|j| {
+                    if seg[j] != NO_SEGMENT {
+                        return seg[j];
+                    }
+                    let mut votes: [(i32, u8); MAX_K] = [(NO_SEGMENT, 0); MAX_K];
+                    let mut total = 0u8;
+                    for &q in graph[j].iter().take_while(|&&q| q != u32::MAX) {
+                        let s = seg[q as usize];
+                        total += 1;
+                        if s == NO_SEGMENT {
+                            continue;
+                        }
+                        if let Some(v) = votes.iter_mut().find(|v| v.0 == s || v.1 == 0) {
+                            v.0 = s;
+                            v.1 += 1;
+                        }
+                    }
+                    match votes.iter().max_by_key(|v| v.1) {
+                        Some(&(s, c)) if c > 0 && 2 * c as u32 >= total as u32 => s,
+                        _ => NO_SEGMENT,
+                    }
+                })
+                .collect();
+            attached += next.iter().zip(&seg).filter(|(a, b)| **a != **b).count();
+            seg = next;
+        }
+    }
+    let mut segment = vec![NO_SEGMENT; n];
+    for (j, &s) in seg.iter().enumerate() {
+        segment[index.sorted[j] as usize] = s;
+    }
+    let unassigned = segment.iter().filter(|&&s| s == NO_SEGMENT).count();
+    Regions {
+        segment,
+        count: kept.len(),
+        tolerance,
+        attached,
+        unassigned,
+    }
+}
+
+/// One row of the segment table.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SegmentRow {
+    pub segment: i32,
+    pub points: usize,
+    pub mean_kd: f64,
+    /// NaN where no point of the segment has k_s.
+    pub mean_ks: f64,
+    pub centroid: [f64; 3],
+    /// Size of the axis-aligned bounding box.
+    pub extent: [f64; 3],
+}
+
+/// Points, mean k_d and k_s, centroid and extent of each segment id 0..count.
+pub fn segment_table(
+    cloud: &PointCloud,
+    segment: &[i32],
+    kd: &[f32],
+    ks: Option<&[f32]>,
+    count: usize,
+) -> Vec<SegmentRow> {
+    #[derive(Clone)]
+    struct Acc {
+        n: usize,
+        kd: (f64, usize),
+        ks: (f64, usize),
+        sum: [f64; 3],
+        lo: [f64; 3],
+        hi: [f64; 3],
+    }
+    let empty = Acc {
+        n: 0,
+        kd: (0.0, 0),
+        ks: (0.0, 0),
+        sum: [0.0; 3],
+        lo: [f64::INFINITY; 3],
+        hi: [f64::NEG_INFINITY; 3],
+    };
+    let mut acc = vec![empty; count];
+    for (i, &s) in segment.iter().enumerate() {
+        let Some(a) = usize::try_from(s).ok().and_then(|s| acc.get_mut(s)) else {
+            continue;
+        };
+        a.n += 1;
+        if kd[i].is_finite() {
+            a.kd.0 += kd[i] as f64;
+            a.kd.1 += 1;
+        }
+        if let Some(v) = ks.map(|k| k[i]).filter(|v| v.is_finite()) {
+            a.ks.0 += v as f64;
+            a.ks.1 += 1;
+        }
+        for (k, v) in [cloud.x[i], cloud.y[i], cloud.z[i]].into_iter().enumerate() {
+            a.sum[k] += v;
+            a.lo[k] = a.lo[k].min(v);
+            a.hi[k] = a.hi[k].max(v);
+        }
+    }
+    let mean = |(s, c): (f64, usize)| if c > 0 { s / c as f64 } else { f64::NAN };
+    acc.into_iter()
+        .enumerate()
+        .map(|(id, a)| SegmentRow {
+            segment: id as i32,
+            points: a.n,
+            mean_kd: mean(a.kd),
+            mean_ks: mean(a.ks),
+            centroid: a.sum.map(|v| v / a.n.max(1) as f64),
+            extent: [0, 1, 2].map(|k| (a.hi[k] - a.lo[k]).max(0.0)),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two touching 1 m squares of k_d 0.3 and 0.6 with 2 % noise.
+    #[test]
+    fn two_squares_of_different_kd_become_two_segments() {
+        let mut c = PointCloud::default();
+        let mut kd = Vec::new();
+        for a in 0..100 {
+            for b in 0..50 {
+                c.x.push(a as f64 * 0.02);
+                c.y.push(b as f64 * 0.02);
+                c.z.push(0.0);
+                let e = (((a * 31 + b * 17) % 41) as f32 / 40.0 - 0.5) * 0.04;
+                kd.push(if a < 50 {
+                    0.3 * (1.0 + e)
+                } else {
+                    0.6 * (1.0 + e)
+                });
+            }
+        }
+        kd[10] = f32::NAN;
+        let r = region_grow(&c, &kd, None, &RegionOptions::default());
+        assert_eq!(r.count, 2, "{r:?}");
+        let left = r.segment[..2500]
+            .iter()
+            .filter(|&&s| s == r.segment[0])
+            .count();
+        let right = r.segment[2500..]
+            .iter()
+            .filter(|&&s| s == r.segment[4999])
+            .count();
+        assert!(left >= 2499 && right == 2500, "{left} {right}");
+        assert_ne!(r.segment[0], r.segment[4999]);
+        // The NaN point is attached to its square.
+        assert_eq!(r.segment[10], r.segment[0]);
+        let table = segment_table(&c, &r.segment, &kd, None, r.count);
+        assert_eq!(table.iter().map(|t| t.points).sum::<usize>(), 5000);
+        let mean: Vec<f64> = table.iter().map(|t| t.mean_kd).collect();
+        assert!(
+            mean.iter().any(|m| (m - 0.3).abs() < 0.005)
+                && mean.iter().any(|m| (m - 0.6).abs() < 0.01),
+            "{mean:?}"
+        );
+        assert!((table[0].extent[0] - 0.98).abs() < 1e-9);
+    }
+}
