@@ -63,6 +63,55 @@ albedo characterize alu_*.ply --name aluminium --calibration calibration.toml -o
 albedo characterize --merge aluminium.toml foam.toml -o materials.toml"
     )]
     Characterize(CharacterizeArgs),
+    /// The k_d map: per-point diffuse reflectance (and k_s where the angles allow), eq. 1 inverted.
+    #[command(
+        after_help = "Runs the geometry stage when the input has no range/incidence_deg, then adds kd kd_stderr ks \
+(and the geometry fields) to every input field. k_d is fitted by weighted least squares over each point's \
+neighbours, weighted by distance and intensity similarity; k_s only where the neighbours span enough incidence \
+angles (NaN elsewhere). Points above --grazing-limit get NaN. With --materials, each point is inverted under the \
+material whose curve fits it best.\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
+albedo reflectance scan.ply kd.ply --calibration calibration.toml --model blinn-phong --shape 20\n  \
+albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json"
+    )]
+    Reflectance(ReflectanceArgs),
+    /// Segment by k_d: an interval, region growing over the neighbour graph, or material labels.
+    #[command(
+        after_help = "threshold: segment = 1 where lo <= kd <= hi (or the interval trained on a labelled file).\n\
+region: neighbours join when their kd differs by less than a tolerance (default: 4x the scan's own kd noise); \
+segment = region id (largest first, -1 none).\nmaterials: labels each segment (grown first if the input has none) \
+with the nearest material of a materials.toml by its whole intensity-angle curve, or unknown (-1) beyond \
+--max-distance: fields material, material_distance and, with --match NAME, match_NAME (how much better NAME fits than the next best material, -1..1).\n\n\
+Examples:\n  albedo segment kd.ply seg.ply --method region --segments segments.csv\n  \
+albedo segment kd.ply seg.ply --method threshold --lo 0.35 --hi 0.45\n  \
+albedo segment kd.ply seg.ply --method threshold --train labelled.ply --truth label --positive 3\n  \
+albedo segment seg.ply mat.ply --method materials --materials materials.toml --calibration calibration.toml --match bronze"
+    )]
+    Segment(SegmentArgs),
+    /// ROC curve, AUC and TP/FP/TN/FN of a score field against a truth field.
+    #[command(
+        after_help = "Reports accuracy, sensitivity, specificity, precision, F1 and IoU at the best threshold by \
+Youden's J and at the paper's rule (the mean score of the positive set). Without --negative every labelled point \
+that is not positive is negative. JSON keys: auc threshold accuracy sensitivity specificity precision f1 iou tp fp \
+tn fn positives negatives, and paper_rule with the same keys.\n\nExamples:\n  \
+albedo roc seg.ply --score kd --truth label --positive 3 --plot roc.png\n  \
+albedo roc frame.ply --score kd --truth label --positive 48 --negative 40 --json"
+    )]
+    Roc(RocArgs),
+    /// Draw the cloud coloured by any field, with a colour bar and a title (PNG).
+    #[command(
+        after_help = "Views: panorama (the scan's azimuth and elevation, or its grid), top, front, perspective. \
+jet maps the low end (kd = 0 with --range 0,1) to blue and the high end to red, as the paper's maps.\n\n\
+Examples:\n  albedo render kd.ply kd.png --field kd --range 0,1\n  \
+albedo render frame.ply top.png --field intensity --view top --colormap viridis"
+    )]
+    Render(RenderArgs),
+    /// The whole job on an embedded example: simulate, calibrate, characterize, k_d map, segment, ROC, report.
+    #[command(
+        after_help = "Writes DIR/index.html with the figures (the paper's Fig. 4-12), metrics.json and the clouds. \
+When ../shared/data is present (or --real names a scan) it also maps k_d on a real scan.\n\n\
+Examples:\n  albedo demo\n  albedo demo --out report --real scan.e57"
+    )]
+    Demo(DemoArgs),
 }
 
 /// Flags shared by every command that reads a cloud.
@@ -167,10 +216,10 @@ pub struct NormalsArgs {
 
 #[derive(Args)]
 pub struct SimulateArgs {
-    /// SCENE.toml OUT, or just OUT with --preset (a folder for setup1 and setup2).
+    /// SCENE.toml OUT, or just OUT with --preset (a folder for setup1, setup2 and setup2-outdoor).
     #[arg(required = true, num_args = 1..=2, value_name = "SCENE.toml OUT")]
     pub paths: Vec<std::path::PathBuf>,
-    /// A built-in scene: setup1, setup2 or sculpture.
+    /// A built-in scene: setup1, setup2, setup2-outdoor (vegetation, grass, bronze at six angles) or sculpture.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
     /// Random seed (default: the scene file's `seed`, else 1).
@@ -237,6 +286,201 @@ pub struct CharacterizeArgs {
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Args)]
+pub struct ReflectanceArgs {
+    /// The cloud to read.
+    pub input_file: std::path::PathBuf,
+    /// The file to write (every input field plus kd kd_stderr ks).
+    pub output_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Z_att from `albedo calibrate` (without it Z_att = 1 and k_d is relative).
+    #[arg(long, value_name = "calibration.toml")]
+    pub calibration: Option<std::path::PathBuf>,
+    /// Known materials from `albedo characterize`: each point is inverted under the best-matching one.
+    #[arg(long, value_name = "materials.toml")]
+    pub materials: Option<std::path::PathBuf>,
+    /// With --materials: invert each point under the material this field names (ids in the
+    /// order of the file's best entries, as `albedo segment --method materials` writes
+    /// `material`; -1 or missing: chosen per point), fitting only neighbours of the same material.
+    #[arg(long, value_name = "FIELD", requires = "materials")]
+    pub material_field: Option<String>,
+    /// Neighbours in each point's weighted fit.
+    #[arg(long, default_value_t = 20)]
+    pub k: usize,
+    /// Fixed neighbourhood size for the normals, when they are computed (default: adaptive).
+    #[arg(long, value_name = "K")]
+    pub k_normals: Option<usize>,
+    /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann, oren-nayar.
+    #[arg(long, default_value = "blinn-phong")]
+    pub model: String,
+    /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.
+    #[arg(long)]
+    pub shape: Option<f64>,
+    /// Points above this incidence angle (degrees) get NaN.
+    #[arg(long, default_value_t = 80.0)]
+    pub grazing_limit: f64,
+    /// Weight neighbours by distance only.
+    #[arg(long)]
+    pub no_bilateral: bool,
+    #[command(flatten)]
+    pub output: OutputArgs,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SegmentMethodArg {
+    Threshold,
+    Region,
+    Materials,
+}
+
+#[derive(Args)]
+pub struct SegmentArgs {
+    /// A cloud with kd (from `albedo reflectance`).
+    pub input_file: std::path::PathBuf,
+    /// The file to write (every input field plus segment, and material for --method materials).
+    pub output_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[arg(long, value_enum)]
+    pub method: SegmentMethodArg,
+    /// threshold: the interval's low end.
+    #[arg(long, allow_hyphen_values = true)]
+    pub lo: Option<f64>,
+    /// threshold: the interval's high end.
+    #[arg(long, allow_hyphen_values = true)]
+    pub hi: Option<f64>,
+    /// threshold: choose the interval on this labelled cloud (with kd) instead.
+    #[arg(long, value_name = "FILE")]
+    pub train: Option<std::path::PathBuf>,
+    /// threshold --train: the truth field.
+    #[arg(long, value_name = "FIELD")]
+    pub truth: Option<String>,
+    /// threshold --train: the positive ids, comma separated.
+    #[arg(long, value_name = "IDS")]
+    pub positive: Option<String>,
+    /// region: the largest relative kd difference across an edge (default: from the kd noise).
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// region: neighbours must also have normals within this angle (degrees).
+    #[arg(long, value_name = "DEG")]
+    pub normal_angle: Option<f64>,
+    /// region: smaller regions are dissolved into their neighbours.
+    #[arg(long, default_value_t = 50)]
+    pub min_size: usize,
+    /// region: neighbours per point in the graph (at most 16).
+    #[arg(long, default_value_t = 10)]
+    pub k: usize,
+    /// region/materials: write the segment table here (.csv or .json).
+    #[arg(long, value_name = "FILE")]
+    pub segments: Option<std::path::PathBuf>,
+    /// materials: the known materials.
+    #[arg(long, value_name = "materials.toml")]
+    pub materials: Option<std::path::PathBuf>,
+    /// materials: Z_att (as for `albedo reflectance`).
+    #[arg(long, value_name = "calibration.toml")]
+    pub calibration: Option<std::path::PathBuf>,
+    /// materials: a segment misfitting every material by more than this (relative RMS) is unknown.
+    #[arg(long, default_value_t = 0.25)]
+    pub max_distance: f64,
+    /// materials: do not merge touching segments that one material explains as well.
+    #[arg(long)]
+    pub no_merge: bool,
+    /// materials: points above this incidence (degrees) are not compared.
+    #[arg(long, default_value_t = 80.0)]
+    pub grazing_limit: f64,
+    /// materials: add a field match_NAME = (d_next − d_NAME) / (d_next + d_NAME), the segment's margin
+    /// for NAME over the next best material (positive where NAME fits best; a score for `albedo roc`).
+    #[arg(long = "match", value_name = "NAME")]
+    pub r#match: Vec<String>,
+    #[command(flatten)]
+    pub output: OutputArgs,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct RocArgs {
+    /// A cloud with the score and truth fields.
+    pub input_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The field that scores each point (higher or lower for positives: the direction is found).
+    #[arg(long)]
+    pub score: String,
+    /// The field holding the true class ids.
+    #[arg(long)]
+    pub truth: String,
+    /// Positive ids, comma separated.
+    #[arg(long, value_name = "IDS")]
+    pub positive: String,
+    /// Negative ids (default: every labelled point that is not positive).
+    #[arg(long, value_name = "IDS")]
+    pub negative: Option<String>,
+    /// Draw the ROC curve to this PNG.
+    #[arg(long, value_name = "roc.png")]
+    pub plot: Option<std::path::PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// The cloud to draw.
+    pub input_file: std::path::PathBuf,
+    /// The PNG to write.
+    pub output_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The field that colours the points (any field, or intensity).
+    #[arg(long)]
+    pub field: String,
+    /// panorama, top, front or perspective.
+    #[arg(long, default_value = "panorama")]
+    pub view: String,
+    /// jet, turbo, viridis or gray.
+    #[arg(long, default_value = "jet")]
+    pub colormap: String,
+    /// Values at the ends of the colour bar (default: the 1st and 99th percentiles).
+    #[arg(long, value_name = "LO,HI", value_parser = parse_range, allow_hyphen_values = true)]
+    pub range: Option<(f64, f64)>,
+    /// Width of the picture in pixels.
+    #[arg(long, default_value_t = 1400)]
+    pub width: u32,
+    /// Title (default: file and field).
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct DemoArgs {
+    /// The report folder.
+    #[arg(long, default_value = "albedo-demo")]
+    pub out: std::path::PathBuf,
+    /// A real scan to map (default: the E57 pump room in ../shared/data, when present).
+    #[arg(long, value_name = "FILE")]
+    pub real: Option<std::path::PathBuf>,
+    /// Print metrics.json on stdout as well.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> = s.split(',').filter_map(|p| p.trim().parse().ok()).collect();
+    match v.as_slice() {
+        [a, b] if a.is_finite() && b.is_finite() && a < b => Ok((*a, *b)),
+        _ => Err(format!("'{s}' is not lo,hi (two numbers, lo < hi)")),
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]

@@ -7,10 +7,16 @@ mod calibrate;
 mod characterize;
 mod cli;
 mod convert;
+mod demo;
 mod info;
 mod normals;
 mod output;
+mod reflectance;
+mod render;
+mod roc;
+mod segment;
 mod simulate;
+mod stages;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -24,6 +30,11 @@ fn main() -> ExitCode {
         cli::Command::Simulate(a) => simulate::run(a),
         cli::Command::Calibrate(a) => calibrate::run(a),
         cli::Command::Characterize(a) => characterize::run(a),
+        cli::Command::Reflectance(a) => reflectance::run(a),
+        cli::Command::Segment(a) => segment::run(a),
+        cli::Command::Roc(a) => roc::run(a),
+        cli::Command::Render(a) => render::run(a),
+        cli::Command::Demo(a) => demo::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

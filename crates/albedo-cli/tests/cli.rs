@@ -628,7 +628,7 @@ fn simulate_presets_write_folders_and_bad_scenes_fail_cleanly() {
     let o = albedo(&["simulate", "--preset", "nope", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("setup1, setup2, sculpture"),
+        stderr(&o).contains("setup1, setup2, setup2-outdoor, sculpture"),
         "{}",
         stderr(&o)
     );

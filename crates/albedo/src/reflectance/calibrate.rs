@@ -274,13 +274,15 @@ mod tests {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CalibrationFile {
     pub attenuation: Attenuation,
+    /// How the attenuation was fitted; absent in a hand-written file.
+    #[serde(default)]
     pub quality: Quality,
     #[serde(default, rename = "candidate")]
     pub candidates: Vec<Quality>,
 }
 
 /// Fit quality of one attenuation model.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Quality {
     pub model: String,
     pub rmse: f64,

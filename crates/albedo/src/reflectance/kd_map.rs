@@ -106,6 +106,10 @@ impl Signature {
 pub struct KdOptions {
     /// Neighbourhood size of the weighted fit.
     pub k: usize,
+    /// Neighbourhood size for choosing a point's material: wider than the
+    /// fit's, because at steep angles the curves of several materials come
+    /// close and only a wider spread of angles tells them apart.
+    pub select_k: usize,
     /// Points seen at a larger incidence angle get NaN.
     pub grazing_limit_deg: f64,
     /// The model fitted when no signatures are given.
@@ -116,17 +120,23 @@ pub struct KdOptions {
     pub bilateral: bool,
     /// k_s is fitted only where the neighbours' incidence angles span this much.
     pub min_ks_spread_deg: f64,
+    /// Per point, the signature to invert under (e.g. its segment's material
+    /// from `albedo segment --method materials`); `u16::MAX` or None: chosen
+    /// per point.
+    pub assigned: Option<Vec<u16>>,
 }
 
 impl Default for KdOptions {
     fn default() -> Self {
         KdOptions {
             k: 20,
+            select_k: 60,
             grazing_limit_deg: 80.0,
             basis: Basis::new(&super::models::BlinnPhong, &[20.0]),
             signatures: Vec::new(),
             bilateral: true,
             min_ks_spread_deg: 4.0,
+            assigned: None,
         }
     }
 }
@@ -237,7 +247,14 @@ impl Sums {
         let det = self.dd * self.ss - self.ds * self.ds;
         // 1 − ρ² of the two terms over the neighbourhood.
         let decorrelation = det / (self.dd * self.ss).max(1e-300);
-        if self.tmax - self.tmin < min_spread || decorrelation < 0.05 || self.n_eff() < 4.0 {
+        // The lobe must also be visible: an RMS specular term of at least
+        // 0.03 of a unit k_s (cos^20 θ falls below that past ~45°).
+        let visible = self.ss >= 1e-3 * self.w;
+        if self.tmax - self.tmin < min_spread
+            || decorrelation < 0.05
+            || !visible
+            || self.n_eff() < 4.0
+        {
             return None;
         }
         let kd = (self.ss * self.yd - self.ds * self.ys) / det;
@@ -346,9 +363,16 @@ pub fn kd_map(
     // Pass 1: each neighbourhood's relative spread of single-point k_d (the
     // noise scale of the bilateral weight) and, with signatures, the material
     // whose curve fits it best.
-    let pass1: Vec<(f32, u16)> = index.map_knn(k, false, Scratch::default, |s, _j, ids| {
+    let k1 = if options.signatures.is_empty() {
+        k
+    } else {
+        options.select_k.max(k)
+    };
+    let pass1: Vec<(f32, u16)> = index.map_knn(k1, k1 > k, Scratch::default, |s, j, ids| {
         s.tmp.clear();
-        s.tmp.extend(ids.iter().map(|&q| samples.q[q as usize]));
+        // The noise from the fit's own neighbourhood (the nearest k).
+        s.tmp
+            .extend(ids.iter().take(k).map(|&q| samples.q[q as usize]));
         let med = median(&mut s.tmp);
         for v in s.tmp.iter_mut() {
             *v = (*v - med).abs();
@@ -359,8 +383,14 @@ pub fn kd_map(
         } else {
             f32::NAN
         };
+        let given = options
+            .assigned
+            .as_ref()
+            .map_or(u16::MAX, |a| a[index.sorted[j] as usize]);
         let best = if options.signatures.is_empty() {
             u16::MAX
+        } else if (given as usize) < options.signatures.len() {
+            given
         } else {
             // Mean squared relative misfit of each signature's curve.
             let mut best = (f64::INFINITY, u16::MAX);

@@ -27,35 +27,91 @@ pub fn label_segments(
     signatures: &[Signature],
     max_distance: f64,
 ) -> MaterialLabels {
-    let s = signatures.len();
-    // Sum of squared relative residuals and counts, per segment × signature.
-    let mut sum = vec![0.0f64; count * s];
-    let mut num = vec![0usize; count];
-    for i in 0..segment.len() {
-        let Ok(seg) = usize::try_from(segment[i]) else {
-            continue;
-        };
-        if seg >= count || !y[i].is_finite() || !theta[i].is_finite() {
-            continue;
+    let fit = Misfits::of(segment, y, theta, count, signatures);
+    (0..count).map(|seg| fit.label(seg, max_distance)).collect()
+}
+
+/// Per segment and signature: the sum of squared relative residuals and
+/// the number of points, which add up when segments merge.
+struct Misfits {
+    signatures: usize,
+    sum: Vec<f64>,
+    num: Vec<usize>,
+}
+
+impl Misfits {
+    fn of(
+        segment: &[i32],
+        y: &[f64],
+        theta: &[f64],
+        count: usize,
+        signatures: &[Signature],
+    ) -> Misfits {
+        let s = signatures.len();
+        let mut sum = vec![0.0f64; count * s];
+        let mut num = vec![0usize; count];
+        for i in 0..segment.len() {
+            let Ok(seg) = usize::try_from(segment[i]) else {
+                continue;
+            };
+            if seg >= count || !y[i].is_finite() || !theta[i].is_finite() {
+                continue;
+            }
+            num[seg] += 1;
+            for (c, sig) in signatures.iter().enumerate() {
+                let p = sig.predict(theta[i]).max(1e-6);
+                // Capped so that a few outliers cannot decide a large segment.
+                sum[seg * s + c] += ((y[i] - p) / p).powi(2).min(1.0);
+            }
         }
-        num[seg] += 1;
-        for (c, sig) in signatures.iter().enumerate() {
-            let p = sig.predict(theta[i]).max(1e-6);
-            // Capped so that a few outliers cannot decide a large segment.
-            sum[seg * s + c] += ((y[i] - p) / p).powi(2).min(1.0);
+        Misfits {
+            signatures: s,
+            sum,
+            num,
         }
     }
-    let mut out = MaterialLabels::default();
-    for seg in 0..count {
-        let d: Vec<f64> = (0..s)
+
+    fn distances(&self, seg: usize) -> Vec<f64> {
+        (0..self.signatures)
             .map(|c| {
-                if num[seg] > 0 {
-                    (sum[seg * s + c] / num[seg] as f64).sqrt()
+                if self.num[seg] > 0 {
+                    (self.sum[seg * self.signatures + c] / self.num[seg] as f64).sqrt()
                 } else {
                     f64::NAN
                 }
             })
-            .collect();
+            .collect()
+    }
+
+    /// The smallest distance of the union of segments a and b.
+    fn union_best(&self, a: usize, b: usize) -> f64 {
+        let n = (self.num[a] + self.num[b]) as f64;
+        (0..self.signatures)
+            .map(|c| {
+                ((self.sum[a * self.signatures + c] + self.sum[b * self.signatures + c]) / n).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn best(&self, seg: usize) -> f64 {
+        self.distances(seg)
+            .into_iter()
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn absorb(&mut self, into: usize, from: usize) {
+        let s = self.signatures;
+        for c in 0..s {
+            self.sum[into * s + c] += self.sum[from * s + c];
+            self.sum[from * s + c] = 0.0;
+        }
+        self.num[into] += self.num[from];
+        self.num[from] = 0;
+    }
+
+    fn label(&self, seg: usize, max_distance: f64) -> (Option<usize>, f64, Vec<f64>) {
+        let d = self.distances(seg);
         let best = d
             .iter()
             .enumerate()
@@ -66,11 +122,130 @@ pub fn label_segments(
             Some((_, &v)) => (None, v),
             None => (None, f64::NAN),
         };
-        out.material.push(material);
-        out.distance.push(distance);
-        out.distances.push(d);
+        (material, distance, d)
     }
-    out
+}
+
+impl FromIterator<(Option<usize>, f64, Vec<f64>)> for MaterialLabels {
+    fn from_iter<T: IntoIterator<Item = (Option<usize>, f64, Vec<f64>)>>(iter: T) -> Self {
+        let mut out = MaterialLabels::default();
+        for (m, d, all) in iter {
+            out.material.push(m);
+            out.distance.push(d);
+            out.distances.push(all);
+        }
+        out
+    }
+}
+
+/// When two touching segments may merge.
+#[derive(Clone, Copy, Debug)]
+pub struct MergeLimits {
+    /// The union must fit its best material within this relative RMS misfit.
+    pub max_distance: f64,
+    /// Segments must share at least this many graph edges.
+    pub min_edges: u32,
+}
+
+/// Merges touching segments that one material explains as well as it
+/// explains either alone (the union's best misfit is no worse than the worse
+/// of the two, and within `max_distance`), then labels the result. A surface
+/// that region growing split where its k_d wavered (a shiny object's sides,
+/// seen at steep angles) becomes one segment again; two materials side by
+/// side do not, because no single curve fits their union.
+///
+/// `adjacency` holds (a, b, edges) for touching segments; pairs with fewer
+/// than `min_edges` edges are not merged. Returns the new segment id of each
+/// old one (renumbered by size, largest first) and the labels of the new ones.
+pub fn merge_and_label(
+    segment: &[i32],
+    y: &[f64],
+    theta: &[f64],
+    count: usize,
+    adjacency: &[(i32, i32, u32)],
+    signatures: &[Signature],
+    limits: MergeLimits,
+) -> (Vec<i32>, MaterialLabels) {
+    let MergeLimits {
+        max_distance,
+        min_edges,
+    } = limits;
+    let mut fit = Misfits::of(segment, y, theta, count, signatures);
+    let mut parent: Vec<usize> = (0..count).collect();
+    fn find(p: &mut [usize], mut a: usize) -> usize {
+        while p[a] != a {
+            p[a] = p[p[a]];
+            a = p[a];
+        }
+        a
+    }
+    loop {
+        let mut pairs: std::collections::HashMap<(usize, usize), u32> =
+            std::collections::HashMap::new();
+        for &(a, b, e) in adjacency {
+            let (Ok(a), Ok(b)) = (usize::try_from(a), usize::try_from(b)) else {
+                continue;
+            };
+            if a >= count || b >= count {
+                continue;
+            }
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra != rb {
+                *pairs.entry((ra.min(rb), ra.max(rb))).or_insert(0) += e;
+            }
+        }
+        let mut pairs: Vec<((usize, usize), u32)> =
+            pairs.into_iter().filter(|p| p.1 >= min_edges).collect();
+        // The cheapest merges first: the least increase of the union's misfit.
+        let cost =
+            |fit: &Misfits, a: usize, b: usize| fit.union_best(a, b) - fit.best(a).max(fit.best(b));
+        pairs.sort_by(|x, y| {
+            cost(&fit, x.0 .0, x.0 .1)
+                .total_cmp(&cost(&fit, y.0 .0, y.0 .1))
+                .then(x.0.cmp(&y.0))
+        });
+        let mut merged = false;
+        for ((a, b), _) in pairs {
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra == rb {
+                continue;
+            }
+            let union = fit.union_best(ra, rb);
+            if union <= fit.best(ra).max(fit.best(rb)) && union <= max_distance {
+                let (big, small) = if fit.num[ra] >= fit.num[rb] {
+                    (ra, rb)
+                } else {
+                    (rb, ra)
+                };
+                fit.absorb(big, small);
+                parent[small] = big;
+                merged = true;
+            }
+        }
+        if !merged {
+            break;
+        }
+    }
+    // Renumber the surviving segments by size.
+    let mut size = vec![0usize; count];
+    for &s in segment {
+        if let Ok(s) = usize::try_from(s) {
+            if s < count {
+                size[find(&mut parent, s)] += 1;
+            }
+        }
+    }
+    let mut roots: Vec<usize> = (0..count)
+        .filter(|&r| find(&mut parent, r) == r && size[r] > 0)
+        .collect();
+    roots.sort_by_key(|&r| (std::cmp::Reverse(size[r]), r));
+    let mut new_id = vec![super::NO_SEGMENT; count];
+    for (id, &r) in roots.iter().enumerate() {
+        new_id[r] = id as i32;
+    }
+    let remap: Vec<i32> = (0..count).map(|s| new_id[find(&mut parent, s)]).collect();
+    let labels = roots.iter().map(|&r| fit.label(r, max_distance)).collect();
+    (remap, labels)
 }
 
 #[cfg(test)]

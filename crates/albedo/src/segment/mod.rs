@@ -6,8 +6,10 @@ mod materials;
 mod region;
 mod threshold;
 
-pub use materials::{label_segments, MaterialLabels};
-pub use region::{region_grow, segment_table, RegionOptions, Regions, SegmentRow};
+pub use materials::{label_segments, merge_and_label, MaterialLabels, MergeLimits};
+pub use region::{
+    region_grow, segment_adjacency, segment_table, RegionOptions, Regions, SegmentRow,
+};
 pub use threshold::{threshold, train_interval, Interval};
 
 /// `segment` value of a point that belongs to no segment.

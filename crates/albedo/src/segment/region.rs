@@ -1,6 +1,6 @@
-//! Region growing over the k-nearest-neighbour graph: neighbours join when
-//! their k_d differs by less than a tolerance (and, optionally, when their
-//! normals agree). The tolerance defaults to a multiple of the k_d noise,
+//! Seeded region growing over the k-nearest-neighbour graph: a neighbour
+//! joins when its k_d differs from the region's mean by less than a
+//! tolerance (and, optionally, when the normals agree). The tolerance defaults to a multiple of the k_d noise,
 //! measured on the scan itself as the spread of neighbour differences.
 
 use super::NO_SEGMENT;
@@ -21,6 +21,12 @@ pub struct RegionOptions {
     pub noise_factor: f64,
     /// Largest angle between neighbours' normals (degrees); None: ignored.
     pub max_normal_angle_deg: Option<f64>,
+    /// With per-point standard errors, an edge also joins when the two k_d
+    /// differ by less than this many combined standard errors (so noisy
+    /// surfaces get a wider tolerance than clean ones).
+    pub stderr_factor: f64,
+    /// The cap on a noisy point's own allowance (relative).
+    pub max_tolerance: f64,
     /// Regions with fewer points are dissolved.
     pub min_size: usize,
     /// Give points without k_d, and those of dissolved regions, the segment
@@ -35,6 +41,8 @@ impl Default for RegionOptions {
             tolerance: None,
             noise_factor: 4.0,
             max_normal_angle_deg: None,
+            stderr_factor: 3.0,
+            max_tolerance: 0.05,
             min_size: 50,
             attach_leftovers: true,
         }
@@ -52,21 +60,16 @@ pub struct Regions {
     pub attached: usize,
     /// Points in no segment.
     pub unassigned: usize,
+    /// (a, b, edges) for each pair of segments a < b joined by graph edges.
+    pub adjacency: Vec<(i32, i32, u32)>,
 }
 
-fn find(parent: &mut [u32], mut a: u32) -> u32 {
-    while parent[a as usize] != a {
-        let p = parent[a as usize];
-        parent[a as usize] = parent[p as usize];
-        a = p;
-    }
-    a
-}
-
-/// Grows regions on `kd`; `normals` (nx, ny, nz) when normal agreement is asked for.
+/// Grows regions on `kd` (with its standard errors `kd_stderr`, when
+/// known); `normals` (nx, ny, nz) when normal agreement is asked for.
 pub fn region_grow(
     cloud: &PointCloud,
     kd: &[f32],
+    kd_stderr: Option<&[f32]>,
     normals: Option<[&[f32]; 3]>,
     options: &RegionOptions,
 ) -> Regions {
@@ -75,6 +78,10 @@ pub fn region_grow(
     let index = KnnIndex::build(cloud, |i| cloud.is_valid(i));
     let m = index.len();
     let kd_sorted: Vec<f32> = index.sorted.iter().map(|&i| kd[i as usize]).collect();
+    let se_sorted: Vec<f32> = match kd_stderr {
+        Some(se) => index.sorted.iter().map(|&i| se[i as usize]).collect(),
+        None => vec![0.0; m],
+    };
     // The k+1 nearest (the point itself first), as sorted positions.
     let graph: Vec<[u32; MAX_K]> = index.map_knn(
         k + 1,
@@ -117,45 +124,71 @@ pub fn region_grow(
         }
         _ => true,
     };
-    let mut parent: Vec<u32> = (0..m as u32).collect();
-    for (j, row) in graph.iter().enumerate() {
-        let a = kd_sorted[j];
-        if !a.is_finite() {
+    // Seeded growing: the most reliable points seed first, and a neighbour
+    // joins when its k_d is within the tolerance of the region's running
+    // mean (not merely of the neighbour it is reached from, which would let
+    // a region drift across a gradual boundary).
+    let mut seeds: Vec<u32> = (0..m as u32)
+        .filter(|&j| kd_sorted[j as usize].is_finite())
+        .collect();
+    let reliability = |j: u32| {
+        let (a, s) = (kd_sorted[j as usize], se_sorted[j as usize]);
+        if s.is_finite() && a > 0.0 {
+            s / a
+        } else {
+            f32::INFINITY
+        }
+    };
+    seeds.sort_by(|&a, &b| reliability(a).total_cmp(&reliability(b)).then(a.cmp(&b)));
+    const NONE: u32 = u32::MAX;
+    let mut region = vec![NONE; m];
+    let mut size: Vec<u32> = Vec::new();
+    let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
+    for &seed in &seeds {
+        if region[seed as usize] != NONE {
             continue;
         }
-        for &q in row.iter().take_while(|&&q| q != u32::MAX) {
-            let b = kd_sorted[q as usize];
-            if b.is_finite()
-                && relative(a, b) <= tolerance
-                && agree(index.sorted[j] as usize, index.sorted[q as usize] as usize)
-            {
-                let (ra, rb) = (find(&mut parent, j as u32), find(&mut parent, q));
-                if ra != rb {
-                    parent[ra.max(rb) as usize] = ra.min(rb);
+        let id = size.len() as u32;
+        size.push(1);
+        region[seed as usize] = id;
+        let (mut mean, mut count) = (kd_sorted[seed as usize] as f64, 1.0f64);
+        queue.clear();
+        queue.push_back(seed);
+        while let Some(j) = queue.pop_front() {
+            for &q in graph[j as usize].iter().take_while(|&&q| q != NONE) {
+                let qi = q as usize;
+                let b = kd_sorted[qi];
+                if region[qi] != NONE || !b.is_finite() {
+                    continue;
+                }
+                let rel = (b as f64 - mean).abs() / mean.abs().max(1e-6);
+                // A noisy point gets its own allowance, up to a cap.
+                let own = (options.stderr_factor * se_sorted[qi] as f64 / mean.abs().max(1e-6))
+                    .min(options.max_tolerance);
+                let close = rel <= tolerance || (own.is_finite() && rel <= own);
+                if close && agree(index.sorted[j as usize] as usize, index.sorted[qi] as usize) {
+                    region[qi] = id;
+                    size[id as usize] += 1;
+                    count += 1.0;
+                    mean += (b as f64 - mean) / count;
+                    queue.push_back(q);
                 }
             }
         }
     }
-    let mut size = vec![0u32; m];
-    let roots: Vec<u32> = (0..m as u32).map(|j| find(&mut parent, j)).collect();
-    for (j, &r) in roots.iter().enumerate() {
-        if kd_sorted[j].is_finite() {
-            size[r as usize] += 1;
-        }
-    }
     // Keep regions of min_size points, numbered by size (largest first).
-    let mut kept: Vec<u32> = (0..m as u32)
+    let mut kept: Vec<u32> = (0..size.len() as u32)
         .filter(|&r| size[r as usize] as usize >= options.min_size.max(1))
         .collect();
     kept.sort_by_key(|&r| (std::cmp::Reverse(size[r as usize]), r));
-    let mut id_of_root = vec![NO_SEGMENT; m];
+    let mut id_of_root = vec![NO_SEGMENT; size.len()];
     for (id, &r) in kept.iter().enumerate() {
         id_of_root[r as usize] = id as i32;
     }
     let mut seg: Vec<i32> = (0..m)
         .map(|j| {
-            if kd_sorted[j].is_finite() {
-                id_of_root[roots[j] as usize]
+            if region[j] != NONE {
+                id_of_root[region[j] as usize]
             } else {
                 NO_SEGMENT
             }
@@ -163,37 +196,63 @@ pub fn region_grow(
         .collect();
     let mut attached = 0;
     if options.attach_leftovers {
-        // Two sweeps let leftovers a little inside a gap reach a segment.
-        for _ in 0..2 {
-            let next: Vec<i32> = (0..m)
-                .into_par_iter()
-                .map(|j| {
-                    if seg[j] != NO_SEGMENT {
-                        return seg[j];
-                    }
+        // Sweeps until nothing changes: each leftover takes the segment most
+        // of its segmented neighbours have (two at least), so leftovers fill
+        // in from the segments around them.
+        let mut left: Vec<u32> = (0..m as u32)
+            .filter(|&j| seg[j as usize] == NO_SEGMENT)
+            .collect();
+        while !left.is_empty() {
+            let decided: Vec<(u32, i32)> = left
+                .par_iter()
+                .map(|&j| {
                     let mut votes: [(i32, u8); MAX_K] = [(NO_SEGMENT, 0); MAX_K];
-                    let mut total = 0u8;
-                    for &q in graph[j].iter().take_while(|&&q| q != u32::MAX) {
+                    let mut segmented = 0u8;
+                    for &q in graph[j as usize].iter().take_while(|&&q| q != u32::MAX) {
                         let s = seg[q as usize];
-                        total += 1;
                         if s == NO_SEGMENT {
                             continue;
                         }
+                        segmented += 1;
                         if let Some(v) = votes.iter_mut().find(|v| v.0 == s || v.1 == 0) {
                             v.0 = s;
                             v.1 += 1;
                         }
                     }
                     match votes.iter().max_by_key(|v| v.1) {
-                        Some(&(s, c)) if c > 0 && 2 * c as u32 >= total as u32 => s,
-                        _ => NO_SEGMENT,
+                        Some(&(s, c)) if segmented >= 2 && c > 0 => (j, s),
+                        _ => (j, NO_SEGMENT),
                     }
                 })
                 .collect();
-            attached += next.iter().zip(&seg).filter(|(a, b)| **a != **b).count();
-            seg = next;
+            let before = left.len();
+            for &(j, s) in &decided {
+                seg[j as usize] = s;
+            }
+            left.retain(|&j| seg[j as usize] == NO_SEGMENT);
+            attached += before - left.len();
+            if left.len() == before {
+                break;
+            }
         }
     }
+    // Edges between segments: which segments touch, and how strongly.
+    let mut touching: std::collections::HashMap<(i32, i32), u32> = std::collections::HashMap::new();
+    for (j, row) in graph.iter().enumerate() {
+        let a = seg[j];
+        if a == NO_SEGMENT {
+            continue;
+        }
+        for &q in row.iter().take_while(|&&q| q != u32::MAX) {
+            let b = seg[q as usize];
+            if b != NO_SEGMENT && b != a {
+                *touching.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+    }
+    let mut adjacency: Vec<(i32, i32, u32)> =
+        touching.into_iter().map(|((a, b), c)| (a, b, c)).collect();
+    adjacency.sort_unstable();
     let mut segment = vec![NO_SEGMENT; n];
     for (j, &s) in seg.iter().enumerate() {
         segment[index.sorted[j] as usize] = s;
@@ -205,7 +264,35 @@ pub fn region_grow(
         tolerance,
         attached,
         unassigned,
+        adjacency,
     }
+}
+
+/// (a, b, edges) for each pair of segments a < b that touch in the
+/// k-nearest-neighbour graph.
+pub fn segment_adjacency(cloud: &PointCloud, segment: &[i32], k: usize) -> Vec<(i32, i32, u32)> {
+    let index = KnnIndex::build(cloud, |i| cloud.is_valid(i) && segment[i] != NO_SEGMENT);
+    let rows: Vec<Vec<(i32, i32)>> = index.map_knn(
+        k.clamp(2, MAX_K) + 1,
+        false,
+        || (),
+        |_: &mut (), j, ids| {
+            let a = segment[index.sorted[j] as usize];
+            ids.iter()
+                .skip(1)
+                .map(|&q| segment[index.sorted[q as usize] as usize])
+                .filter(|&b| b != a)
+                .map(|b| (a.min(b), a.max(b)))
+                .collect()
+        },
+    );
+    let mut touching: std::collections::HashMap<(i32, i32), u32> = std::collections::HashMap::new();
+    for pair in rows.into_iter().flatten() {
+        *touching.entry(pair).or_insert(0) += 1;
+    }
+    let mut out: Vec<(i32, i32, u32)> = touching.into_iter().map(|((a, b), c)| (a, b, c)).collect();
+    out.sort_unstable();
+    out
 }
 
 /// One row of the segment table.
@@ -303,7 +390,7 @@ mod tests {
             }
         }
         kd[10] = f32::NAN;
-        let r = region_grow(&c, &kd, None, &RegionOptions::default());
+        let r = region_grow(&c, &kd, None, None, &RegionOptions::default());
         assert_eq!(r.count, 2, "{r:?}");
         let left = r.segment[..2500]
             .iter()

@@ -19,7 +19,7 @@ pub struct PresetScan {
     pub scene: SceneFile,
 }
 
-pub const PRESETS: [&str; 3] = ["setup1", "setup2", "sculpture"];
+pub const PRESETS: [&str; 4] = ["setup1", "setup2", "setup2-outdoor", "sculpture"];
 
 fn lambertian(name: &str, kd: f64, source: &str) -> MaterialSpec {
     MaterialSpec {
@@ -180,8 +180,20 @@ fn setup1() -> Vec<PresetScan> {
 /// Setup II: a 0.6 m swatch at 6 m moved sideways so that the view angle
 /// runs from 0° to 45° (37.4° is the paper's position E, D_y = 4.59 m).
 fn setup2() -> Vec<PresetScan> {
+    setup2_of(&materials(), materials())
+}
+
+/// Setup II for the outdoor scene's extra materials (vegetation, grass,
+/// bronze), so that every material of the sculpture has a signature.
+fn setup2_outdoor() -> Vec<PresetScan> {
+    let mut all = materials();
+    all.extend(outdoor_materials());
+    setup2_of(&outdoor_materials(), all)
+}
+
+fn setup2_of(swatches: &[MaterialSpec], library: Vec<MaterialSpec>) -> Vec<PresetScan> {
     let mut out = Vec::new();
-    for m in materials() {
+    for m in swatches {
         for angle in [0.0f64, 10.0, 20.0, 30.0, 37.4, 45.0] {
             let dy = 6.0 * angle.to_radians().tan();
             let half = (0.3 / (6.0f64.hypot(dy) - 0.3)).atan().to_degrees() * 1.4;
@@ -190,7 +202,7 @@ fn setup2() -> Vec<PresetScan> {
                 scene: SceneFile {
                     seed: None,
                     scanner: line_scanner(around(0.0, half, 0.1), around(angle, half, 0.1)),
-                    materials: materials(),
+                    materials: library.clone(),
                     objects: vec![swatch(&m.name, [6.0, dy, 0.0], 0.6)],
                 },
             });
@@ -232,15 +244,22 @@ fn sculpture() -> Vec<PresetScan> {
             size: Some(vec![1.6, 1.6, 1.0]),
             ..object("box", "concrete", [8.0, 0.0, 0.5], 2)
         },
-        // The sculpture: a body, a head and two arms.
+        // The sculpture: a body with rounded shoulders, a head and two arms.
+        // The head rises out of the shoulders, so that a scanner below sees
+        // one continuous surface (on a flat-topped body, the hidden top face
+        // would leave the head a separate island in the cloud).
         ObjectSpec {
             radius: Some(0.32),
             height: Some(1.5),
             ..object("cylinder", "bronze", [8.0, 0.0, 1.75], SCULPTURE_LABEL)
         },
         ObjectSpec {
+            radius: Some(0.32),
+            ..object("sphere", "bronze", [8.0, 0.0, 2.5], SCULPTURE_LABEL)
+        },
+        ObjectSpec {
             radius: Some(0.22),
-            ..object("sphere", "bronze", [8.0, 0.0, 2.75], SCULPTURE_LABEL)
+            ..object("sphere", "bronze", [8.0, 0.0, 2.94], SCULPTURE_LABEL)
         },
         ObjectSpec {
             size: Some(vec![0.16, 1.3, 0.16]),
@@ -321,6 +340,7 @@ pub fn preset(name: &str) -> Option<Vec<PresetScan>> {
     match name {
         "setup1" => Some(setup1()),
         "setup2" => Some(setup2()),
+        "setup2-outdoor" => Some(setup2_outdoor()),
         "sculpture" => Some(sculpture()),
         _ => None,
     }
@@ -342,6 +362,7 @@ mod tests {
         }
         assert_eq!(preset("setup1").unwrap().len(), 18);
         assert_eq!(preset("setup2").unwrap().len(), 48);
+        assert_eq!(preset("setup2-outdoor").unwrap().len(), 18);
         assert_eq!(materials().len(), 8);
     }
 

@@ -96,6 +96,24 @@ pub struct ScannerSpec {
     pub attenuation: Option<Attenuation>,
 }
 
+impl ScannerSpec {
+    /// The same scan pattern with `other`'s receiver (noise, quantisation,
+    /// range limit, dropout, beam divergence and Z_att): the same sensor
+    /// scanning a different scene.
+    pub fn with_receiver_of(&self, other: &ScannerSpec) -> ScannerSpec {
+        ScannerSpec {
+            range_noise_m: other.range_noise_m,
+            intensity_noise: other.intensity_noise,
+            quantisation: other.quantisation.clone(),
+            max_range_m: other.max_range_m,
+            dropout: other.dropout,
+            beam_divergence_mrad: other.beam_divergence_mrad,
+            attenuation: other.attenuation.clone(),
+            ..self.clone()
+        }
+    }
+}
+
 fn default_quantisation() -> String {
     "float".into()
 }
