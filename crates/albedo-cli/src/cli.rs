@@ -457,6 +457,9 @@ pub struct RenderArgs {
     /// Title (default: file and field).
     #[arg(long)]
     pub title: Option<String>,
+    /// Colour each id of the field apart (automatic for segment, material, label and instance).
+    #[arg(long)]
+    pub categorical: bool,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,

@@ -3,6 +3,7 @@
 use crate::cli::RenderArgs;
 use crate::output::{print_stdout, read_cloud};
 use crate::roc::values_of;
+use albedo::cloud::names;
 use albedo::render::image::{render_png, Colormap, RenderOptions, View};
 use anyhow::bail;
 
@@ -36,6 +37,15 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             args.field
         )
     });
+    // Ids are categories, not quantities: one distinct colour each.
+    let categorical = args.categorical
+        || [
+            names::SEGMENT,
+            names::MATERIAL,
+            names::LABEL,
+            names::INSTANCE,
+        ]
+        .contains(&args.field.as_str());
     let stats = render_png(
         &args.output_file,
         &cloud,
@@ -47,6 +57,8 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             width: args.width,
             title,
             label: args.field.clone(),
+            categorical,
+            legend: Vec::new(),
         },
     )?;
     if args.json {

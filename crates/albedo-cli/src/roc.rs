@@ -82,18 +82,20 @@ pub fn classes(truth: &[f64], positive: &[i64], negative: Option<&[i64]>) -> Vec
 
 /// The ROC plot: the curve, the chance line and both operating points.
 pub fn plot(path: &Path, r: &Roc, title: &str) -> anyhow::Result<()> {
-    let fpr = |c: &Confusion| 1.0 - c.specificity;
-    let curve: Vec<(f64, f64)> = r.curve.clone();
-    albedo::render::plots::scatter_with_curves(
+    let point = |name: &str, c: &Confusion| {
+        (
+            format!("{name} (threshold {:.4})", c.threshold),
+            1.0 - c.specificity,
+            c.sensitivity,
+        )
+    };
+    albedo::render::plots::roc_curve(
         path,
         &format!("{title} (AUC {:.3})", r.auc),
-        "false-positive rate (1 − specificity)",
-        "true-positive rate (sensitivity)",
-        &[fpr(&r.youden), fpr(&r.paper_rule)],
-        &[r.youden.sensitivity, r.paper_rule.sensitivity],
+        &r.curve,
         &[
-            ("ROC".to_string(), curve),
-            ("chance".to_string(), vec![(0.0, 0.0), (1.0, 1.0)]),
+            point("Youden's J", &r.youden),
+            point("paper rule", &r.paper_rule),
         ],
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))

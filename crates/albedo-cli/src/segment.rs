@@ -156,9 +156,9 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                 };
                 let (_, signatures) = load_signatures(mpath)?;
                 let (attenuation, _) = load_attenuation(args.calibration.as_deref())?;
-                let Some(intensity) = &cloud.intensity else {
+                if cloud.intensity.is_none() {
                     bail!("{}: has no intensity channel", args.input_file.display());
-                };
+                }
                 let (Some(range), Some(inc)) = (
                     field_f32(&cloud, names::RANGE),
                     field_f32(&cloud, names::INCIDENCE_DEG),
@@ -168,21 +168,13 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         args.input_file.display()
                     );
                 };
-                let n = cloud.len();
-                let limit = args.grazing_limit;
-                let y: Vec<f64> = (0..n)
-                    .map(|i| intensity.values[i] as f64 / attenuation.evaluate(range[i] as f64))
-                    .collect();
-                let theta: Vec<f64> = inc
-                    .iter()
-                    .map(|&t| {
-                        if (t as f64) <= limit {
-                            (t as f64).to_radians()
-                        } else {
-                            f64::NAN
-                        }
-                    })
-                    .collect();
+                let (y, theta) = albedo::reflectance::returns(
+                    &cloud,
+                    &range,
+                    &inc,
+                    &attenuation,
+                    args.grazing_limit,
+                );
                 let labels = if args.no_merge {
                     label_segments(&segment, &y, &theta, count, &signatures, args.max_distance)
                 } else {
@@ -249,10 +241,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     let score: Vec<f32> = segment
                         .iter()
                         .map(|&s| {
-                            usize::try_from(s)
-                                .ok()
-                                .and_then(|s| labels.distances.get(s))
-                                .map_or(f32::NAN, |d| match_margin(d, c) as f32)
+                            usize::try_from(s).map_or(f32::NAN, |s| labels.margin(s, c) as f32)
                         })
                         .collect();
                     cloud.set_field(
@@ -371,24 +360,4 @@ fn write_table(
     };
     atomic_write(path, |w| std::io::Write::write_all(w, text.as_bytes()))?;
     Ok(())
-}
-
-/// How much better material `c` explains a segment than the next best:
-/// (d_other − d_c) / (d_other + d_c), in [−1, 1], positive where `c` is the
-/// best fit; d the relative RMS misfits.
-fn match_margin(d: &[f64], c: usize) -> f64 {
-    let other = d
-        .iter()
-        .enumerate()
-        .filter(|(k, v)| *k != c && v.is_finite())
-        .map(|(_, v)| *v)
-        .fold(f64::INFINITY, f64::min);
-    let own = d[c];
-    if !own.is_finite() {
-        return f64::NAN;
-    }
-    if !other.is_finite() {
-        return 1.0;
-    }
-    (other - own) / (other + own).max(1e-12)
 }

@@ -19,7 +19,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             (scans, out.clone(), folder)
         }
         (Some(_), _) => {
-            bail!("with --preset give only the output (a file, or a folder for setup1 and setup2)")
+            bail!("with --preset give only the output (a file, or a folder for setup1, setup2 and setup2-outdoor)")
         }
         (None, [scene, out]) => {
             let text =

@@ -124,16 +124,28 @@ impl MaterialsFile {
         self.mark_best();
     }
 
-    /// `best = true` on the lowest-AIC model of each material.
+    /// `best = true` on one model of each material: the one with the fewest
+    /// parameters among those within 2 of the lowest AIC (Burnham and
+    /// Anderson's rule: a difference under 2 is no evidence for the extra
+    /// parameter), the lowest AIC among those.
     pub fn mark_best(&mut self) {
         let names: Vec<String> = self.materials.iter().map(|e| e.name.clone()).collect();
+        let size = |e: &MaterialEntry| {
+            super::model_by_name(&e.model).map_or(usize::MAX, |m| m.parameter_count())
+        };
         for name in names {
+            let min_aic = self
+                .materials
+                .iter()
+                .filter(|e| e.name == name)
+                .map(|e| e.aic)
+                .fold(f64::INFINITY, f64::min);
             let best = self
                 .materials
                 .iter()
                 .enumerate()
-                .filter(|(_, e)| e.name == name)
-                .min_by(|a, b| a.1.aic.total_cmp(&b.1.aic))
+                .filter(|(_, e)| e.name == name && e.aic <= min_aic + 2.0)
+                .min_by(|a, b| size(a.1).cmp(&size(b.1)).then(a.1.aic.total_cmp(&b.1.aic)))
                 .map(|(i, _)| i);
             for (i, e) in self.materials.iter_mut().enumerate() {
                 if e.name == name {
@@ -176,6 +188,15 @@ mod tests {
             .map(|e| (e.name.as_str(), e.model.as_str()))
             .collect();
         assert_eq!(best, vec![("foam", "gaussian"), ("steel", "beckmann")]);
+        // Within 2 of the lowest AIC, the model with fewer parameters wins.
+        let mut c = MaterialsFile {
+            materials: vec![
+                entry("stone", "beckmann", -100.0),
+                entry("stone", "oren-nayar", -98.5),
+            ],
+        };
+        c.mark_best();
+        assert!(c.materials[1].best && !c.materials[0].best);
         let text = a.to_toml();
         assert!(
             text.contains("[[material]]") && text.contains("best = true"),

@@ -17,5 +17,5 @@ pub mod models;
 
 pub use attenuation::Attenuation;
 pub use fit::{fit_model, FitError, FitOptions, ModelFit};
-pub use kd_map::{kd_map, Basis, KdMap, KdOptions, Signature};
+pub use kd_map::{kd_map, returns, Basis, KdMap, KdOptions, Signature};
 pub use model::{model_by_name, ReflectanceModel, MODELS};

@@ -90,6 +90,23 @@ pub struct RenderOptions {
     pub title: String,
     /// The colour bar's caption (the field name).
     pub label: String,
+    /// Values are category ids (segments, materials): each id gets a colour
+    /// of a categorical palette instead of a place on the colour map, and
+    /// negative ids are grey.
+    pub categorical: bool,
+    /// With `categorical`: names of ids 0, 1, … drawn as a legend instead of the colour bar.
+    pub legend: Vec<String>,
+}
+
+/// Nineteen distinguishable colours (Tableau 10, then Set 1), cycled over
+/// category ids.
+fn category_colour(id: f64) -> Option<[u8; 3]> {
+    if !id.is_finite() || id < 0.0 {
+        return None;
+    }
+    let (a, b) = (colorous::TABLEAU10, colorous::SET1);
+    let k = (id as u64 % (a.len() + b.len()) as u64) as usize;
+    Some(if k < a.len() { a[k] } else { b[k - a.len()] }.into_array())
 }
 
 impl Default for RenderOptions {
@@ -101,6 +118,8 @@ impl Default for RenderOptions {
             width: 1400,
             title: String::new(),
             label: String::new(),
+            categorical: false,
+            legend: Vec::new(),
         }
     }
 }
@@ -268,6 +287,7 @@ pub fn render_rgb(
         .clamp(0.0, 4.0) as i64;
     let (vlo, vhi) = options
         .range
+        .filter(|_| !options.categorical)
         .unwrap_or_else(|| (quantile(values, 0.01), quantile(values, 0.99)));
     let (vlo, vhi) = if vlo.is_finite() && vhi.is_finite() && vhi > vlo {
         (vlo, vhi)
@@ -287,12 +307,20 @@ pub fn render_rgb(
         let px = ((p[0] - lo[0]) / span[0] * (w - 1) as f64).round() as i64;
         let py = ((hi[1] - p[1]) / span[1] * (h - 1) as f64).round() as i64;
         let v = values[i];
-        let colour = if v.is_finite() {
-            stats.coloured += 1;
-            options.colormap.rgb((v - vlo) / (vhi - vlo))
-        } else {
-            stats.grey += 1;
-            [170, 170, 170]
+        let colour = match (options.categorical, v.is_finite()) {
+            (true, _) => category_colour(v),
+            (false, true) => Some(options.colormap.rgb((v - vlo) / (vhi - vlo))),
+            (false, false) => None,
+        };
+        let colour = match colour {
+            Some(c) => {
+                stats.coloured += 1;
+                c
+            }
+            None => {
+                stats.grey += 1;
+                [170, 170, 170]
+            }
         };
         for dy in -radius..=radius {
             for dx in -radius..=radius {
@@ -327,43 +355,62 @@ pub fn render_rgb(
             ("sans-serif", 24).into_font().color(&BLACK),
         ))
         .map_err(e)?;
-        let (bx, by0, by1) = (
-            (w + 2 * MARGIN + 16) as i32,
-            (TITLE + MARGIN + 20) as i32,
-            (TITLE + MARGIN + h) as i32 - 20,
-        );
-        let by1 = by1.max(by0 + 20);
-        for y in by0..=by1 {
-            let t = (by1 - y) as f64 / (by1 - by0) as f64;
-            let [r, g, b] = options.colormap.rgb(t);
+        if options.categorical {
+            let bx = (w + 2 * MARGIN + 10) as i32;
+            for (k, name) in options.legend.iter().enumerate() {
+                let y = (TITLE + MARGIN + 10) as i32 + 24 * k as i32;
+                let [r, g, b] = category_colour(k as f64).unwrap_or([170, 170, 170]);
+                root.draw(&Rectangle::new(
+                    [(bx, y), (bx + 16, y + 16)],
+                    RGBColor(r, g, b).filled(),
+                ))
+                .map_err(e)?;
+                root.draw(&Text::new(
+                    name.clone(),
+                    (bx + 22, y),
+                    ("sans-serif", 15).into_font().color(&BLACK),
+                ))
+                .map_err(e)?;
+            }
+        } else {
+            let (bx, by0, by1) = (
+                (w + 2 * MARGIN + 16) as i32,
+                (TITLE + MARGIN + 20) as i32,
+                (TITLE + MARGIN + h) as i32 - 20,
+            );
+            let by1 = by1.max(by0 + 20);
+            for y in by0..=by1 {
+                let t = (by1 - y) as f64 / (by1 - by0) as f64;
+                let [r, g, b] = options.colormap.rgb(t);
+                root.draw(&Rectangle::new(
+                    [(bx, y), (bx + 22, y + 1)],
+                    RGBColor(r, g, b).filled(),
+                ))
+                .map_err(e)?;
+            }
             root.draw(&Rectangle::new(
-                [(bx, y), (bx + 22, y + 1)],
-                RGBColor(r, g, b).filled(),
+                [(bx, by0), (bx + 22, by1 + 1)],
+                BLACK.stroke_width(1),
             ))
             .map_err(e)?;
-        }
-        root.draw(&Rectangle::new(
-            [(bx, by0), (bx + 22, by1 + 1)],
-            BLACK.stroke_width(1),
-        ))
-        .map_err(e)?;
-        for k in 0..=4 {
-            let t = k as f64 / 4.0;
-            let y = by1 - ((by1 - by0) as f64 * t) as i32;
-            let value = vlo + t * (vhi - vlo);
+            for k in 0..=4 {
+                let t = k as f64 / 4.0;
+                let y = by1 - ((by1 - by0) as f64 * t) as i32;
+                let value = vlo + t * (vhi - vlo);
+                root.draw(&Text::new(
+                    format!("{value:.3}"),
+                    (bx + 28, y - 8),
+                    ("sans-serif", 15).into_font().color(&BLACK),
+                ))
+                .map_err(e)?;
+            }
             root.draw(&Text::new(
-                format!("{value:.3}"),
-                (bx + 28, y - 8),
-                ("sans-serif", 15).into_font().color(&BLACK),
+                options.label.clone(),
+                (bx - 4, by0 - 20),
+                ("sans-serif", 16).into_font().color(&BLACK),
             ))
             .map_err(e)?;
         }
-        root.draw(&Text::new(
-            options.label.clone(),
-            (bx - 4, by0 - 20),
-            ("sans-serif", 16).into_font().color(&BLACK),
-        ))
-        .map_err(e)?;
         root.present().map_err(e)?;
     }
     stats.width = cw;

@@ -197,6 +197,68 @@ pub fn bars(
     Ok(())
 }
 
+/// An ROC curve with the chance line and named operating points
+/// (false-positive rate, true-positive rate), as a PNG.
+pub fn roc_curve(
+    path: &Path,
+    title: &str,
+    curve: &[(f64, f64)],
+    points: &[(String, f64, f64)],
+) -> Result<(), PlotError> {
+    register_font();
+    let root = BitMapBackend::new(path, (760, 720)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..1.0f64, 0.0..1.0f64)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("false-positive rate (1 − specificity)")
+        .y_desc("true-positive rate (sensitivity)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(e)?;
+    let grey = RGBColor(150, 150, 150);
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, 0.0), (1.0, 1.0)],
+            grey.stroke_width(1),
+        ))
+        .map_err(e)?
+        .label("chance")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1)));
+    let c = PALETTE[0];
+    chart
+        .draw_series(LineSeries::new(curve.iter().copied(), c.stroke_width(3)))
+        .map_err(e)?
+        .label("ROC")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    for (k, (name, fpr, tpr)) in points.iter().enumerate() {
+        let c = PALETTE[(k + 1) % PALETTE.len()];
+        if fpr.is_finite() && tpr.is_finite() {
+            chart
+                .draw_series(std::iter::once(Circle::new((*fpr, *tpr), 7, c.filled())))
+                .map_err(e)?
+                .label(name.as_str())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,6 +16,31 @@ pub struct MaterialLabels {
     pub distances: Vec<Vec<f64>>,
 }
 
+impl MaterialLabels {
+    /// How much better signature `c` explains segment `seg` than the next
+    /// best: (d_next − d_c) / (d_next + d_c) in [−1, 1], positive where `c`
+    /// fits best. NaN for a segment without data.
+    pub fn margin(&self, seg: usize, c: usize) -> f64 {
+        let Some(d) = self.distances.get(seg) else {
+            return f64::NAN;
+        };
+        let own = d.get(c).copied().unwrap_or(f64::NAN);
+        let next = d
+            .iter()
+            .enumerate()
+            .filter(|(k, v)| *k != c && v.is_finite())
+            .map(|(_, v)| *v)
+            .fold(f64::INFINITY, f64::min);
+        if !own.is_finite() {
+            f64::NAN
+        } else if !next.is_finite() {
+            1.0
+        } else {
+            (next - own) / (next + own).max(1e-12)
+        }
+    }
+}
+
 /// Labels segments `0..count`. `y` is `I / Z_att` and `theta` the incidence
 /// (radians) per point, NaN where unknown; a segment whose nearest signature
 /// misfits by more than `max_distance` (relative RMS) is unknown.

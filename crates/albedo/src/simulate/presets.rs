@@ -77,7 +77,7 @@ pub fn materials() -> Vec<MaterialSpec> {
 }
 
 /// Extra materials for the outdoor scene.
-fn outdoor_materials() -> Vec<MaterialSpec> {
+pub fn outdoor_materials() -> Vec<MaterialSpec> {
     vec![
         oren_nayar(
             "vegetation",

@@ -1,0 +1,305 @@
+//! The k_d map, segmentation, ROC, pictures and the demo, through the real
+//! binary: the targets on the simulated sculpture, the public field
+//! names and JSON keys, and clean failures.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn albedo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_albedo"))
+        .args(args)
+        .output()
+        .expect("run albedo")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = albedo(args);
+    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+    o
+}
+
+const ROC_KEYS: [&str; 14] = [
+    "auc",
+    "threshold",
+    "accuracy",
+    "sensitivity",
+    "specificity",
+    "precision",
+    "f1",
+    "iou",
+    "tp",
+    "fp",
+    "tn",
+    "fn",
+    "positives",
+    "negatives",
+];
+
+fn has_roc_keys(v: &serde_json::Value, what: &str) {
+    for k in ROC_KEYS {
+        assert!(v.get(k).is_some(), "{what}: no key {k} in {v}");
+        assert!(
+            v["paper_rule"].get(k).is_some(),
+            "{what}: no paper_rule.{k}"
+        );
+    }
+}
+
+#[test]
+fn demo_meets_the_targets_and_writes_the_report() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("report");
+    let o = ok(&["demo", "--out", out.to_str().unwrap()]);
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("sculpture accuracy"), "{table}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let s = &m["sculpture"];
+    has_roc_keys(s, "metrics.json sculpture");
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    eprintln!(
+        "demo metrics: {}",
+        serde_json::to_string_pretty(&m).unwrap()
+    );
+    assert!(f(&s["accuracy"]) >= 0.95, "accuracy {}", s["accuracy"]);
+    assert!(
+        f(&s["sensitivity"]) >= 0.95,
+        "sensitivity {}",
+        s["sensitivity"]
+    );
+    assert!(f(&s["region_iou"]) >= 0.9, "region IoU {}", s["region_iou"]);
+    assert_eq!(s["region_material"], "bronze");
+    let e = &m["diffuse_kd_error"];
+    assert!(f(&e["median"]) <= 0.02, "median k_d error {}", e["median"]);
+    assert!(f(&e["p90"]) <= 0.06, "p90 k_d error {}", e["p90"]);
+    assert!(e["points"].as_u64().unwrap() > 10_000);
+    // Counts add up: every labelled point is in one cell of the table.
+    let total = ["tp", "fp", "tn", "fn"]
+        .iter()
+        .map(|k| s[k].as_u64().unwrap())
+        .sum::<u64>();
+    assert_eq!(total, s["points"].as_u64().unwrap());
+    // The same material's k_d from two positions agrees within 2 %.
+    let p = &m["second_position"];
+    let (a, b) = (
+        f(&p["sculpture_kd_median"]),
+        f(&p["first_sculpture_kd_median"]),
+    );
+    assert!((a / b - 1.0).abs() < 0.02, "{a} vs {b}");
+    let pngs: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .chain(std::fs::read_dir(out.join("materials")).unwrap())
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".png"))
+        .collect();
+    assert!(pngs.len() >= 8, "{pngs:?}");
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    for fig in [
+        "sculpture_kd.png",
+        "sculpture_roc.png",
+        "calibration_attenuation.png",
+        "materials_kd.png",
+    ] {
+        assert!(html.contains(fig), "index.html does not show {fig}");
+        assert!(out.join(fig).is_file(), "{fig} missing");
+    }
+}
+
+/// A simulated sculpture scan and the truth's calibration, in `dir`.
+fn sculpture(dir: &Path) -> (String, String) {
+    let scan = dir.join("sculpture.ply");
+    ok(&["simulate", "--preset", "sculpture", scan.to_str().unwrap()]);
+    let cal = dir.join("cal.toml");
+    std::fs::write(
+        &cal,
+        "[attenuation]\nmodel = \"inverse-square\"\na = 40.0\nnear = 20.0\n",
+    )
+    .unwrap();
+    (scan.to_str().unwrap().into(), cal.to_str().unwrap().into())
+}
+
+#[test]
+fn reflectance_segment_roc_and_render_chain() {
+    let d = tempfile::tempdir().unwrap();
+    let (scan, cal) = sculpture(d.path());
+    let kd = d.path().join("kd.ply");
+    let o = ok(&[
+        "reflectance",
+        &scan,
+        kd.to_str().unwrap(),
+        "--calibration",
+        &cal,
+        "--json",
+    ]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let points = j["points"].as_u64().unwrap();
+    assert!(points > 90_000);
+    assert!(j["grazing"].as_u64().unwrap() > 1000, "{j}");
+    assert!(stderr(&o).contains("grazing"), "{}", stderr(&o));
+    assert_eq!(j["geometry_computed"], true);
+    // Every input field kept, the new ones added, every point kept.
+    let info = ok(&["info", kd.to_str().unwrap(), "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["points"].as_u64().unwrap(), points);
+    let text = info.to_string();
+    for f in [
+        "label",
+        "material",
+        "kd_true",
+        "nx",
+        "incidence_deg",
+        "kd",
+        "kd_stderr",
+        "ks",
+    ] {
+        assert!(text.contains(&format!("\"{f}\"")), "no field {f}: {text}");
+    }
+    // Without a calibration, k_d is said to be relative.
+    let rel = d.path().join("rel.ply");
+    let o = ok(&["reflectance", kd.to_str().unwrap(), rel.to_str().unwrap()]);
+    assert!(stderr(&o).contains("relative"), "{}", stderr(&o));
+    // Region growing with a table of segments.
+    let seg = d.path().join("seg.ply");
+    let table = d.path().join("segments.csv");
+    ok(&[
+        "segment",
+        kd.to_str().unwrap(),
+        seg.to_str().unwrap(),
+        "--method",
+        "region",
+        "--segments",
+        table.to_str().unwrap(),
+    ]);
+    let csv = std::fs::read_to_string(&table).unwrap();
+    assert!(
+        csv.starts_with("segment,points,mean_kd,mean_ks,centroid_x"),
+        "{csv}"
+    );
+    assert!(csv.lines().count() > 10, "{csv}");
+    // Threshold: trained on the truth, it finds an interval around the bronze.
+    let thr = d.path().join("thr.ply");
+    let o = ok(&[
+        "segment",
+        kd.to_str().unwrap(),
+        thr.to_str().unwrap(),
+        "--method",
+        "threshold",
+        "--train",
+        kd.to_str().unwrap(),
+        "--truth",
+        "label",
+        "--positive",
+        "3",
+        "--json",
+    ]);
+    let t: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(t["lo"].as_f64().unwrap() < t["hi"].as_f64().unwrap(), "{t}");
+    // ROC of k_d alone against the sculpture: the contract's keys.
+    let png = d.path().join("roc.png");
+    let o = ok(&[
+        "roc",
+        kd.to_str().unwrap(),
+        "--score",
+        "kd",
+        "--truth",
+        "label",
+        "--positive",
+        "3",
+        "--plot",
+        png.to_str().unwrap(),
+        "--json",
+    ]);
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    has_roc_keys(&r, "roc --json");
+    assert!(
+        r["positives"].as_u64().unwrap() > 3000 && r["negatives"].as_u64().unwrap() > 90_000,
+        "{r}"
+    );
+    assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+    // Every view renders.
+    for view in ["panorama", "top", "front", "perspective"] {
+        let png = d.path().join(format!("{view}.png"));
+        ok(&[
+            "render",
+            kd.to_str().unwrap(),
+            png.to_str().unwrap(),
+            "--field",
+            "kd",
+            "--view",
+            view,
+            "--range",
+            "0,1",
+        ]);
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{view}");
+    }
+}
+
+#[test]
+fn missing_inputs_fail_cleanly() {
+    let d = tempfile::tempdir().unwrap();
+    let (scan, _) = sculpture(d.path());
+    let out = d.path().join("out.ply");
+    // No kd yet.
+    let o = albedo(&[
+        "segment",
+        &scan,
+        out.to_str().unwrap(),
+        "--method",
+        "region",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("sculpture.ply") && stderr(&o).contains("albedo reflectance"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    // A broken calibration file is named.
+    let bad = d.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[attenuation]\nmodel = \"table\"\nrange = [2, 1]\nfactor = [1, 1]\n",
+    )
+    .unwrap();
+    let o = albedo(&[
+        "reflectance",
+        &scan,
+        out.to_str().unwrap(),
+        "--calibration",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.toml"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // An unknown score field.
+    let o = albedo(&[
+        "roc",
+        &scan,
+        "--score",
+        "nope",
+        "--truth",
+        "label",
+        "--positive",
+        "3",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no field 'nope'"), "{}", stderr(&o));
+    // No positives.
+    let o = albedo(&[
+        "roc",
+        &scan,
+        "--score",
+        "intensity",
+        "--truth",
+        "label",
+        "--positive",
+        "99",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
