@@ -58,17 +58,56 @@ impl Basis {
 
     /// (f_d(θ), f_s(θ)): the bracket for k_d = 1, k_s = 0 and for k_d = 0, k_s = 1.
     pub fn terms(&self, theta: f64) -> (f64, f64) {
-        let mut p = self.params.clone();
+        // On the stack: this runs for every neighbour of every point.
+        let mut buf = [0.0f64; 8];
+        let p = &mut buf[..self.params.len().min(8)];
+        p.copy_from_slice(&self.params[..p.len()]);
         p[0] = 1.0;
         if self.has_specular() {
             p[1] = 0.0;
-            let fd = self.model.evaluate(&p, theta);
+            let fd = self.model.evaluate(p, theta);
             p[0] = 0.0;
             p[1] = 1.0;
-            (fd, self.model.evaluate(&p, theta))
+            (fd, self.model.evaluate(p, theta))
         } else {
-            (self.model.evaluate(&p, theta), 0.0)
+            (self.model.evaluate(p, theta), 0.0)
         }
+    }
+}
+
+/// A basis tabulated over 0…90°: the fit evaluates it for every neighbour
+/// of every point, and a lookup is far cheaper than `powf` and `exp`.
+/// 4096 steps of 0.022° keep linear interpolation within 1e-5 of cos⁴⁰ θ.
+struct Table {
+    per_radian: f64,
+    fd: Vec<f64>,
+    fs: Vec<f64>,
+}
+
+impl Table {
+    const STEPS: usize = 4096;
+
+    fn new(basis: &Basis) -> Table {
+        let step = std::f64::consts::FRAC_PI_2 / Self::STEPS as f64;
+        let (fd, fs) = (0..=Self::STEPS + 1)
+            .map(|k| basis.terms((k as f64 * step).min(std::f64::consts::FRAC_PI_2 - 1e-9)))
+            .unzip();
+        Table {
+            per_radian: 1.0 / step,
+            fd,
+            fs,
+        }
+    }
+
+    #[inline]
+    fn terms(&self, theta: f64) -> (f64, f64) {
+        let x = (theta.max(0.0) * self.per_radian).min(Self::STEPS as f64);
+        let k = x as usize;
+        let t = x - k as f64;
+        (
+            self.fd[k] + t * (self.fd[k + 1] - self.fd[k]),
+            self.fs[k] + t * (self.fs[k + 1] - self.fs[k]),
+        )
     }
 }
 
@@ -114,7 +153,8 @@ pub struct KdOptions {
     pub grazing_limit_deg: f64,
     /// The model fitted when no signatures are given.
     pub basis: Basis,
-    /// Known materials: each point is inverted under the best-matching one.
+    /// Known materials: each point is inverted under the best-matching one
+    /// (at most [`MAX_SIGNATURES`]; later ones are not considered).
     pub signatures: Vec<Signature>,
     /// Weight neighbours by intensity similarity as well as distance.
     pub bilateral: bool,
@@ -160,6 +200,9 @@ pub struct KdMap {
     /// The typical relative noise of a single point's k_d (the bilateral scale).
     pub relative_noise: f64,
 }
+
+/// Material signatures a k_d map can choose among.
+pub const MAX_SIGNATURES: usize = 64;
 
 /// Per-point inputs in the index's (Morton) order.
 struct Samples {
@@ -366,6 +409,12 @@ pub fn kd_map(
     if m == 0 {
         return out;
     }
+    let default_table = Table::new(&options.basis);
+    let sig_tables: Vec<Table> = options
+        .signatures
+        .iter()
+        .map(|s| Table::new(&s.basis))
+        .collect();
     let samples = {
         let mut s = Samples {
             y: vec![0.0; m],
@@ -383,7 +432,7 @@ pub fn kd_map(
                 let v = intensity.values[i] as f64 / z;
                 *y = v as f32;
                 *t = theta as f32;
-                let (fd, _) = options.basis.terms(theta);
+                let (fd, _) = default_table.terms(theta);
                 *q = (v / fd.max(1e-6)) as f32;
             });
         s
@@ -392,53 +441,89 @@ pub fn kd_map(
     // Pass 1: each neighbourhood's relative spread of single-point k_d (the
     // noise scale of the bilateral weight) and, with signatures, the material
     // whose curve fits it best.
+    // Per point and signature, |relative misfit| (capped at 1) in 1/255
+    // steps: the selection sums these over each neighbourhood, so the curves
+    // are evaluated once per point instead of once per neighbour.
+    let ns = options.signatures.len().min(MAX_SIGNATURES);
+    let mut misfit = vec![0u8; m * ns];
+    if ns > 0 {
+        misfit.par_chunks_mut(ns).enumerate().for_each(|(j, row)| {
+            let (theta, y) = (samples.theta[j] as f64, samples.y[j] as f64);
+            for ((v, sig), table) in row.iter_mut().zip(&options.signatures).zip(&sig_tables) {
+                let (fd, fs) = table.terms(theta);
+                let p = (sig.kd * fd + sig.ks * fs).max(1e-6);
+                *v = (((y - p) / p).abs().min(1.0) * 255.0).round() as u8;
+            }
+        });
+    }
     let k1 = if options.signatures.is_empty() {
         k
     } else {
         options.select_k.max(k)
     };
-    let pass1: Vec<(f32, u16)> = index.map_knn(k1, k1 > k, Scratch::default, |s, j, ids| {
-        s.tmp.clear();
-        // The noise from the fit's own neighbourhood (the nearest k).
-        s.tmp
-            .extend(ids.iter().take(k).map(|&q| samples.q[q as usize]));
-        let med = median(&mut s.tmp);
-        for v in s.tmp.iter_mut() {
+    // The relative spread of single-point k_d in a neighbourhood (robust:
+    // 1.4826 MAD / median), whose median over the scan is the bilateral scale.
+    let spread = |tmp: &mut Vec<f32>, ids: &[u32]| {
+        tmp.clear();
+        tmp.extend(ids.iter().take(k).map(|&q| samples.q[q as usize]));
+        let med = median(tmp);
+        for v in tmp.iter_mut() {
             *v = (*v - med).abs();
         }
-        let mad = median(&mut s.tmp);
-        let rel = if med > 0.0 {
+        let mad = median(tmp);
+        if med > 0.0 {
             1.4826 * mad / med
         } else {
             f32::NAN
-        };
-        let given = options
-            .assigned
-            .as_ref()
-            .map_or(u16::MAX, |a| a[index.sorted[j] as usize]);
-        let best = if options.signatures.is_empty() {
-            u16::MAX
-        } else if (given as usize) < options.signatures.len() {
-            given
-        } else {
-            // Mean squared relative misfit of each signature's curve.
-            let mut best = (f64::INFINITY, u16::MAX);
-            for (c, sig) in options.signatures.iter().enumerate() {
-                let mut e = 0.0;
+        }
+    };
+    let selecting = !options.signatures.is_empty();
+    // Pass 1, with signatures: each point's material (the curve that fits its
+    // wider neighbourhood best) and its spread. Without, the spread of a
+    // sample of about 50k neighbourhoods is enough for the scale.
+    let pass1: Vec<(f32, u16)> = if selecting {
+        index.map_knn(k1, k1 > k, Scratch::default, |s, j, ids| {
+            let rel = spread(&mut s.tmp, ids);
+            let given = options
+                .assigned
+                .as_ref()
+                .map_or(u16::MAX, |a| a[index.sorted[j] as usize]);
+            let best = if (given as usize) < options.signatures.len() {
+                given
+            } else {
+                // Mean squared relative misfit of each signature's curve, from
+                // the per-point misfits computed once.
+                let ns = options.signatures.len();
+                let mut e = [0u32; MAX_SIGNATURES];
                 for &q in ids {
-                    let q = q as usize;
-                    let p = sig.predict(samples.theta[q] as f64);
-                    let y = samples.y[q] as f64;
-                    e += ((y - p) / p.max(1e-6)).powi(2).min(1.0);
+                    let row = &misfit[q as usize * ns..(q as usize + 1) * ns];
+                    for (acc, &v) in e.iter_mut().zip(row) {
+                        *acc += (v as u32) * (v as u32);
+                    }
                 }
-                if e < best.0 {
-                    best = (e, c as u16);
-                }
-            }
-            best.1
-        };
-        (rel, best)
-    });
+                e[..ns]
+                    .iter()
+                    .enumerate()
+                    .min_by_key(|(_, v)| **v)
+                    .map_or(u16::MAX, |(c, _)| c as u16)
+            };
+            (rel, best)
+        })
+    } else {
+        let stride = (m / 50_000).max(1);
+        (0..m)
+            .into_par_iter()
+            .step_by(stride)
+            .map_init(
+                || (Vec::with_capacity(k), Vec::with_capacity(k)),
+                |(ids, tmp), j| {
+                    index.nearest(j, k, ids);
+                    (spread(tmp, ids), u16::MAX)
+                },
+            )
+            .collect()
+    };
+    let choice = |j: usize| if selecting { pass1[j].1 } else { u16::MAX };
     let mut rels: Vec<f32> = pass1
         .iter()
         .map(|p| p.0)
@@ -447,28 +532,29 @@ pub fn kd_map(
     let noise = (median(&mut rels) as f64).max(1e-3);
     out.relative_noise = noise;
     const CHUNK: usize = 4096;
-    let fits: Vec<(f32, f32, f32)> = index.map_knn(k, true, Scratch::default, |s, j, ids| {
+    let fits: Vec<(f32, f32, f32)> = index.map_knn(k, false, Scratch::default, |s, j, ids| {
         if j % CHUNK == 0 {
             progress(CHUNK.min(m - j));
         }
-        let sig = pass1[j].1;
-        let basis = match options.signatures.get(sig as usize) {
-            Some(s) => &s.basis,
-            None => &options.basis,
+        let sig = choice(j);
+        let table = match sig_tables.get(sig as usize) {
+            Some(t) => t,
+            None => &default_table,
         };
         // Bilateral centre: the median single-point k_d of the neighbours
         // that chose the same material.
         s.tmp.clear();
         s.tmp.extend(
             ids.iter()
-                .filter(|&&q| pass1[q as usize].1 == sig)
+                .filter(|&&q| choice(q as usize) == sig)
                 .map(|&q| samples.q[q as usize]),
         );
         let centre = median(&mut s.tmp) as f64;
         let p = index.local[j];
         let far = ids
-            .last()
-            .map_or(0.0, |&q| dist(&index.local[q as usize], &p));
+            .iter()
+            .map(|&q| dist(&index.local[q as usize], &p))
+            .fold(0.0, f64::max);
         let h = (far / 2.0).max(1e-6);
         let mut sums = Sums::new();
         // The scale of a signature's whole curve, for when k_s cannot be
@@ -478,7 +564,7 @@ pub fn kd_map(
         let mut whole = Sums::new();
         for &q in ids {
             let q = q as usize;
-            if pass1[q].1 != sig {
+            if choice(q) != sig {
                 continue;
             }
             let d = dist(&index.local[q], &p) / h;
@@ -488,12 +574,15 @@ pub fn kd_map(
                 w *= (-0.5 * delta * delta).exp();
             }
             let theta = samples.theta[q] as f64;
-            let (fd, fs) = basis.terms(theta);
+            let (fd, fs) = table.terms(theta);
             sums.add(w, samples.y[q] as f64, fd, fs, theta);
             whole.add(w, samples.y[q] as f64, fd + ratio * fs, 0.0, theta);
         }
-        let both = basis
-            .has_specular()
+        let has_specular = match options.signatures.get(sig as usize) {
+            Some(s) => s.basis.has_specular(),
+            None => options.basis.has_specular(),
+        };
+        let both = has_specular
             .then(|| sums.solve_both(options.min_ks_spread_deg.to_radians()))
             .flatten();
         match both {
@@ -513,7 +602,7 @@ pub fn kd_map(
         out.kd[i] = kd;
         out.kd_stderr[i] = se;
         out.ks[i] = ks;
-        out.signature[i] = pass1[j].1;
+        out.signature[i] = choice(j);
     }
     out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
     out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();

@@ -140,9 +140,11 @@ pub fn bars(
         .fold(0.0f64, f64::max)
         .max(1e-6)
         * 1.15;
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
     let n = bars.len().max(1);
+    // Room for each label: names like "white foam" need ~100 px.
+    let size = (SIZE.0.max(110 * n as u32 + 120), SIZE.1);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 26))
         .margin(16)
