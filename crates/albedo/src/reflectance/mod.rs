@@ -14,6 +14,7 @@ pub mod kd_map;
 pub mod materials;
 pub mod model;
 pub mod models;
+pub mod selfcal;
 
 pub use attenuation::Attenuation;
 pub use fit::{fit_model, FitError, FitOptions, ModelFit};
