@@ -68,6 +68,9 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         attenuation: chosen.attenuation.clone(),
         quality,
         candidates: fits.iter().map(Quality::of).collect(),
+        angle: None,
+        beams: None,
+        self_calibration: None,
     };
     let text = file.to_toml();
     atomic_write(&args.output, |w| {

@@ -322,6 +322,16 @@ pub struct ReflectanceArgs {
     /// Points above this incidence angle (degrees) get NaN.
     #[arg(long, default_value_t = 80.0)]
     pub grazing_limit: f64,
+    /// Estimate Z_att(r) and g(θ) from the scan itself (no targets; experimental, see the
+    /// README) and write them to --write-calibration for reuse with --calibration.
+    #[arg(long, conflicts_with = "calibration")]
+    pub self_calibrate: bool,
+    /// With --self-calibrate: also fit a gain per ring (trades off with Z on a single frame).
+    #[arg(long, requires = "self_calibrate")]
+    pub per_ring: bool,
+    /// With --self-calibrate: where to write the fitted calibration (default: OUT_calibration.toml).
+    #[arg(long, value_name = "FILE", requires = "self_calibrate")]
+    pub write_calibration: Option<std::path::PathBuf>,
     /// Weight neighbours by distance only.
     #[arg(long)]
     pub no_bilateral: bool,

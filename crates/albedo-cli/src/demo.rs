@@ -233,7 +233,12 @@ fn picture(
 /// The E57 pump room from ../shared/data, looked for beside the working
 /// directory and beside the source tree.
 fn default_real_scan() -> Option<PathBuf> {
-    let rel = Path::new("e57_pumpA/pumpAVisualReferenceImage.e57");
+    shared_file("e57_pumpA/pumpAVisualReferenceImage.e57")
+}
+
+/// A file of ../shared/data (or ALBEDO_SHARED_DATA), if present.
+fn shared_file(rel: &str) -> Option<PathBuf> {
+    let rel = Path::new(rel);
     let mut roots: Vec<PathBuf> = std::env::var_os("ALBEDO_SHARED_DATA")
         .map(PathBuf::from)
         .into_iter()
@@ -627,7 +632,101 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         None => eprintln!("no real scan at hand (../shared/data not found, no --real): the real-scan part is skipped"),
     }
 
-    // 6. The report.
+    // 6. Self-calibration of a raw-intensity spinning frame, when at hand.
+    if let Some(path) = shared_file("ouster/OS-2-128-U1_v2.3.0_1024x10_frame0.pcd") {
+        progress.stage("self-calibration of an Ouster OS2-128 frame (no targets)");
+        let oc = albedo::io::read(&path, &albedo::io::ReadOptions::default())?.cloud;
+        let normals = estimate_normals(
+            &oc,
+            &NormalOptions {
+                k: Some(20),
+                ..Default::default()
+            },
+            &|_| {},
+        )?;
+        let g = range_and_incidence(&oc, &normals);
+        let ring: Option<Vec<u32>> = oc.field(names::RING).map(|f| {
+            (0..f.data.len())
+                .map(|i| f.data.get_f64(i) as u32)
+                .collect()
+        });
+        let options = albedo::reflectance::selfcal::SelfCalOptions {
+            per_ring: true,
+            ..Default::default()
+        };
+        if let Some(cal) = albedo::reflectance::selfcal::self_calibrate(
+            &oc,
+            [&normals.nx, &normals.ny, &normals.nz],
+            &g.range,
+            &g.incidence_deg,
+            ring.as_deref(),
+            &options,
+        ) {
+            let iv = oc
+                .intensity
+                .as_ref()
+                .map(|i| i.values.clone())
+                .unwrap_or_default();
+            let att = cal.attenuation();
+            let gain = |i: usize| {
+                ring.as_ref()
+                    .and_then(|r| cal.ring_gain.get(r[i] as usize))
+                    .copied()
+                    .unwrap_or(1.0)
+            };
+            let log_raw: Vec<f64> = (0..oc.len()).map(|i| (iv[i] as f64).ln()).collect();
+            let log_kd: Vec<f64> = (0..oc.len())
+                .map(|i| {
+                    (iv[i] as f64
+                        / (att.evaluate(g.range[i] as f64)
+                            * cal.angle_response(g.incidence_deg[i] as f64)
+                            * gain(i)))
+                    .ln()
+                })
+                .collect();
+            let refl = values(&oc, "reflectivity");
+            let range_only: Vec<f64> = (0..oc.len())
+                .map(|i| iv[i] as f64 / att.evaluate(g.range[i] as f64))
+                .collect();
+            // Compared where the sensor reports a reflectivity and albedo a k_d.
+            let keep: Vec<bool> = (0..oc.len())
+                .map(|i| refl[i] > 0.0 && log_kd[i].is_finite())
+                .collect();
+            let sp = |v: &[f64]| {
+                let (a, b): (Vec<f64>, Vec<f64>) = (0..v.len())
+                    .filter(|&i| keep[i])
+                    .map(|i| (v[i], refl[i]))
+                    .unzip();
+                albedo::reflectance::selfcal::spearman(&a, &b)
+            };
+            let (s_raw, s_kd, s_range) = (sp(&log_raw), sp(&log_kd), sp(&range_only));
+            let lo = (
+                cal.ring_gain.iter().copied().fold(f64::INFINITY, f64::min),
+                cal.ring_gain.iter().copied().fold(0.0f64, f64::max),
+            );
+            picture(dir, &mut figures, "ouster_signal.png", &oc, &log_raw, RenderOptions {
+                colormap: Colormap::Turbo,
+                title: "Ouster OS2-128: log raw signal (before)".into(),
+                label: "ln signal".into(),
+                width: 1600,
+                ..Default::default()
+            }, "An Ouster OS2-128 frame's raw signal (log), as a panorama of the scan grid: range, angle and beam-to-beam gain all in it.")?;
+            picture(dir, &mut figures, "ouster_kd.png", &oc, &log_kd, RenderOptions {
+                colormap: Colormap::Turbo,
+                title: "Ouster OS2-128: log k_d, self-calibrated (after)".into(),
+                label: "ln k_d".into(),
+                width: 1600,
+                ..Default::default()
+            }, &format!("The same frame after self-calibration (Z(r), g(θ) and 128 ring gains {:.2}–{:.2} from the scene alone). Spearman with the sensor's reflectivity: raw {s_raw:.3}, signal/Z(r) {s_range:.3}, k_d {s_kd:.3}.", lo.0, lo.1))?;
+            metrics.insert(
+                "ouster_self_calibration".into(),
+                json!({"spearman_raw": json_number(s_raw), "spearman_range_only": json_number(s_range), "spearman_kd": json_number(s_kd),
+                       "ring_gain_min": json_number(lo.0), "ring_gain_max": json_number(lo.1), "patches": cal.patches}),
+            );
+        }
+    }
+
+    // 7. The report.
     progress.stage("report");
     let elapsed = progress.start.elapsed().as_secs_f64();
     metrics.insert("seconds".into(), json_number(elapsed));

@@ -303,3 +303,70 @@ fn missing_inputs_fail_cleanly() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn self_calibration_writes_a_reusable_calibration() {
+    let dir = std::env::var_os("ALBEDO_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+        });
+    let frame = dir.join("semantickitti_seq00/velodyne/000000.bin");
+    if !frame.is_file() {
+        eprintln!(
+            "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
+            dir.display()
+        );
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("kd.ply");
+    let cal = d.path().join("cal.toml");
+    let o = ok(&[
+        "reflectance",
+        frame.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--self-calibrate",
+        "--write-calibration",
+        cal.to_str().unwrap(),
+        "--json",
+    ]);
+    let err = stderr(&o);
+    assert!(err.contains("64 rings recovered"), "{err}");
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["self_calibrated"], true);
+    let text = std::fs::read_to_string(&cal).unwrap();
+    let file = albedo::reflectance::calibrate::CalibrationFile::parse(&text).unwrap();
+    let angle = file.angle.expect("[angle]");
+    assert_eq!(angle.degrees[0], 0.0);
+    assert!((angle.factor[0] - 1.0).abs() < 1e-9);
+    assert!(
+        angle.factor.windows(2).all(|w| w[1] <= w[0] + 1e-12),
+        "g must not rise: {:?}",
+        angle.factor
+    );
+    assert!(file.self_calibration.unwrap().patches > 100);
+    assert!(d.path().join("cal_range.png").is_file() && d.path().join("cal_angle.png").is_file());
+    // The same calibration, reused, gives the same k_d.
+    let again = d.path().join("again.ply");
+    ok(&[
+        "reflectance",
+        frame.to_str().unwrap(),
+        again.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+    ]);
+    let a = ok(&["info", out.to_str().unwrap(), "--json"]);
+    let b = ok(&["info", again.to_str().unwrap(), "--json"]);
+    let stats = |o: &Output| -> serde_json::Value {
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|f| f["name"] == "kd")
+            .cloned()
+            .unwrap()
+    };
+    assert_eq!(stats(&a), stats(&b));
+}

@@ -279,6 +279,42 @@ pub struct CalibrationFile {
     pub quality: Quality,
     #[serde(default, rename = "candidate")]
     pub candidates: Vec<Quality>,
+    /// g(θ) from a self-calibration: the angle response, 1 at 0°.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle: Option<AngleResponse>,
+    /// Per-beam gains from a self-calibration (index = ring id).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beams: Option<BeamGains>,
+    /// How a self-calibration went and what it could not pin down.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub self_calibration: Option<SelfCalibrationReport>,
+}
+
+/// `[angle]`: g at `degrees`, piecewise linear, clamped.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AngleResponse {
+    pub degrees: Vec<f64>,
+    pub factor: Vec<f64>,
+}
+
+/// `[beams]`: the gain of ring i is `gain[i]`.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BeamGains {
+    pub gain: Vec<f64>,
+}
+
+/// `[self_calibration]`.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SelfCalibrationReport {
+    pub patches: usize,
+    pub points: usize,
+    pub reference_range: f64,
+    /// Robust σ of the log residuals.
+    pub residual_sigma: f64,
+    /// Range knots (m) with too few points to be pinned down.
+    pub unpinned_ranges: Vec<f64>,
+    /// Angle knots (degrees) that could not be told from range.
+    pub unpinned_angles: Vec<f64>,
 }
 
 /// Fit quality of one attenuation model.

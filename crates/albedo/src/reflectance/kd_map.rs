@@ -88,9 +88,13 @@ impl Table {
     const STEPS: usize = 4096;
 
     fn new(basis: &Basis) -> Table {
+        Table::from_fn(|theta| basis.terms(theta))
+    }
+
+    fn from_fn(f: impl Fn(f64) -> (f64, f64)) -> Table {
         let step = std::f64::consts::FRAC_PI_2 / Self::STEPS as f64;
         let (fd, fs) = (0..=Self::STEPS + 1)
-            .map(|k| basis.terms((k as f64 * step).min(std::f64::consts::FRAC_PI_2 - 1e-9)))
+            .map(|k| f((k as f64 * step).min(std::f64::consts::FRAC_PI_2 - 1e-9)))
             .unzip();
         Table {
             per_radian: 1.0 / step,
@@ -160,6 +164,11 @@ pub struct KdOptions {
     pub bilateral: bool,
     /// k_s is fitted only where the neighbours' incidence angles span this much.
     pub min_ks_spread_deg: f64,
+    /// A measured angle response g(θ) (degrees, factor) to use as f_d
+    /// instead of `basis` (a self-calibration's): k_s is then not fitted.
+    pub angle_response: Option<(Vec<f64>, Vec<f64>)>,
+    /// Per-point gain dividing the intensity (a ring's, from a self-calibration).
+    pub gain: Option<Vec<f32>>,
     /// Per point, the signature to invert under (e.g. its segment's material
     /// from `albedo segment --method materials`); `u16::MAX` or None: chosen
     /// per point.
@@ -177,6 +186,8 @@ impl Default for KdOptions {
             bilateral: true,
             min_ks_spread_deg: 4.0,
             assigned: None,
+            angle_response: None,
+            gain: None,
         }
     }
 }
@@ -409,7 +420,12 @@ pub fn kd_map(
     if m == 0 {
         return out;
     }
-    let default_table = Table::new(&options.basis);
+    let default_table = match &options.angle_response {
+        Some((deg, factor)) => {
+            Table::from_fn(|theta| (interp(deg, factor, theta.to_degrees()), 0.0))
+        }
+        None => Table::new(&options.basis),
+    };
     let sig_tables: Vec<Table> = options
         .signatures
         .iter()
@@ -429,7 +445,8 @@ pub fn kd_map(
                 let i = index.sorted[j] as usize;
                 let theta = (incidence_deg[i] as f64).to_radians();
                 let z = attenuation.evaluate(range[i] as f64);
-                let v = intensity.values[i] as f64 / z;
+                let gain = options.gain.as_ref().map_or(1.0, |g| g[i] as f64);
+                let v = intensity.values[i] as f64 / (z * gain);
                 *y = v as f32;
                 *t = theta as f32;
                 let (fd, _) = default_table.terms(theta);
@@ -580,7 +597,7 @@ pub fn kd_map(
         }
         let has_specular = match options.signatures.get(sig as usize) {
             Some(s) => s.basis.has_specular(),
-            None => options.basis.has_specular(),
+            None => options.angle_response.is_none() && options.basis.has_specular(),
         };
         let both = has_specular
             .then(|| sums.solve_both(options.min_ks_spread_deg.to_radians()))
@@ -607,6 +624,22 @@ pub fn kd_map(
     out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
     out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
     out
+}
+
+/// Piecewise-linear through (xs, ys), clamped at the ends.
+fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    if xs.is_empty() || !x.is_finite() {
+        return f64::NAN;
+    }
+    if x <= xs[0] {
+        return ys[0];
+    }
+    if x >= xs[xs.len() - 1] {
+        return ys[ys.len() - 1];
+    }
+    let i = xs.partition_point(|&v| v <= x);
+    let t = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+    ys[i - 1] + t * (ys[i] - ys[i - 1])
 }
 
 #[inline]

@@ -180,7 +180,27 @@ pub fn patches(
     let index = KnnIndex::build(cloud, |i| usable[i]);
     let m = index.len();
     let cos_max = options.patch_normal_deg.to_radians().cos() as f32;
-    let v = options.patch_voxel_m.max(1e-3);
+    // The cube must hold many neighbours whatever the point spacing (an
+    // airborne survey's points are a metre apart): at least 10 times the
+    // typical distance to the 8th neighbour.
+    let mut d8: Vec<f32> = (0..m)
+        .step_by((m / 20_000).max(1))
+        .map(|j| {
+            let mut ids = Vec::with_capacity(9);
+            index.nearest(j, 9, &mut ids);
+            ids.last().map_or(0.0, |&q| {
+                let (a, b) = (index.local[j], index.local[q as usize]);
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+        })
+        .collect();
+    let spacing = if d8.is_empty() {
+        0.0
+    } else {
+        let mid = d8.len() / 2;
+        *d8.select_nth_unstable_by(mid, f32::total_cmp).1 as f64
+    };
+    let v = options.patch_voxel_m.max(10.0 * spacing).max(1e-3);
     let voxel = |i: usize| {
         [
             (cloud.x[i] / v).floor() as i64,

@@ -280,6 +280,13 @@ pub fn render_rgb(
     let span = [(hi[0] - lo[0]).max(1e-9), (hi[1] - lo[1]).max(1e-9)];
     let w = options.width.clamp(64, 8000);
     let h = ((w as f64 * span[1] / span[0]).round() as u32).clamp(48, 4000);
+    // A spinning scanner's panorama is 360° wide and ~25° high: stretch it
+    // so that its rings stay visible.
+    let h = if options.view == View::Panorama {
+        h.max(w / 4)
+    } else {
+        h
+    };
     let drawn = uv.iter().flatten().count();
     // Splat radius: fill the gaps between points at the picture's density.
     let radius = (((w as f64 * h as f64) / drawn.max(1) as f64).sqrt() / 2.0)
