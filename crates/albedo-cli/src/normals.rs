@@ -2,11 +2,9 @@
 
 use crate::cli::{MethodArg, NeighboursArg, NormalsArgs};
 use crate::output::{print_stdout, read_cloud, warn};
-use albedo::cloud::names;
 use albedo::geometry::{
     estimate_normals, range_and_incidence, NeighbourMode, NormalMethod, NormalOptions,
 };
-use albedo::FieldData;
 use anyhow::Context;
 use serde_json::json;
 
@@ -86,24 +84,8 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
         "neighbours": format!("{:?}", args.neighbours).to_lowercase(),
         "k": args.k,
     });
-    for (name, values) in [
-        (names::NX, normals.nx),
-        (names::NY, normals.ny),
-        (names::NZ, normals.nz),
-        (names::CURVATURE, normals.curvature),
-        ("planarity", normals.planarity),
-        (names::RANGE, geometry.range),
-        (names::INCIDENCE_DEG, geometry.incidence_deg),
-    ] {
-        cloud.set_field(name, FieldData::F32(values));
-    }
-    let lost = albedo::io::write(&args.output_file, &cloud, &args.output.write_options())?;
-    for l in &lost {
-        warn(&format!(
-            "{}: the target cannot hold {l}",
-            args.output_file.display()
-        ));
-    }
+    crate::stages::set_geometry_fields(&mut cloud, normals, geometry.range, geometry.incidence_deg);
+    crate::output::write_cloud(&args.output_file, &cloud, &args.output)?;
     if args.json {
         print_stdout(&(serde_json::to_string_pretty(&summary)? + "\n"))?;
     } else {

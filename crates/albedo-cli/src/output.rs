@@ -67,3 +67,17 @@ pub fn beside(output: &Path, what: &str) -> std::path::PathBuf {
         .map_or("albedo".into(), |s| s.to_string_lossy().into_owned());
     output.with_file_name(format!("{stem}_{what}.png"))
 }
+
+/// Writes the cloud (atomically, by the library), warning about every
+/// field the target format cannot hold.
+pub fn write_cloud(
+    path: &Path,
+    cloud: &albedo::PointCloud,
+    output: &crate::cli::OutputArgs,
+) -> anyhow::Result<()> {
+    let lost = albedo::io::write(path, cloud, &output.write_options())?;
+    for l in &lost {
+        warn(&format!("{}: the target cannot hold {l}", path.display()));
+    }
+    Ok(())
+}

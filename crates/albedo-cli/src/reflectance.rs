@@ -186,13 +186,7 @@ pub fn run(args: ReflectanceArgs) -> anyhow::Result<()> {
             .collect();
         cloud.set_field("kd_material", FieldData::I32(ids));
     }
-    let lost = albedo::io::write(&args.output_file, &cloud, &args.output.write_options())?;
-    for l in &lost {
-        warn(&format!(
-            "{}: the target cannot hold {l}",
-            args.output_file.display()
-        ));
-    }
+    crate::output::write_cloud(&args.output_file, &cloud, &args.output)?;
     if args.json {
         print_stdout(&(serde_json::to_string_pretty(&summary)? + "\n"))?;
     } else {

@@ -291,13 +291,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             }
         }
     }
-    let lost = albedo::io::write(&args.output_file, &cloud, &args.output.write_options())?;
-    for l in &lost {
-        warn(&format!(
-            "{}: the target cannot hold {l}",
-            args.output_file.display()
-        ));
-    }
+    crate::output::write_cloud(&args.output_file, &cloud, &args.output)?;
     if args.json {
         print_stdout(&(serde_json::to_string_pretty(&summary)? + "\n"))?;
     }

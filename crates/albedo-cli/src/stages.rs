@@ -78,18 +78,28 @@ pub fn ensure_geometry(
         ));
     }
     let g = range_and_incidence(cloud, &normals);
+    set_geometry_fields(cloud, normals, g.range.clone(), g.incidence_deg.clone());
+    Ok((g.range, g.incidence_deg, true))
+}
+
+/// Adds the geometry stage's fields: `nx ny nz curvature planarity range incidence_deg`.
+pub fn set_geometry_fields(
+    cloud: &mut PointCloud,
+    normals: albedo::geometry::Normals,
+    range: Vec<f32>,
+    incidence_deg: Vec<f32>,
+) {
     for (name, values) in [
         (names::NX, normals.nx),
         (names::NY, normals.ny),
         (names::NZ, normals.nz),
         (names::CURVATURE, normals.curvature),
         ("planarity", normals.planarity),
-        (names::RANGE, g.range.clone()),
-        (names::INCIDENCE_DEG, g.incidence_deg.clone()),
+        (names::RANGE, range),
+        (names::INCIDENCE_DEG, incidence_deg),
     ] {
         cloud.set_field(name, FieldData::F32(values));
     }
-    Ok((g.range, g.incidence_deg, true))
 }
 
 fn read_text(path: &Path) -> anyhow::Result<String> {

@@ -114,7 +114,7 @@ impl Attenuation {
 }
 
 /// Piecewise-linear interpolation through sorted `xs`, clamped at the ends.
-fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+pub(crate) fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     let Some((&first, &last)) = xs.first().zip(xs.last()) else {
         return f64::NAN;
     };

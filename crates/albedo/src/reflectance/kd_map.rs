@@ -421,9 +421,12 @@ pub fn kd_map(
         return out;
     }
     let default_table = match &options.angle_response {
-        Some((deg, factor)) => {
-            Table::from_fn(|theta| (interp(deg, factor, theta.to_degrees()), 0.0))
-        }
+        Some((deg, factor)) => Table::from_fn(|theta| {
+            (
+                super::attenuation::interpolate(deg, factor, theta.to_degrees()),
+                0.0,
+            )
+        }),
         None => Table::new(&options.basis),
     };
     let sig_tables: Vec<Table> = options
@@ -624,22 +627,6 @@ pub fn kd_map(
     out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
     out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
     out
-}
-
-/// Piecewise-linear through (xs, ys), clamped at the ends.
-fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    if xs.is_empty() || !x.is_finite() {
-        return f64::NAN;
-    }
-    if x <= xs[0] {
-        return ys[0];
-    }
-    if x >= xs[xs.len() - 1] {
-        return ys[ys.len() - 1];
-    }
-    let i = xs.partition_point(|&v| v <= x);
-    let t = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
-    ys[i - 1] + t * (ys[i] - ys[i - 1])
 }
 
 #[inline]

@@ -106,23 +106,8 @@ impl SelfCalibration {
 
     /// g(θ) at `deg`, linear between knots and clamped.
     pub fn angle_response(&self, deg: f64) -> f64 {
-        interp(&self.angle_deg, &self.angle_factor, deg)
+        super::attenuation::interpolate(&self.angle_deg, &self.angle_factor, deg)
     }
-}
-
-fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    if xs.is_empty() || !x.is_finite() {
-        return f64::NAN;
-    }
-    if x <= xs[0] {
-        return ys[0];
-    }
-    if x >= xs[xs.len() - 1] {
-        return ys[ys.len() - 1];
-    }
-    let i = xs.partition_point(|&v| v <= x);
-    let t = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
-    ys[i - 1] + t * (ys[i] - ys[i - 1])
 }
 
 /// Hat-function weights of x on knots `xs`: (index of the left knot, weight of the right).
@@ -783,7 +768,8 @@ radius = 2
             "  unpinned: {:?} {:?}",
             cal.unpinned_ranges, cal.unpinned_angles
         );
-        let z = |r: f64| interp(&cal.range, &cal.range_factor, r);
+        let z =
+            |r: f64| crate::reflectance::attenuation::interpolate(&cal.range, &cal.range_factor, r);
         assert!(
             z(35.0) < 0.25 * z(r_ref),
             "Z(35 m) {} against Z(r_ref) {}",
