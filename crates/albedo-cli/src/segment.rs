@@ -323,11 +323,6 @@ fn write_table(
                 if let Some(m) = m {
                     v["material"] = json!(m);
                 }
-                for k in ["mean_kd", "mean_ks"] {
-                    if v[k].is_null() {
-                        v[k] = serde_json::Value::Null;
-                    }
-                }
                 v
             })
             .collect();
