@@ -497,7 +497,7 @@ pub fn estimate_normals(
                 },
                 |s, j, ids| {
                     s.pts.clear();
-                    // Relative to the query point, from the index's Morton-ordered
+                    // Relative to the query point, from the index's Hilbert-ordered
                     // copy (f32 about the cloud's centre: 0.06 mm at 1 km), which
                     // is in cache where the cloud's own arrays are not.
                     let p = index.local[j];

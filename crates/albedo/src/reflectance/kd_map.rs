@@ -215,7 +215,7 @@ pub struct KdMap {
 /// Material signatures a k_d map can choose among.
 pub const MAX_SIGNATURES: usize = 64;
 
-/// Per-point inputs in the index's (Morton) order.
+/// Per-point inputs in the index's (Hilbert) order.
 struct Samples {
     y: Vec<f32>,
     theta: Vec<f32>,
