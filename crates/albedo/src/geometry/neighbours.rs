@@ -125,12 +125,11 @@ fn spread(v: u64) -> u64 {
     x
 }
 
-/// The 3D Hilbert index of 21-bit coordinates (Skilling, "Programming the
+/// The 3D Hilbert index of `bits`-bit coordinates (≤ 21; Skilling, "Programming the
 /// Hilbert curve", 2004): its runs are more compact than a Z-order's, which
 /// jumps between distant cells at every power-of-two boundary.
-fn hilbert(mut x: [u32; 3]) -> u64 {
-    const BITS: u32 = 21;
-    let m = 1u32 << (BITS - 1);
+fn hilbert(mut x: [u32; 3], bits: u32) -> u64 {
+    let m = 1u32 << (bits - 1);
     // Inverse undo of the rotations and reflections.
     let mut q = m;
     while q > 1 {
@@ -179,24 +178,38 @@ impl KnnIndex {
             .map(|k| hi[k] - lo[k])
             .fold(0.0f64, f64::max)
             .max(1e-9);
-        let q = ((1u64 << 21) - 1) as f64 / extent;
-        let mut keyed: Vec<(u64, u32)> = (0..n)
-            .into_par_iter()
-            .filter(|&i| keep(i))
-            .map(|i| {
-                let c = |v: f64, k: usize| {
-                    ((v - lo[k]) * q).clamp(0.0, ((1u64 << 21) - 1) as f64) as u64
-                };
-                let code = hilbert([
-                    c(cloud.x[i], 0) as u32,
-                    c(cloud.y[i], 1) as u32,
-                    c(cloud.z[i], 2) as u32,
-                ]);
-                (code, i as u32)
-            })
-            .collect();
-        keyed.par_sort_unstable();
-        let sorted: Vec<u32> = keyed.into_iter().map(|(_, i)| i).collect();
+        // Below 2^25 points the key and the index pack into one u64 (13
+        // bits an axis: 8192 cells across the extent, fine enough for
+        // locality), which sorts about twice as fast as (u64, u32) pairs.
+        const INDEX_BITS: u32 = 25;
+        let packed = n < (1usize << INDEX_BITS);
+        let bits = if packed { 13 } else { 21 };
+        let top = ((1u64 << bits) - 1) as f64;
+        let q = top / extent;
+        let key = |i: usize| {
+            let c = |v: f64, k: usize| ((v - lo[k]) * q).clamp(0.0, top) as u32;
+            hilbert([c(cloud.x[i], 0), c(cloud.y[i], 1), c(cloud.z[i], 2)], bits)
+        };
+        let sorted: Vec<u32> = if packed {
+            let mut keyed: Vec<u64> = (0..n)
+                .into_par_iter()
+                .filter(|&i| keep(i))
+                .map(|i| (key(i) << INDEX_BITS) | i as u64)
+                .collect();
+            keyed.par_sort_unstable();
+            keyed
+                .into_iter()
+                .map(|k| (k & ((1 << INDEX_BITS) - 1)) as u32)
+                .collect()
+        } else {
+            let mut keyed: Vec<(u64, u32)> = (0..n)
+                .into_par_iter()
+                .filter(|&i| keep(i))
+                .map(|i| (key(i), i as u32))
+                .collect();
+            keyed.par_sort_unstable();
+            keyed.into_iter().map(|(_, i)| i).collect()
+        };
         let local: Vec<[f32; 3]> = sorted
             .par_iter()
             .map(|&i| {
