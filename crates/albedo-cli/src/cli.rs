@@ -467,7 +467,8 @@ pub struct RenderArgs {
     /// Title (default: file and field).
     #[arg(long)]
     pub title: Option<String>,
-    /// Colour each id of the field apart (automatic for segment, material, label and instance).
+    /// Colour each id of the field apart, with a legend of the ids (automatic for segment,
+    /// material, label, instance and classification).
     #[arg(long)]
     pub categorical: bool,
     /// Print a JSON summary.

@@ -544,7 +544,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let mat: Vec<f64> = values(&cloud, names::MATERIAL);
     picture(dir, &mut figures, "sculpture_materials.png", &cloud, &mat, RenderOptions {
         categorical: true,
-        legend: signatures.iter().map(|s| s.name.clone()).collect(),
+        legend: signatures.iter().enumerate().map(|(k, s)| (k as i64, s.name.clone())).collect(),
         title: "Sculpture scene: material of each segment".into(),
         ..Default::default()
     }, "Each segment labelled with the material whose whole intensity–angle curve fits it best (grey: unknown or none).")?;

@@ -44,8 +44,26 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             names::MATERIAL,
             names::LABEL,
             names::INSTANCE,
+            "classification",
         ]
         .contains(&args.field.as_str());
+    // A legend of the ids present, when they are few enough to list.
+    let legend: Vec<(i64, String)> = if categorical {
+        let mut ids: Vec<i64> = values
+            .iter()
+            .filter(|v| v.is_finite())
+            .map(|&v| v as i64)
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        if ids.len() <= 30 {
+            ids.into_iter().map(|id| (id, id.to_string())).collect()
+        } else {
+            Vec::new()
+        }
+    } else {
+        Vec::new()
+    };
     let stats = render_png(
         &args.output_file,
         &cloud,
@@ -58,7 +76,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             title,
             label: args.field.clone(),
             categorical,
-            legend: Vec::new(),
+            legend,
         },
     )?;
     if args.json {

@@ -94,8 +94,8 @@ pub struct RenderOptions {
     /// of a categorical palette instead of a place on the colour map, and
     /// negative ids are grey.
     pub categorical: bool,
-    /// With `categorical`: names of ids 0, 1, … drawn as a legend instead of the colour bar.
-    pub legend: Vec<String>,
+    /// With `categorical`: (id, name) pairs drawn as a legend instead of the colour bar.
+    pub legend: Vec<(i64, String)>,
 }
 
 /// Nineteen distinguishable colours (Tableau 10, then Set 1), cycled over
@@ -364,9 +364,9 @@ pub fn render_rgb(
         .map_err(e)?;
         if options.categorical {
             let bx = (w + 2 * MARGIN + 10) as i32;
-            for (k, name) in options.legend.iter().enumerate() {
+            for (k, (id, name)) in options.legend.iter().enumerate() {
                 let y = (TITLE + MARGIN + 10) as i32 + 24 * k as i32;
-                let [r, g, b] = category_colour(k as f64).unwrap_or([170, 170, 170]);
+                let [r, g, b] = category_colour(*id as f64).unwrap_or([170, 170, 170]);
                 root.draw(&Rectangle::new(
                     [(bx, y), (bx + 16, y + 16)],
                     RGBColor(r, g, b).filled(),
