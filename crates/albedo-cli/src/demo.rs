@@ -636,15 +636,6 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     if let Some(path) = shared_file("ouster/OS-2-128-U1_v2.3.0_1024x10_frame0.pcd") {
         progress.stage("self-calibration of an Ouster OS2-128 frame (no targets)");
         let oc = albedo::io::read(&path, &albedo::io::ReadOptions::default())?.cloud;
-        let normals = estimate_normals(
-            &oc,
-            &NormalOptions {
-                k: Some(20),
-                ..Default::default()
-            },
-            &|_| {},
-        )?;
-        let g = range_and_incidence(&oc, &normals);
         let ring: Option<Vec<u32>> = oc.field(names::RING).map(|f| {
             (0..f.data.len())
                 .map(|i| f.data.get_f64(i) as u32)
@@ -654,14 +645,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             per_ring: true,
             ..Default::default()
         };
-        if let Some(cal) = albedo::reflectance::selfcal::self_calibrate(
-            &oc,
-            [&normals.nx, &normals.ny, &normals.nz],
-            &g.range,
-            &g.incidence_deg,
-            ring.as_deref(),
-            &options,
-        ) {
+        if let Some((cal, g)) =
+            albedo::reflectance::selfcal::calibrate_scan(&oc, ring.as_deref(), &options)
+        {
             let iv = oc
                 .intensity
                 .as_ref()

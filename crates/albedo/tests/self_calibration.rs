@@ -5,8 +5,7 @@
 mod common;
 
 use albedo::eval::roc;
-use albedo::geometry::{estimate_normals, range_and_incidence, NormalOptions};
-use albedo::reflectance::selfcal::{self_calibrate, spearman, SelfCalOptions, SelfCalibration};
+use albedo::reflectance::selfcal::{calibrate_scan, spearman, SelfCalOptions, SelfCalibration};
 use albedo::PointCloud;
 
 struct Calibrated {
@@ -22,25 +21,7 @@ struct Calibrated {
 fn run(path: &std::path::Path, ring: Option<Vec<u32>>, options: &SelfCalOptions) -> Calibrated {
     let read = albedo::io::read(path, &albedo::io::ReadOptions::default()).unwrap();
     let cloud = read.cloud;
-    let normals = estimate_normals(
-        &cloud,
-        &NormalOptions {
-            k: Some(20),
-            ..Default::default()
-        },
-        &|_| {},
-    )
-    .unwrap();
-    let g = range_and_incidence(&cloud, &normals);
-    let cal = self_calibrate(
-        &cloud,
-        [&normals.nx, &normals.ny, &normals.nz],
-        &g.range,
-        &g.incidence_deg,
-        ring.as_deref(),
-        options,
-    )
-    .expect("self-calibration");
+    let (cal, g) = calibrate_scan(&cloud, ring.as_deref(), options).expect("self-calibration");
     let intensity = cloud.intensity.as_ref().unwrap();
     let att = cal.attenuation();
     let kd: Vec<f64> = (0..cloud.len())

@@ -573,6 +573,31 @@ pub fn solve(
     })
 }
 
+/// A scan's geometry (PCA normals at k = 20, range, incidence) and its
+/// self-calibration, for a cloud with a known sensor origin.
+pub fn calibrate_scan(
+    cloud: &PointCloud,
+    ring: Option<&[u32]>,
+    options: &SelfCalOptions,
+) -> Option<(SelfCalibration, crate::geometry::RangeIncidence)> {
+    use crate::geometry::{estimate_normals, range_and_incidence, NormalOptions};
+    let fixed = NormalOptions {
+        k: Some(20),
+        ..Default::default()
+    };
+    let normals = estimate_normals(cloud, &fixed, &|_| {}).ok()?;
+    let g = range_and_incidence(cloud, &normals);
+    let cal = self_calibrate(
+        cloud,
+        [&normals.nx, &normals.ny, &normals.nz],
+        &g.range,
+        &g.incidence_deg,
+        ring,
+        options,
+    )?;
+    Some((cal, g))
+}
+
 /// Spearman's rank correlation of the pairs where both are finite.
 pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
     let pairs: Vec<(f64, f64)> = a
@@ -635,7 +660,6 @@ mod tests {
 #[cfg(test)]
 mod recovery {
     use super::*;
-    use crate::geometry::{estimate_normals, range_and_incidence, NormalOptions};
 
     /// A spinning 64-beam scan of a street (ground, two facades, boxes,
     /// spheres and poles of three reflectances) with Z = 400 / (r² + 4) and
@@ -732,26 +756,7 @@ radius = 2
         let file = crate::simulate::SceneFile::parse(scene).unwrap();
         let l = file.load().unwrap();
         let sim = crate::simulate::scan(&l.scene, &l.scanner, &l.receiver, 3);
-        let cloud = sim.cloud;
-        let normals = estimate_normals(
-            &cloud,
-            &NormalOptions {
-                k: Some(20),
-                ..Default::default()
-            },
-            &|_| {},
-        )
-        .unwrap();
-        let g = range_and_incidence(&cloud, &normals);
-        let cal = self_calibrate(
-            &cloud,
-            [&normals.nx, &normals.ny, &normals.nz],
-            &g.range,
-            &g.incidence_deg,
-            None,
-            &SelfCalOptions::default(),
-        )
-        .unwrap();
+        let (cal, _) = calibrate_scan(&sim.cloud, None, &SelfCalOptions::default()).unwrap();
         let truth = |r: f64| 400.0 / (r * r + 4.0);
         let r_ref = cal.reference_range;
         eprintln!(
