@@ -326,9 +326,13 @@ pub struct ReflectanceArgs {
     /// README) and write them to --write-calibration for reuse with --calibration.
     #[arg(long, conflicts_with = "calibration")]
     pub self_calibrate: bool,
-    /// With --self-calibrate: also fit a gain per ring (trades off with Z on a single frame).
+    /// With --self-calibrate: fit a gain per ring also where the rings were recovered from the
+    /// point order (KITTI `.bin`); clouds with a `ring` field get ring gains by default.
     #[arg(long, requires = "self_calibrate")]
     pub per_ring: bool,
+    /// With --self-calibrate: no ring gains, even where the cloud has a `ring` field.
+    #[arg(long, requires = "self_calibrate", conflicts_with = "per_ring")]
+    pub no_per_ring: bool,
     /// With --self-calibrate: where to write the fitted calibration (default: OUT_calibration.toml).
     #[arg(long, value_name = "FILE", requires = "self_calibrate")]
     pub write_calibration: Option<std::path::PathBuf>,

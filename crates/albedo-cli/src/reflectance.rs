@@ -288,8 +288,12 @@ fn self_calibrate(
             args.input_file.display()
         );
     };
+    // Ring gains where the cloud carries a ring field (the sensor's own
+    // beams); for rings recovered from the point order only when asked.
+    let has_ring_field = cloud.field(names::RING).is_some();
+    let per_ring = !args.no_per_ring && (args.per_ring || has_ring_field);
     let options = SelfCalOptions {
-        per_ring: args.per_ring,
+        per_ring,
         ..Default::default()
     };
     let Some(cal) = self_calibrate(cloud, [&nx, &ny, &nz], range, incidence, ring, &options) else {

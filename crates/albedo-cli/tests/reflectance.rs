@@ -304,21 +304,83 @@ fn missing_inputs_fail_cleanly() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-#[test]
-fn self_calibration_writes_a_reusable_calibration() {
+/// A file under the shared data folder, or None with a loud skip message.
+fn shared(relative: &str) -> Option<std::path::PathBuf> {
     let dir = std::env::var_os("ALBEDO_SHARED_DATA")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| {
             std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
         });
-    let frame = dir.join("semantickitti_seq00/velodyne/000000.bin");
-    if !frame.is_file() {
+    let file = dir.join(relative);
+    if !file.is_file() {
         eprintln!(
             "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
-            dir.display()
+            file.display()
         );
-        return;
+        return None;
     }
+    Some(file)
+}
+
+/// Issue 7's AUC target on SemanticKITTI, through the binary: the k_d map
+/// of a self-calibrated frame (default k = 20; every point scored, as raw
+/// intensity is, so `--grazing-limit 89.9`) against raw intensity on five
+/// tasks — higher on most, lower by more than 0.01 on none.
+#[test]
+fn self_calibrated_kd_separates_kitti_classes_better_than_raw_intensity() {
+    for frame in ["000000", "000001"] {
+        let Some(path) = shared(&format!("semantickitti_seq00/velodyne/{frame}.bin")) else {
+            return;
+        };
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("kd.ply");
+        let out = out.to_str().unwrap();
+        ok(&[
+            "reflectance",
+            path.to_str().unwrap(),
+            out,
+            "--self-calibrate",
+            "--grazing-limit",
+            "89.9",
+        ]);
+        let auc = |score: &str, task: &[&str]| -> f64 {
+            let mut args = vec!["roc", out, "--score", score, "--truth", "label", "--json"];
+            args.extend_from_slice(task);
+            let v: serde_json::Value = serde_json::from_slice(&ok(&args).stdout).unwrap();
+            v["auc"].as_f64().unwrap()
+        };
+        let tasks: [(&str, &[&str]); 5] = [
+            (
+                "lane-marking/road",
+                &["--positive", "60", "--negative", "40"],
+            ),
+            ("road/sidewalk", &["--positive", "40", "--negative", "48"]),
+            (
+                "vegetation/terrain",
+                &["--positive", "70", "--negative", "72"],
+            ),
+            ("car/rest", &["--positive", "10"]),
+            ("traffic-sign/rest", &["--positive", "81"]),
+        ];
+        let mut higher = 0;
+        for (name, task) in tasks {
+            let (kd, raw) = (auc("kd", task), auc("intensity", task));
+            eprintln!("{frame} AUC {name:<20} k_d {kd:.3}  raw {raw:.3}");
+            assert!(
+                kd > raw - 0.01,
+                "{frame} {name}: k_d {kd} against raw {raw}"
+            );
+            higher += usize::from(kd > raw);
+        }
+        assert!(higher >= 3, "{frame}: k_d higher on {higher} of 5 tasks");
+    }
+}
+
+#[test]
+fn self_calibration_writes_a_reusable_calibration() {
+    let Some(frame) = shared("semantickitti_seq00/velodyne/000000.bin") else {
+        return;
+    };
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("kd.ply");
     let cal = d.path().join("cal.toml");

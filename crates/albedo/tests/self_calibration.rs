@@ -86,18 +86,21 @@ fn field(cloud: &PointCloud, name: &str) -> Vec<f64> {
     cloud.field(name).unwrap().data.to_f64_vec()
 }
 
-#[test]
-fn ouster_kd_ranks_like_the_sensors_reflectivity() {
-    let Some(path) = common::shared_file(common::OUSTER_128) else {
-        return;
-    };
+/// Spearman correlations with Ouster's on-sensor `reflectivity`: (k_d,
+/// signal / Z(r), raw signal), over the points with a reflectivity.
+fn ouster_spearman(file: &str, per_ring: bool) -> Option<(f64, f64, f64)> {
+    let path = common::shared_file(file)?;
     let read = albedo::io::read(&path, &albedo::io::ReadOptions::default()).unwrap();
     let ring: Vec<u32> = field(&read.cloud, "ring")
         .iter()
         .map(|v| *v as u32)
         .collect();
-    let c = run(&path, Some(ring), &SelfCalOptions::default());
-    report("ouster OS2-128", &c.cal);
+    let options = SelfCalOptions {
+        per_ring,
+        ..Default::default()
+    };
+    let c = run(&path, Some(ring.clone()), &options);
+    report(file, &c.cal);
     let refl = field(&c.cloud, "reflectivity");
     let valid: Vec<usize> = (0..c.cloud.len())
         .filter(|&i| c.kd[i].is_finite() && refl[i] > 0.0)
@@ -105,24 +108,63 @@ fn ouster_kd_ranks_like_the_sensors_reflectivity() {
     let pick = |v: &[f64]| valid.iter().map(|&i| v[i]).collect::<Vec<f64>>();
     let (kd, raw, rf) = (pick(&c.kd), pick(&c.raw), pick(&refl));
     let att = c.cal.attenuation();
-    // Ouster's reflectivity corrects range only (the sensor has no normals):
-    // signal / Z(r) is the like-for-like comparison; k_d also removes g(θ).
     let range_only: Vec<f64> = valid
         .iter()
-        .map(|&i| c.raw[i] / att.evaluate(c.range[i] as f64))
+        .map(|&i| {
+            let gain = c
+                .cal
+                .ring_gain
+                .get(ring[i] as usize)
+                .copied()
+                .unwrap_or(1.0);
+            c.raw[i] / att.evaluate(c.range[i] as f64) / gain
+        })
         .collect();
-    let s_kd = spearman(&kd, &rf);
-    let s_raw = spearman(&raw, &rf);
-    let s_range = spearman(&range_only, &rf);
+    let s = (
+        spearman(&kd, &rf),
+        spearman(&range_only, &rf),
+        spearman(&raw, &rf),
+    );
     eprintln!(
-        "ouster: Spearman with reflectivity: k_d {s_kd:.4}, signal / Z(r) {s_range:.4}, raw signal {s_raw:.4} ({} points)",
+        "{file} (ring gains {per_ring}): Spearman with reflectivity: k_d {:.4}, signal / Z(r) {:.4}, raw signal {:.4} ({} points)",
+        s.0,
+        s.1,
+        s.2,
         kd.len()
     );
-    // Where this stands (issue 7 is open: the target is 0.95 and above raw):
-    // the fitted curves must at least not wreck the ranking.
+    Some(s)
+}
+
+/// Issue 7's target: k_d from signal, range and angle alone ranks like the
+/// firmware's reflectivity with Spearman ≥ 0.95, above raw signal's. The
+/// reflectivity corrects range (and beam) only, so signal / Z(r) is the
+/// like-for-like figure; k_d also removes g(θ) and must stay close.
+#[test]
+fn ouster_os2_kd_ranks_like_the_sensors_reflectivity() {
+    for per_ring in [false, true] {
+        let Some((kd, range_only, raw)) = ouster_spearman(common::OUSTER_128, per_ring) else {
+            return;
+        };
+        assert!(kd >= 0.95 && kd > raw, "k_d {kd}, raw {raw}");
+        assert!(range_only >= kd, "range only {range_only}, k_d {kd}");
+    }
+}
+
+/// The OS1-32's raw signal ranks poorly (its beams differ by ±15 % in the
+/// firmware's own calibration): the ring gains must recover most of it.
+#[test]
+fn ouster_os1_ring_gains_recover_the_beams_calibration() {
+    let Some((without, _, raw)) = ouster_spearman(common::OUSTER_32, false) else {
+        return;
+    };
+    let (with, _, _) = ouster_spearman(common::OUSTER_32, true).unwrap();
     assert!(
-        s_kd > 0.93 && s_range > 0.93,
-        "k_d {s_kd}, range only {s_range}"
+        raw < 0.7 && without > raw + 0.15,
+        "raw {raw}, k_d {without}"
+    );
+    assert!(
+        with > without + 0.03 && with > 0.9,
+        "with gains {with}, without {without}"
     );
 }
 

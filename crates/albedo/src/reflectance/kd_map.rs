@@ -552,7 +552,8 @@ pub fn kd_map(
     let noise = (median(&mut rels) as f64).max(1e-3);
     out.relative_noise = noise;
     const CHUNK: usize = 4096;
-    let fits: Vec<(f32, f32, f32)> = index.map_knn(k, false, Scratch::default, |s, j, ids| {
+    const BILATERAL_CENTRE: usize = 7;
+    let fits: Vec<(f32, f32, f32)> = index.map_knn(k, true, Scratch::default, |s, j, ids| {
         if j % CHUNK == 0 {
             progress(CHUNK.min(m - j));
         }
@@ -567,6 +568,7 @@ pub fn kd_map(
         s.tmp.extend(
             ids.iter()
                 .filter(|&&q| choice(q as usize) == sig)
+                .take(BILATERAL_CENTRE)
                 .map(|&q| samples.q[q as usize]),
         );
         let centre = median(&mut s.tmp) as f64;

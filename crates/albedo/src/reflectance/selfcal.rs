@@ -5,15 +5,16 @@
 //! angles.
 //!
 //! Model: `log I = log ρ(patch) + log Z(r) + log g(θ) [+ log gain(ring)]`,
-//! with Z and g piecewise linear (in log I) on a few knots — Z on knots
-//! evenly spaced in log r, g on knots every 5° — fixed so that
+//! with Z and g piecewise linear (in log I) on knots — Z every 10 % of
+//! range (a P-spline: many knots, a roughness penalty chosen by
+//! cross-validation over patches), g every 5° — fixed so that
 //! Z(r_ref) = 1 (r_ref the median range) and g(0°) = 1, and ρ constant over
 //! each patch of an over-segmentation by geometry and intensity. Solved by
-//! alternating least squares with Huber weights and a second-difference
-//! smoothness penalty; both curves are kept non-increasing (a farther or
-//! more oblique return is never brighter) by pool-adjacent-violators after
-//! each step. No physics law is assumed: a sensor that compensates range
-//! itself gets a flat Z.
+//! iteratively reweighted least squares (Huber) with the patch effects
+//! eliminated; g is kept non-increasing (a more oblique return is never
+//! brighter) by pool-adjacent-violators after each step. Z is left free:
+//! a real receiver's response is not monotone at short range. No physics
+//! law is assumed: a sensor that compensates range itself gets a flat Z.
 
 use super::Attenuation;
 use crate::geometry::neighbours::KnnIndex;
@@ -24,19 +25,27 @@ use rayon::prelude::*;
 #[derive(Clone, Debug)]
 pub struct SelfCalOptions {
     /// Knots of Z, evenly spaced in log r between the 1st percentile and
-    /// the largest range.
-    pub range_knots: usize,
+    /// the largest range; `None`: one every `range_knot_step` in ln r.
+    pub range_knots: Option<usize>,
+    /// Knot spacing in ln r when `range_knots` is `None` (0.1: every 10 %).
+    pub range_knot_step: f64,
     /// Spacing of g's knots (degrees), from 0 to `max_incidence_deg`.
     pub angle_step_deg: f64,
     pub max_incidence_deg: f64,
-    /// Smoothness: weight of the squared second differences, relative to
-    /// the number of points.
+    /// Z's roughness penalty: weight of ∫ (d² ln Z / d(ln r)²)² d ln r,
+    /// relative to the number of points (a P-spline penalty, so the same
+    /// value means the same smoothness whatever the knot count). `None`:
+    /// chosen by two-fold cross-validation over patches.
+    pub range_smoothness: Option<f64>,
+    /// g's penalty: weight of the squared second differences of its knots,
+    /// relative to the number of points.
     pub smoothness: f64,
     pub iterations: usize,
     /// Huber threshold in robust σ of the log residuals.
     pub huber: f64,
     /// Fit a gain per ring (when the cloud has one).
     pub per_ring: bool,
+
     /// Patches: neighbours join when their normals agree within this angle…
     pub patch_normal_deg: f64,
     /// …and their log intensities differ by less than this.
@@ -46,16 +55,26 @@ pub struct SelfCalOptions {
     pub patch_voxel_m: f64,
     /// Patches with fewer points are not used.
     pub min_patch: usize,
-    /// Keep Z and g non-increasing.
+    /// Keep g non-increasing (a more oblique return is never brighter).
     pub monotone: bool,
+    /// Keep Z non-increasing too. Off by default: real receivers are not
+    /// monotone — the Ouster OS2's response (read off its own calibrated
+    /// reflectivity) rises by half between 12 and 22 m before it falls,
+    /// the bistatic overlap of emitter and receiver at short range.
+    pub monotone_range: bool,
 }
+
+/// Z's roughness penalties tried by cross-validation.
+const RANGE_SMOOTHNESS_GRID: [f64; 6] = [1e-7, 3e-7, 1e-6, 3e-6, 1e-5, 1e-4];
 
 impl Default for SelfCalOptions {
     fn default() -> Self {
         SelfCalOptions {
-            range_knots: 12,
+            range_knots: None,
+            range_knot_step: 0.1,
             angle_step_deg: 5.0,
             max_incidence_deg: 85.0,
+            range_smoothness: None,
             smoothness: 1e-3,
             iterations: 8,
             huber: 1.5,
@@ -68,6 +87,7 @@ impl Default for SelfCalOptions {
             patch_voxel_m: 2.0,
             min_patch: 10,
             monotone: true,
+            monotone_range: false,
         }
     }
 }
@@ -88,6 +108,10 @@ pub struct SelfCalibration {
     pub points_used: usize,
     /// Robust σ of the final log residuals.
     pub residual_sigma: f64,
+    /// Z's roughness penalty used, and the held-out robust σ of each one
+    /// tried by cross-validation (empty when it was given).
+    pub range_smoothness: f64,
+    pub range_smoothness_cv: Vec<(f64, f64)>,
     /// Range knots with too few points near them to be pinned down.
     pub unpinned_ranges: Vec<f64>,
     /// Angle knots with too few points, or whose points all come at about
@@ -313,6 +337,10 @@ pub fn self_calibrate(
 }
 
 /// The solver alone, for given patches (`u32::MAX`: a point not used).
+/// Without a given `range_smoothness`, Z's penalty is the one whose curves
+/// best predict held-out patches: patches split in two by id, each half
+/// fitted and scored on the other by the robust σ of its within-patch
+/// residuals.
 pub fn solve(
     cloud: &PointCloud,
     patch: &[u32],
@@ -321,6 +349,115 @@ pub fn solve(
     incidence_deg: &[f32],
     ring: Option<&[u32]>,
     options: &SelfCalOptions,
+) -> Option<SelfCalibration> {
+    let fit = |patch: &[u32], lambda: f64| {
+        solve_with(
+            cloud,
+            patch,
+            log_i,
+            range,
+            incidence_deg,
+            ring,
+            options,
+            lambda,
+        )
+    };
+    if let Some(lambda) = options.range_smoothness {
+        return fit(patch, lambda);
+    }
+    let folds: [Vec<u32>; 2] = [0u32, 1].map(|f| {
+        patch
+            .iter()
+            .map(|&p| {
+                if p != u32::MAX && p % 2 == f {
+                    p
+                } else {
+                    u32::MAX
+                }
+            })
+            .collect()
+    });
+    let scores: Vec<(f64, f64)> = RANGE_SMOOTHNESS_GRID
+        .par_iter()
+        .map(|&lambda| {
+            let mut sigma = 0.0;
+            for f in 0..2 {
+                let score = fit(&folds[f], lambda).map(|cal| {
+                    held_out_sigma(&cal, &folds[1 - f], log_i, range, incidence_deg, ring)
+                });
+                sigma += score.unwrap_or(f64::INFINITY) / 2.0;
+            }
+            (lambda, sigma)
+        })
+        .collect();
+    let best = scores
+        .iter()
+        .filter(|s| s.1.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(RANGE_SMOOTHNESS_GRID[3], |s| s.0);
+    let mut cal = fit(patch, best)?;
+    cal.range_smoothness_cv = scores;
+    Some(cal)
+}
+
+/// Held-out error of `cal` on the points of `patch`, each patch's mean
+/// residual removed (its own ρ): the robust σ (1.4826 × median |e|) within
+/// each 20 % band of range, averaged over the bands with at least 30
+/// points — so that Z must predict every range it spans, not only the few
+/// where most points lie.
+fn held_out_sigma(
+    cal: &SelfCalibration,
+    patch: &[u32],
+    log_i: &[f64],
+    range: &[f32],
+    incidence_deg: &[f32],
+    ring: Option<&[u32]>,
+) -> f64 {
+    let att = cal.attenuation();
+    let mut rows: Vec<(u32, f64, f64)> = (0..patch.len())
+        .filter(|&i| patch[i] != u32::MAX && log_i[i].is_finite())
+        .map(|i| {
+            let gain = ring
+                .and_then(|r| cal.ring_gain.get(r[i] as usize))
+                .copied()
+                .unwrap_or(1.0);
+            let model =
+                att.evaluate(range[i] as f64) * cal.angle_response(incidence_deg[i] as f64) * gain;
+            (patch[i], log_i[i] - model.ln(), (range[i] as f64).ln())
+        })
+        .collect();
+    rows.sort_unstable_by_key(|r| r.0);
+    let mut banded: Vec<(i64, f64)> = Vec::with_capacity(rows.len());
+    for group in rows.chunk_by(|a, b| a.0 == b.0) {
+        let mean = group.iter().map(|r| r.1).sum::<f64>() / group.len() as f64;
+        banded.extend(
+            group
+                .iter()
+                .map(|r| ((r.2 / 0.2).floor() as i64, (r.1 - mean).abs())),
+        );
+    }
+    banded.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let sigmas: Vec<f64> = banded
+        .chunk_by(|a, b| a.0 == b.0)
+        .filter(|band| band.len() >= 30)
+        .map(|band| 1.4826 * band[band.len() / 2].1)
+        .collect();
+    if sigmas.is_empty() {
+        return f64::INFINITY;
+    }
+    sigmas.iter().sum::<f64>() / sigmas.len() as f64
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_with(
+    cloud: &PointCloud,
+    patch: &[u32],
+    log_i: &[f64],
+    range: &[f32],
+    incidence_deg: &[f32],
+    ring: Option<&[u32]>,
+    options: &SelfCalOptions,
+    range_smoothness: f64,
 ) -> Option<SelfCalibration> {
     let n = cloud.len();
     let patch_count = patch
@@ -351,7 +488,11 @@ pub fn solve(
     sorted.sort_by(f64::total_cmp);
     let q = |p: f64| sorted[((sorted.len() - 1) as f64 * p) as usize];
     let (lo, hi) = (q(0.01), q(1.0).max(q(0.01) + 1e-3));
-    let kr = options.range_knots.max(2);
+    let kr = options
+        .range_knots
+        .unwrap_or(((hi - lo) / options.range_knot_step.max(1e-3)).round() as usize + 1)
+        .clamp(2, 64);
+    let knot_step = (hi - lo) / (kr - 1) as f64;
     let rknots: Vec<f64> = (0..kr)
         .map(|k| lo + (hi - lo) * k as f64 / (kr - 1) as f64)
         .collect();
@@ -459,8 +600,10 @@ pub fn solve(
         let mut a = DMatrix::from_row_slice(dim, dim, &ata);
         // Smoothness on each curve's second differences; a tiny ridge fixes
         // the constants that the patch effects leave free (normalised below).
-        let l = options.smoothness * total;
-        for (start, len) in [(0usize, kr), (kr, ka)] {
+        // Z's penalty approximates ∫ f''² d ln r: (Δ²/h²)² · h per knot.
+        let lz = range_smoothness * total / knot_step.powi(3);
+        let lg = options.smoothness * total;
+        for (start, len, l) in [(0usize, kr, lz), (kr, ka, lg)] {
             for i in 1..len.saturating_sub(1) {
                 let d = [
                     (start + i - 1, 1.0),
@@ -481,12 +624,13 @@ pub fn solve(
             break;
         };
         coef = c.iter().copied().collect();
-        if options.monotone {
-            let mass_r: Vec<f64> = (0..kr).map(|i| ata[i * dim + i].max(1e-9)).collect();
-            let mass_a: Vec<f64> = (0..ka)
-                .map(|i| ata[(kr + i) * dim + kr + i].max(1e-9))
-                .collect();
+        let mass = |i: usize| ata[i * dim + i].max(1e-9);
+        if options.monotone_range {
+            let mass_r: Vec<f64> = (0..kr).map(mass).collect();
             non_increasing(&mut coef[..kr], &mass_r);
+        }
+        if options.monotone {
+            let mass_a: Vec<f64> = (kr..kr + ka).map(mass).collect();
             non_increasing(&mut coef[kr..kr + ka], &mass_a);
         }
         // Normalise: Z(r_ref) = 1, g(0°) = 1, ring gains of mean 1 (in log).
@@ -568,6 +712,8 @@ pub fn solve(
         patches: patch_count,
         points_used: m,
         residual_sigma: sigma,
+        range_smoothness,
+        range_smoothness_cv: Vec::new(),
         unpinned_ranges,
         unpinned_angles,
     })
@@ -830,6 +976,8 @@ mod solver {
         let o = SelfCalOptions {
             per_ring: false,
             smoothness: 1e-6,
+            range_smoothness: Some(1e-9),
+            range_knots: Some(12),
             ..Default::default()
         };
         let cal = solve(&c, &patch, &log_i, &range, &inc, None, &o).unwrap();
