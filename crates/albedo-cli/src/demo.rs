@@ -632,83 +632,21 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         None => eprintln!("no real scan at hand (../shared/data not found, no --real): the real-scan part is skipped"),
     }
 
-    // 6. Self-calibration of a raw-intensity spinning frame, when at hand.
-    if let Some(path) = shared_file("ouster/OS-2-128-U1_v2.3.0_1024x10_frame0.pcd") {
-        progress.stage("self-calibration of an Ouster OS2-128 frame (no targets)");
-        let oc = albedo::io::read(&path, &albedo::io::ReadOptions::default())?.cloud;
-        let ring: Option<Vec<u32>> = oc.field(names::RING).map(|f| {
-            (0..f.data.len())
-                .map(|i| f.data.get_f64(i) as u32)
-                .collect()
-        });
-        let options = albedo::reflectance::selfcal::SelfCalOptions {
-            per_ring: true,
-            ..Default::default()
-        };
-        if let Some((cal, g)) =
-            albedo::reflectance::selfcal::calibrate_scan(&oc, ring.as_deref(), &options)
-        {
-            let iv = oc
-                .intensity
-                .as_ref()
-                .map(|i| i.values.clone())
-                .unwrap_or_default();
-            let att = cal.attenuation();
-            let gain = |i: usize| {
-                ring.as_ref()
-                    .and_then(|r| cal.ring_gain.get(r[i] as usize))
-                    .copied()
-                    .unwrap_or(1.0)
-            };
-            let log_raw: Vec<f64> = (0..oc.len()).map(|i| (iv[i] as f64).ln()).collect();
-            let log_kd: Vec<f64> = (0..oc.len())
-                .map(|i| {
-                    (iv[i] as f64
-                        / (att.evaluate(g.range[i] as f64)
-                            * cal.angle_response(g.incidence_deg[i] as f64)
-                            * gain(i)))
-                    .ln()
-                })
-                .collect();
-            let refl = values(&oc, "reflectivity");
-            let range_only: Vec<f64> = (0..oc.len())
-                .map(|i| iv[i] as f64 / att.evaluate(g.range[i] as f64))
-                .collect();
-            // Compared where the sensor reports a reflectivity and albedo a k_d.
-            let keep: Vec<bool> = (0..oc.len())
-                .map(|i| refl[i] > 0.0 && log_kd[i].is_finite())
-                .collect();
-            let sp = |v: &[f64]| {
-                let (a, b): (Vec<f64>, Vec<f64>) = (0..v.len())
-                    .filter(|&i| keep[i])
-                    .map(|i| (v[i], refl[i]))
-                    .unzip();
-                albedo::reflectance::selfcal::spearman(&a, &b)
-            };
-            let (s_raw, s_kd, s_range) = (sp(&log_raw), sp(&log_kd), sp(&range_only));
-            let lo = (
-                cal.ring_gain.iter().copied().fold(f64::INFINITY, f64::min),
-                cal.ring_gain.iter().copied().fold(0.0f64, f64::max),
-            );
-            picture(dir, &mut figures, "ouster_signal.png", &oc, &log_raw, RenderOptions {
-                colormap: Colormap::Turbo,
-                title: "Ouster OS2-128: log raw signal (before)".into(),
-                label: "ln signal".into(),
-                width: 1600,
-                ..Default::default()
-            }, "An Ouster OS2-128 frame's raw signal (log), as a panorama of the scan grid: range, angle and beam-to-beam gain all in it.")?;
-            picture(dir, &mut figures, "ouster_kd.png", &oc, &log_kd, RenderOptions {
-                colormap: Colormap::Turbo,
-                title: "Ouster OS2-128: log k_d, self-calibrated (after)".into(),
-                label: "ln k_d".into(),
-                width: 1600,
-                ..Default::default()
-            }, &format!("The same frame after self-calibration (Z(r), g(θ) and 128 ring gains {:.2}–{:.2} from the scene alone). Spearman with the sensor's reflectivity: raw {s_raw:.3}, signal/Z(r) {s_range:.3}, k_d {s_kd:.3}.", lo.0, lo.1))?;
-            metrics.insert(
-                "ouster_self_calibration".into(),
-                json!({"spearman_raw": json_number(s_raw), "spearman_range_only": json_number(s_range), "spearman_kd": json_number(s_kd),
-                       "ring_gain_min": json_number(lo.0), "ring_gain_max": json_number(lo.1), "patches": cal.patches}),
-            );
+    // 6. Self-calibration of raw-intensity spinning frames, when at hand.
+    for (file, key, name) in [
+        (
+            "ouster/OS-2-128-U1_v2.3.0_1024x10_frame0.pcd",
+            "ouster",
+            "Ouster OS2-128",
+        ),
+        ("pcd_128ring/000000.pcd", "ring128", "128-beam PCD"),
+    ] {
+        if let Some(path) = shared_file(file) {
+            progress.stage(&format!(
+                "self-calibration of the {name} frame (no targets)"
+            ));
+            let m = self_calibrated_panorama(dir, &mut figures, &path, key, name)?;
+            metrics.insert(format!("{key}_self_calibration"), m);
         }
     }
 
@@ -851,4 +789,130 @@ from scans at six angles, then the k_d map of an outdoor sculpture scene, its se
 against the simulator's truth. All numbers are in <a href=\"metrics.json\">metrics.json</a>.</p>\n\
 <table>\n{rows}</table>\n{figs}</body></html>\n"
     )
+}
+
+/// One spinning frame self-calibrated without and with ring gains: its raw
+/// intensity and k_d as panoramas, the stripes between beams (median
+/// |Δ ln| of neighbouring beams on one surface) and, where the sensor
+/// reports a calibrated `reflectivity`, the Spearman correlations with it.
+fn self_calibrated_panorama(
+    dir: &Path,
+    figures: &mut Vec<Figure>,
+    path: &Path,
+    key: &str,
+    name: &str,
+) -> anyhow::Result<Value> {
+    use albedo::reflectance::selfcal::{calibrate_scan, spearman, SelfCalOptions};
+    let oc = albedo::io::read(path, &albedo::io::ReadOptions::default())?.cloud;
+    let ring: Option<Vec<u32>> = oc.field(names::RING).map(|f| {
+        (0..f.data.len())
+            .map(|i| f.data.get_f64(i) as u32)
+            .collect()
+    });
+    let iv = oc
+        .intensity
+        .as_ref()
+        .map(|i| i.values.clone())
+        .unwrap_or_default();
+    let raw: Vec<f64> = iv.iter().map(|&v| v as f64).collect();
+    // k_d and signal / Z(r) per point under one calibration.
+    let fit = |per_ring: bool| -> Option<(_, Vec<f64>, Vec<f64>, Vec<f32>)> {
+        let options = SelfCalOptions {
+            per_ring,
+            ..Default::default()
+        };
+        let (cal, g) = calibrate_scan(&oc, ring.as_deref(), &options)?;
+        let att = cal.attenuation();
+        let gain = |i: usize| {
+            ring.as_ref()
+                .and_then(|r| cal.ring_gain.get(r[i] as usize))
+                .copied()
+                .unwrap_or(1.0)
+        };
+        let range_only: Vec<f64> = (0..oc.len())
+            .map(|i| raw[i] / (att.evaluate(g.range[i] as f64) * gain(i)))
+            .collect();
+        let kd: Vec<f64> = (0..oc.len())
+            .map(|i| range_only[i] / cal.angle_response(g.incidence_deg[i] as f64))
+            .collect();
+        Some((cal, kd, range_only, g.range))
+    };
+    let (Some((_, kd_plain, _, range)), Some((cal, kd, range_only, _))) = (fit(false), fit(true))
+    else {
+        return Ok(json!({"calibrated": false}));
+    };
+    let stripes = |v: &[f64]| {
+        oc.grid
+            .as_ref()
+            .and_then(|g| albedo::eval::stripe_contrast(g, v, &range, 0.03))
+            .map_or(Value::Null, json_number)
+    };
+    let mut gains = cal.ring_gain.clone();
+    gains.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        gains
+            .get(((gains.len().max(1) - 1) as f64 * p).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let mut m = json!({
+        "file": path.display().to_string(),
+        "patches": cal.patches,
+        "rings": gains.len(),
+        "ring_gain_p05": json_number(q(0.05)),
+        "ring_gain_p95": json_number(q(0.95)),
+        "stripes_raw": stripes(&raw),
+        "stripes_kd_without_ring_gains": stripes(&kd_plain),
+        "stripes_kd": stripes(&kd),
+    });
+    let mut caption = format!(
+        "The same frame after self-calibration: Z(r), g(θ) and {} ring gains (5–95 % {:.2}–{:.2}) from the scene alone. Stripes between neighbouring beams (median |Δ ln| on one surface): raw {}, k_d without ring gains {}, with them {}.",
+        gains.len(),
+        q(0.05),
+        q(0.95),
+        m["stripes_raw"],
+        m["stripes_kd_without_ring_gains"],
+        m["stripes_kd"]
+    );
+    if oc.field("reflectivity").is_some() {
+        let refl = values(&oc, "reflectivity");
+        // Compared where the sensor reports a reflectivity and albedo a k_d.
+        let sp = |v: &[f64]| {
+            let (a, b): (Vec<f64>, Vec<f64>) = (0..v.len())
+                .filter(|&i| refl[i] > 0.0 && kd[i].is_finite())
+                .map(|i| (v[i], refl[i]))
+                .unzip();
+            spearman(&a, &b)
+        };
+        let (s_raw, s_kd, s_range, s_plain) = (sp(&raw), sp(&kd), sp(&range_only), sp(&kd_plain));
+        caption += &format!(" Spearman with the sensor's calibrated reflectivity: raw {s_raw:.3}, signal/Z(r) {s_range:.3}, k_d {s_kd:.3} (without ring gains {s_plain:.3}).");
+        m["spearman_raw"] = json_number(s_raw);
+        m["spearman_range_only"] = json_number(s_range);
+        m["spearman_kd"] = json_number(s_kd);
+        m["spearman_kd_without_ring_gains"] = json_number(s_plain);
+    }
+    let log = |v: &[f64]| v.iter().map(|x| x.ln()).collect::<Vec<f64>>();
+    picture(dir, figures, &format!("{key}_raw.png"), &oc, &log(&raw), RenderOptions {
+        colormap: Colormap::Turbo,
+        title: format!("{name}: log raw intensity (before)"),
+        label: "ln intensity".into(),
+        width: 1600,
+        ..Default::default()
+    }, &format!("A {name} frame's raw intensity (log), as a panorama of the scan grid: range, angle and beam-to-beam gain all in it."))?;
+    picture(
+        dir,
+        figures,
+        &format!("{key}_kd.png"),
+        &oc,
+        &log(&kd),
+        RenderOptions {
+            colormap: Colormap::Turbo,
+            title: format!("{name}: log k_d, self-calibrated (after)"),
+            label: "ln k_d".into(),
+            width: 1600,
+            ..Default::default()
+        },
+        &caption,
+    )?;
+    Ok(m)
 }

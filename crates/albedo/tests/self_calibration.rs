@@ -240,3 +240,48 @@ fn semantickitti_kd_separates_classes_better_than_raw_intensity() {
     // Issue 7's CV target: lower for most classes, higher for none.
     assert!(worse.is_empty(), "CV worse for {worse:?}");
 }
+
+fn banding(cloud: &PointCloud, value: &[f64], range: &[f32]) -> f64 {
+    let grid = cloud.grid.as_ref().expect("organized");
+    albedo::eval::stripe_contrast(grid, value, range, 0.03).expect("adjacent beams")
+}
+
+/// Issue 7: per-beam gains on the frames whose intensity is raw and that
+/// carry a ring field. The ring gains must lessen the stripes between
+/// adjacent beams that k_d without them leaves.
+#[test]
+fn ring_gains_lessen_the_stripes_between_beams() {
+    for file in [common::PCD_128, common::OUSTER_32, common::OUSTER_128] {
+        let Some(path) = common::shared_file(file) else {
+            return;
+        };
+        let read = albedo::io::read(&path, &albedo::io::ReadOptions::default()).unwrap();
+        let ring: Vec<u32> = field(&read.cloud, "ring")
+            .iter()
+            .map(|v| *v as u32)
+            .collect();
+        let without = run(&path, Some(ring.clone()), &SelfCalOptions::default());
+        let options = SelfCalOptions {
+            per_ring: true,
+            ..Default::default()
+        };
+        let with = run(&path, Some(ring), &options);
+        let mut gains = with.cal.ring_gain.clone();
+        gains.sort_by(f64::total_cmp);
+        let q = |p: f64| gains[((gains.len() - 1) as f64 * p).round() as usize];
+        let (b_raw, b_without, b_with) = (
+            banding(&with.cloud, &with.raw, &with.range),
+            banding(&with.cloud, &without.kd, &with.range),
+            banding(&with.cloud, &with.kd, &with.range),
+        );
+        eprintln!(
+            "{file}: {} ring gains, 5–95 % {:.3}–{:.3}; stripes (median |Δ ln| between adjacent beams): raw {b_raw:.4}, k_d {b_without:.4}, k_d with ring gains {b_with:.4}; residual σ {:.3} -> {:.3}",
+            gains.len(),
+            q(0.05),
+            q(0.95),
+            without.cal.residual_sigma,
+            with.cal.residual_sigma
+        );
+        assert!(b_with < b_without, "{file}: {b_with} against {b_without}");
+    }
+}

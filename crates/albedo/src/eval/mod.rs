@@ -1,6 +1,9 @@
 //! Evaluation against a labelled truth: ROC curve, AUC and the confusion
-//! counts at a threshold (the paper's section V analysis).
+//! counts at a threshold (the paper's section V analysis); and, without
+//! labels, the stripes that uncalibrated beams leave in a spinning frame.
 
 mod roc;
+mod stripes;
 
 pub use roc::{roc, Confusion, Direction, Roc};
+pub use stripes::stripe_contrast;

@@ -167,7 +167,32 @@ fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
         }
         None => [0.0, 1.0],
     };
-    let grid_panorama = view == View::Panorama && o0.is_none() && cloud.grid.is_some();
+    // An organized scan is drawn on its own grid (rows and columns are the
+    // sensor's beams and firing angles): no stray return stretches it.
+    let grid_panorama = view == View::Panorama && cloud.grid.is_some();
+    // Rows count down from the top beam on some sensors (Ouster) and up from
+    // the bottom one on others: the higher half of the rows is drawn on top.
+    let rows_up = cloud
+        .grid
+        .as_ref()
+        .filter(|_| grid_panorama)
+        .is_some_and(|g| {
+            let half = g.rows / 2;
+            let (mut upper, mut lower) = ((0.0, 0usize), (0.0, 0usize));
+            for i in (0..n).filter(|&i| cloud.is_valid(i)) {
+                let o = origin(i).unwrap_or([0.0; 3]);
+                let d = [cloud.x[i] - o[0], cloud.y[i] - o[1], cloud.z[i] - o[2]];
+                let el = d[2].atan2(d[0].hypot(d[1]));
+                let side = if g.row[i] < half {
+                    &mut upper
+                } else {
+                    &mut lower
+                };
+                side.0 += el;
+                side.1 += 1;
+            }
+            upper.1 > 0 && lower.1 > 0 && upper.0 / (upper.1 as f64) < lower.0 / (lower.1 as f64)
+        });
     let mut uv: Vec<Option<[f64; 3]>> = (0..n)
         .map(|i| {
             if !cloud.is_valid(i) {
@@ -177,7 +202,8 @@ fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
             match view {
                 View::Panorama if grid_panorama => {
                     let g = cloud.grid.as_ref()?;
-                    Some([g.col[i] as f64, -(g.row[i] as f64), 0.0])
+                    let row = g.row[i] as f64;
+                    Some([g.col[i] as f64, if rows_up { row } else { -row }, 0.0])
                 }
                 View::Panorama => {
                     let o = origin(i)?;
@@ -467,6 +493,40 @@ mod tests {
         assert!(r > 120 && g == 0 && b == 0, "{r} {g} {b}");
         assert_eq!(Colormap::Jet.rgb(0.5)[1], 255);
         assert_eq!(Colormap::Gray.rgb(1.0), [255, 255, 255]);
+    }
+
+    /// An organized frame is drawn on its grid with its higher beams on top,
+    /// whichever way its rows count.
+    #[test]
+    fn a_grid_panorama_puts_the_upper_beams_on_top() {
+        for bottom_first in [false, true] {
+            let mut c = crate::PointCloud::default();
+            let (rows, cols) = (16u32, 40u32);
+            let mut grid = crate::cloud::Grid {
+                rows,
+                cols,
+                row: Vec::new(),
+                col: Vec::new(),
+            };
+            for r in 0..rows {
+                for col in 0..cols {
+                    let beam = if bottom_first { r } else { rows - 1 - r };
+                    let el = (beam as f64 - 8.0).to_radians();
+                    let az = (col as f64 * 2.0).to_radians();
+                    c.x.push(10.0 * az.cos());
+                    c.y.push(10.0 * az.sin());
+                    c.z.push(10.0 * el.tan());
+                    grid.row.push(r);
+                    grid.col.push(col);
+                }
+            }
+            c.origin = crate::SensorOrigin::Single([0.0; 3]);
+            c.grid = Some(grid);
+            let uv = project(&c, View::Panorama);
+            // The last point is in the last row: highest beam when the rows count up.
+            let (first, last) = (uv[0].unwrap()[1], uv[uv.len() - 1].unwrap()[1]);
+            assert_eq!(last > first, bottom_first, "{first} {last}");
+        }
     }
 
     #[test]
