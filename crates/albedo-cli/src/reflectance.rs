@@ -302,7 +302,13 @@ fn self_calibrate(
             args.input_file.display()
         );
     };
-    if !cal.unpinned_ranges.is_empty() {
+    if cal.range_held_flat {
+        warn(&format!(
+            "self-calibration: the ranges span only {:.1}–{:.1} m: Z_att held at 1 (range and what lies there cannot be told apart over so little)",
+            cal.range.first().copied().unwrap_or(f64::NAN),
+            cal.range.last().copied().unwrap_or(f64::NAN)
+        ));
+    } else if !cal.unpinned_ranges.is_empty() {
         warn(&format!(
             "self-calibration: Z_att is not pinned down near {} m (too few points there)",
             cal.unpinned_ranges

@@ -376,6 +376,60 @@ fn self_calibrated_kd_separates_kitti_classes_better_than_raw_intensity() {
     }
 }
 
+/// Issue 7 on the airborne LAS files: ground (class 2) against the rest.
+/// LAS stores no trajectory, so the aircraft is put 3,000 units above the
+/// survey's centre. Over so little range Z cannot be told from what lies
+/// there (ground is always farther than roofs): it must be held at 1, and
+/// said so; g then carries the correction.
+#[test]
+fn self_calibrated_kd_finds_the_ground_of_airborne_scans() {
+    for (file, origin, min_gain) in [
+        ("las_als/autzen_trim.laz", "636590,849216,3520", 0.02),
+        ("las_als/sample_c.las", "674563,1206777,3656", 0.05),
+        ("las_als/warsaw_small.las", "639930,485160,3105", 0.02),
+    ] {
+        let Some(path) = shared(file) else {
+            return;
+        };
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("kd.ply");
+        let out = out.to_str().unwrap();
+        let o = ok(&[
+            "reflectance",
+            path.to_str().unwrap(),
+            out,
+            "--origin",
+            origin,
+            "--self-calibrate",
+            "--grazing-limit",
+            "89.9",
+        ]);
+        assert!(
+            stderr(&o).contains("Z_att held at 1"),
+            "{file}: {}",
+            stderr(&o)
+        );
+        let auc = |score: &str| -> f64 {
+            let args = [
+                "roc",
+                out,
+                "--score",
+                score,
+                "--truth",
+                "classification",
+                "--positive",
+                "2",
+                "--json",
+            ];
+            let v: serde_json::Value = serde_json::from_slice(&ok(&args).stdout).unwrap();
+            v["auc"].as_f64().unwrap()
+        };
+        let (kd, raw) = (auc("kd"), auc("intensity"));
+        eprintln!("{file}: ground vs rest AUC k_d {kd:.3}, raw {raw:.3}");
+        assert!(kd > raw + min_gain, "{file}: k_d {kd} against raw {raw}");
+    }
+}
+
 #[test]
 fn self_calibration_writes_a_reusable_calibration() {
     let Some(frame) = shared("semantickitti_seq00/velodyne/000000.bin") else {

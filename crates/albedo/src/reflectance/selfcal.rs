@@ -57,6 +57,14 @@ pub struct SelfCalOptions {
     pub min_patch: usize,
     /// Keep g non-increasing (a more oblique return is never brighter).
     pub monotone: bool,
+    /// Keep g at or above cos θ, the Lambertian fall: a scene's average
+    /// response falling faster says the normals are noise (a sparse
+    /// airborne cloud), not that its surfaces are mirrors.
+    pub lambertian_floor: bool,
+    /// Z is held at 1 when the ranges span less than this (in ln r; 0.1:
+    /// 10 %), as from an aircraft: range and what lies there (ground lower
+    /// than roofs) cannot be told apart over so little range.
+    pub min_range_span: f64,
     /// Keep Z non-increasing too. Off by default: real receivers are not
     /// monotone — the Ouster OS2's response (read off its own calibrated
     /// reflectivity) rises by half between 12 and 22 m before it falls,
@@ -87,6 +95,8 @@ impl Default for SelfCalOptions {
             patch_voxel_m: 2.0,
             min_patch: 10,
             monotone: true,
+            lambertian_floor: true,
+            min_range_span: 0.1,
             monotone_range: false,
         }
     }
@@ -115,8 +125,11 @@ pub struct SelfCalibration {
     /// Range knots with too few points near them to be pinned down.
     pub unpinned_ranges: Vec<f64>,
     /// Angle knots with too few points, or whose points all come at about
-    /// one range (so Z and g cannot be told apart there).
+    /// one range (so Z and g cannot be told apart there), or where g was
+    /// held at the Lambertian fall.
     pub unpinned_angles: Vec<(f64, &'static str)>,
+    /// Z was held at 1: the ranges span too little to fit it.
+    pub range_held_flat: bool,
 }
 
 impl SelfCalibration {
@@ -493,6 +506,7 @@ fn solve_with(
         .unwrap_or(((hi - lo) / options.range_knot_step.max(1e-3)).round() as usize + 1)
         .clamp(2, 64);
     let knot_step = (hi - lo) / (kr - 1) as f64;
+    let range_held_flat = hi - lo < options.min_range_span;
     let rknots: Vec<f64> = (0..kr)
         .map(|k| lo + (hi - lo) * k as f64 / (kr - 1) as f64)
         .collect();
@@ -603,6 +617,20 @@ fn solve_with(
         // Z's penalty approximates ∫ f''² d ln r: (Δ²/h²)² · h per knot.
         let lz = range_smoothness * total / knot_step.powi(3);
         let lg = options.smoothness * total;
+        if range_held_flat {
+            // Z's knots tied together (first differences), so Z = 1.
+            let tie = 1e6 * total.max(1.0);
+            for i in 0..kr - 1 {
+                for (p, q, v) in [
+                    (i, i, 1.0),
+                    (i + 1, i + 1, 1.0),
+                    (i, i + 1, -1.0),
+                    (i + 1, i, -1.0),
+                ] {
+                    a[(p, q)] += tie * v;
+                }
+            }
+        }
         for (start, len, l) in [(0usize, kr, lz), (kr, ka, lg)] {
             for i in 1..len.saturating_sub(1) {
                 let d = [
@@ -638,6 +666,14 @@ fn solve_with(
         coef[..kr].iter_mut().for_each(|v| *v -= zshift);
         let gshift = coef[kr];
         coef[kr..kr + ka].iter_mut().for_each(|v| *v -= gshift);
+        if range_held_flat {
+            coef[..kr].iter_mut().for_each(|v| *v = 0.0);
+        }
+        if options.lambertian_floor {
+            for (c, &deg) in coef[kr..kr + ka].iter_mut().zip(&aknots) {
+                *c = c.max(deg.to_radians().cos().max(1e-3).ln());
+            }
+        }
         if nr > 0 {
             let mean = coef[kr + ka..].iter().sum::<f64>() / nr as f64;
             coef[kr + ka..].iter_mut().for_each(|v| *v -= mean);
@@ -702,6 +738,14 @@ fn solve_with(
             unpinned_angles.push((aknots[k], "seen at about one range only"));
         }
     }
+    if options.lambertian_floor {
+        for (k, (&c, &deg)) in gc.iter().zip(&aknots).enumerate() {
+            let floor = deg.to_radians().cos().max(1e-3).ln();
+            if k > 0 && c <= floor + 1e-9 && !unpinned_angles.iter().any(|a| a.0 == deg) {
+                unpinned_angles.push((deg, "held at the Lambertian fall cos θ"));
+            }
+        }
+    }
     Some(SelfCalibration {
         range: rknots.iter().map(|v| v.exp()).collect(),
         range_factor: zc.iter().map(|v| v.exp()).collect(),
@@ -714,6 +758,7 @@ fn solve_with(
         residual_sigma: sigma,
         range_smoothness,
         range_smoothness_cv: Vec::new(),
+        range_held_flat,
         unpinned_ranges,
         unpinned_angles,
     })
