@@ -45,7 +45,6 @@ pub struct SelfCalOptions {
     pub huber: f64,
     /// Fit a gain per ring (when the cloud has one).
     pub per_ring: bool,
-
     /// Patches: neighbours join when their normals agree within this angle…
     pub patch_normal_deg: f64,
     /// …and their log intensities differ by less than this.

@@ -167,9 +167,8 @@ fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
         }
         None => [0.0, 1.0],
     };
-    // An organized scan is drawn on its own grid (rows and columns are the
-    // sensor's beams and firing angles): no stray return stretches it.
-    let grid_panorama = view == View::Panorama && cloud.grid.is_some();
+    // An organized scan without an origin is drawn on its own grid.
+    let grid_panorama = view == View::Panorama && o0.is_none() && cloud.grid.is_some();
     // Rows count down from the top beam on some sensors (Ouster) and up from
     // the bottom one on others: the higher half of the rows is drawn on top.
     let rows_up = cloud
@@ -236,8 +235,17 @@ fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
         })
         .collect();
     // A panorama that spans the ±180° seam is turned so that its widest
-    // empty azimuth sector is at the edges.
+    // empty azimuth sector is at the edges; a few stray returns far above
+    // or below the beams (0.2 % each side) are left out of the picture, so
+    // that they do not squash the scan into a thin band.
     if view == View::Panorama && !grid_panorama {
+        let el: Vec<f64> = uv.iter().flatten().map(|p| p[1]).collect();
+        let (el_lo, el_hi) = (quantile(&el, 0.002), quantile(&el, 0.998));
+        for p in uv.iter_mut() {
+            if p.is_some_and(|q| q[1] < el_lo || q[1] > el_hi) {
+                *p = None;
+            }
+        }
         let mut used = [false; 360];
         for p in uv.iter().flatten() {
             let b = ((p[0].to_degrees() + 180.0).floor() as i64).rem_euclid(360) as usize;
@@ -495,8 +503,8 @@ mod tests {
         assert_eq!(Colormap::Gray.rgb(1.0), [255, 255, 255]);
     }
 
-    /// An organized frame is drawn on its grid with its higher beams on top,
-    /// whichever way its rows count.
+    /// An organized frame without an origin is drawn on its grid with its
+    /// higher beams on top, whichever way its rows count.
     #[test]
     fn a_grid_panorama_puts_the_upper_beams_on_top() {
         for bottom_first in [false, true] {
@@ -520,7 +528,7 @@ mod tests {
                     grid.col.push(col);
                 }
             }
-            c.origin = crate::SensorOrigin::Single([0.0; 3]);
+            // No origin: drawn on the grid (elevation measured from (0, 0, 0)).
             c.grid = Some(grid);
             let uv = project(&c, View::Panorama);
             // The last point is in the last row: highest beam when the rows count up.
