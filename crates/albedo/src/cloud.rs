@@ -193,6 +193,25 @@ impl FieldData {
         each_variant!(self, v => out.extend_from_slice(&v[i].to_le_bytes()))
     }
 
+    /// Writes values `rows` into `out` as fixed-size records: value i at
+    /// `(i - rows.start) * stride + offset`, little- or big-endian. One
+    /// match per column, not per value: the binary writers' inner loop.
+    pub fn scatter_bytes(
+        &self,
+        rows: std::ops::Range<usize>,
+        out: &mut [u8],
+        stride: usize,
+        offset: usize,
+        big_endian: bool,
+    ) {
+        each_variant!(self, v => {
+            for (record, x) in out.chunks_exact_mut(stride).zip(&v[rows]) {
+                let bytes = if big_endian { x.to_be_bytes() } else { x.to_le_bytes() };
+                record[offset..offset + bytes.len()].copy_from_slice(&bytes);
+            }
+        })
+    }
+
     /// Appends the big-endian bytes of the i-th value to `out`.
     #[inline]
     pub fn write_be(&self, i: usize, out: &mut Vec<u8>) {

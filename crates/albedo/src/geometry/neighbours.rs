@@ -6,9 +6,12 @@
 //! bytes a point leaner.)
 //!
 //! All-points kNN runs block by block: a run of consecutive Hilbert-ordered
-//! points is spatially compact, so one `kiddo` radius query around the block
-//! gathers candidates for all of them, and each point's k nearest are picked
-//! from those by brute force. A point's result is exact when the ball of its
+//! points is spatially compact, so one `kiddo` radius query around a block
+//! of 64 gathers candidates for all of them; each sub-block of 16 keeps the
+//! candidates in its own smaller ball, and each point's k nearest are picked
+//! from those by brute force. (One query per 16 points spent a fifth of the
+//! time in the tree; per 64 with the sub-block filter, 10M normals at k = 16
+//! took 6.4 s instead of 6.8.) A point's result is exact when the ball of its
 //! k-th distance lies inside the candidate ball; the rare point for which it
 //! does not is answered by its own `kiddo` query. This is several times
 //! faster than one tree query per point, and gives the same neighbours.
@@ -36,9 +39,12 @@ pub struct KnnIndex {
 /// Per-worker buffers for block kNN: no allocation per point.
 #[derive(Default)]
 struct BlockScratch {
+    /// Candidates of the whole block, from one tree query…
+    block: Candidates,
+    /// …and those of the current sub-block, filtered from them.
     cand: Candidates,
     dist: Vec<f32>,
-    top: Vec<(f32, u32)>,
+    top: Vec<u64>,
     /// The previous point's k-th squared distance.
     hint: f32,
     ids: Vec<u32>,
@@ -69,11 +75,25 @@ fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-/// The k smallest (squared distance, id) of the candidates, ascending (or,
-/// with `sorted` false, in no particular order): the distances in one tight
-/// loop, then a selection. `hint` is a guess of the k-th squared distance
-/// (the previous point's, in curve order): the selection then runs only on
-/// the few candidates below 1.5 × the guess, when there are at least k.
+/// (squared distance, id) packed in one u64 that orders like the pair: a
+/// non-negative f32's bits order like its value, so selection compares
+/// plain integers.
+#[inline]
+fn pack(d2: f32, id: u32) -> u64 {
+    ((d2.to_bits() as u64) << 32) | id as u64
+}
+
+#[inline]
+fn packed_distance(key: u64) -> f32 {
+    f32::from_bits((key >> 32) as u32)
+}
+
+/// The k smallest (squared distance, id) of the candidates, packed (see
+/// [`pack`]), ascending (or, with `sorted` false, in no particular order):
+/// the distances in one tight loop, then a selection. `hint` is a guess of
+/// the k-th squared distance (the previous point's, in curve order): the
+/// selection then runs only on the few candidates below 1.5 × the guess,
+/// when there are at least k.
 #[allow(clippy::too_many_arguments)]
 fn nearest_k(
     p: &[f32; 3],
@@ -82,7 +102,7 @@ fn nearest_k(
     sorted: bool,
     hint: f32,
     d: &mut Vec<f32>,
-    top: &mut Vec<(f32, u32)>,
+    top: &mut Vec<u64>,
 ) {
     // Struct of arrays, so this loop vectorises.
     d.clear();
@@ -97,21 +117,43 @@ fn nearest_k(
             d.iter()
                 .zip(ids)
                 .filter(|(&dq, _)| dq <= limit)
-                .map(|(&dq, &id)| (dq, id)),
+                .map(|(&dq, &id)| pack(dq, id)),
         );
     }
     if top.len() < k {
         top.clear();
-        top.extend(d.iter().copied().zip(ids.iter().copied()));
+        top.extend(d.iter().zip(ids).map(|(&dq, &id)| pack(dq, id)));
     }
-    let by_distance = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     if top.len() > k {
-        top.select_nth_unstable_by(k - 1, by_distance);
+        top.select_nth_unstable(k - 1);
         top.truncate(k);
     }
     if sorted {
-        top.sort_unstable_by(by_distance);
+        top.sort_unstable();
     }
+}
+
+/// Centre of the bounding box of `pts` and the radius about it that holds them.
+fn ball(pts: &[[f32; 3]]) -> ([f32; 3], f32) {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in pts {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let c = [
+        (lo[0] + hi[0]) / 2.0,
+        (lo[1] + hi[1]) / 2.0,
+        (lo[2] + hi[2]) / 2.0,
+    ];
+    let rho = pts
+        .iter()
+        .map(|p| dist2(p, &c))
+        .fold(0.0f32, f32::max)
+        .sqrt();
+    (c, rho)
 }
 
 /// Spreads the low 21 bits of `v` to every third bit.
@@ -257,7 +299,7 @@ impl KnnIndex {
         F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
     {
         use rayon::prelude::*;
-        const BLOCK: usize = 16;
+        const BLOCK: usize = 64;
         let n = self.len();
         let k = k.min(n);
         let mut out = vec![T::default(); n];
@@ -290,24 +332,7 @@ impl KnnIndex {
         visit: &mut impl FnMut(usize, &[u32]),
     ) {
         let pts = &self.local[range.clone()];
-        let mut lo = [f32::INFINITY; 3];
-        let mut hi = [f32::NEG_INFINITY; 3];
-        for p in pts {
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
-        let c = [
-            (lo[0] + hi[0]) / 2.0,
-            (lo[1] + hi[1]) / 2.0,
-            (lo[2] + hi[2]) / 2.0,
-        ];
-        let rho = pts
-            .iter()
-            .map(|p| dist2(p, &c))
-            .fold(0.0f32, f32::max)
-            .sqrt();
+        let (c, rho) = ball(pts);
         // The search margin is the k-th distance of the block's first point:
         // measured with one tree query, or taken from the previous block of
         // this worker when that lay next to this one (the usual case).
@@ -329,44 +354,77 @@ impl KnnIndex {
             self.block_knn(mid..range.end, k, sorted, s, visit);
             return;
         }
-        let radius = rho + 1.2 * dk + 1e-6;
-        let found = self
-            .tree
-            .query(&c)
-            .within::<SquaredEuclidean<f32>>(radius * radius)
-            .unsorted()
-            .with_result_capacity(4 * (pts.len() + k))
-            .execute();
-        s.cand.clear();
-        for r in &found {
-            let q = self.local[r.item as usize];
-            s.cand.x.push(q[0]);
-            s.cand.y.push(q[1]);
-            s.cand.z.push(q[2]);
-            s.cand.ids.push(r.item);
-        }
-        for (off, p) in pts.iter().enumerate() {
-            let j = range.start + off;
-            let exact = s.cand.ids.len() >= k && {
-                nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.dist, &mut s.top);
-                // The k-th distance is the largest kept (the list may be unsorted).
-                let kth2 = s.top.iter().map(|t| t.0).fold(0.0f32, f32::max);
-                s.hint = kth2;
-                let kth = kth2.sqrt();
-                // Slack for f32 rounding in the containment test.
-                kth + dist2(p, &c).sqrt() <= radius * (1.0 - 1e-5)
-            };
-            if exact {
-                s.ids.clear();
-                s.ids.extend(s.top.iter().map(|t| t.1));
-                // The query point itself first, even among duplicates.
-                if let Some(pos) = s.ids.iter().position(|&q| q as usize == j) {
-                    s.ids[..=pos].rotate_right(1);
+        // One tree query for the whole block; then each sub-block of SUB
+        // points keeps only the candidates in its own, smaller ball, so the
+        // per-point distance loop stays short while the tree is asked once
+        // per BLOCK points.
+        const SUB: usize = 16;
+        let margin = 1.2 * dk + 1e-6;
+        // The block's ball holds every sub-block's ball.
+        let radius = range
+            .clone()
+            .step_by(SUB)
+            .map(|a| {
+                let (c_s, rho_s) = ball(&self.local[a..(a + SUB).min(range.end)]);
+                dist2(&c_s, &c).sqrt() + rho_s
+            })
+            .fold(rho, f32::max)
+            * (1.0 + 2e-5)
+            + margin;
+        self.gather(&c, radius, &mut s.block);
+        for sub in range.clone().step_by(SUB) {
+            let sub = sub..(sub + SUB).min(range.end);
+            let sp = &self.local[sub.clone()];
+            let (c_s, rho_s) = ball(sp);
+            let r_s = rho_s + margin;
+            if dist2(&c_s, &c).sqrt() + r_s <= radius * (1.0 - 1e-5) {
+                let r2 = r_s * r_s;
+                let b = &s.block;
+                // Distances in one vectorised loop, then the compaction.
+                s.dist.clear();
+                s.dist
+                    .extend(b.x.iter().zip(&b.y).zip(&b.z).map(|((x, y), z)| {
+                        (x - c_s[0]) * (x - c_s[0])
+                            + (y - c_s[1]) * (y - c_s[1])
+                            + (z - c_s[2]) * (z - c_s[2])
+                    }));
+                s.cand.clear();
+                for (t, _) in s.dist.iter().enumerate().filter(|(_, &d)| d <= r2) {
+                    s.cand.x.push(b.x[t]);
+                    s.cand.y.push(b.y[t]);
+                    s.cand.z.push(b.z[t]);
+                    s.cand.ids.push(b.ids[t]);
                 }
             } else {
-                self.nearest(j, k, &mut s.ids);
+                self.gather(&c_s, r_s, &mut s.cand);
             }
-            visit(j, &s.ids);
+            for (off, p) in sp.iter().enumerate() {
+                let j = sub.start + off;
+                let exact = s.cand.ids.len() >= k && {
+                    nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.dist, &mut s.top);
+                    // The k-th distance is the largest kept (the list may be unsorted).
+                    let kth2 = s
+                        .top
+                        .iter()
+                        .map(|&t| packed_distance(t))
+                        .fold(0.0f32, f32::max);
+                    s.hint = kth2;
+                    let kth = kth2.sqrt();
+                    // Slack for f32 rounding in the containment test.
+                    kth + dist2(p, &c_s).sqrt() <= r_s * (1.0 - 1e-5)
+                };
+                if exact {
+                    s.ids.clear();
+                    s.ids.extend(s.top.iter().map(|&t| t as u32));
+                    // The query point itself first, even among duplicates.
+                    if let Some(pos) = s.ids.iter().position(|&q| q as usize == j) {
+                        s.ids[..=pos].rotate_right(1);
+                    }
+                } else {
+                    self.nearest(j, k, &mut s.ids);
+                }
+                visit(j, &s.ids);
+            }
         }
         let last = pts.len() - 1;
         let kth = s
@@ -374,6 +432,24 @@ impl KnnIndex {
             .last()
             .map_or(dk, |&q| dist2(&self.local[q as usize], &pts[last]).sqrt());
         s.last_dk = Some((range.end, kth));
+    }
+
+    /// Every point within `radius` of `c`, into `out` (struct of arrays).
+    fn gather(&self, c: &[f32; 3], radius: f32, out: &mut Candidates) {
+        let found = self
+            .tree
+            .query(c)
+            .within::<SquaredEuclidean<f32>>(radius * radius)
+            .unsorted()
+            .execute();
+        out.clear();
+        for r in &found {
+            let q = self.local[r.item as usize];
+            out.x.push(q[0]);
+            out.y.push(q[1]);
+            out.z.push(q[2]);
+            out.ids.push(r.item);
+        }
     }
 
     /// The `k` nearest points to the j-th sorted point (itself included), as

@@ -611,36 +611,48 @@ pub fn estimate_normals(
         degenerate: 0,
         invalid,
     };
-    for (i, fit) in order.into_iter().zip(fits) {
-        let i = i as usize;
-        if !valid[i] {
-            continue;
-        }
-        let Some(fit) = fit else {
-            out.degenerate += 1;
-            continue;
-        };
-        let mut nrm = Vector3::new(
-            fit.normal[0] as f64,
-            fit.normal[1] as f64,
-            fit.normal[2] as f64,
-        );
-        if options.orient {
-            if let Some(o) = cloud.origin.of_point(i) {
-                let to_sensor =
-                    Vector3::new(o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]);
-                if nrm.dot(&to_sensor) < 0.0 {
-                    nrm = -nrm;
+    // Each point's place in the fit order (u32::MAX: not fitted), then the
+    // outputs filled in parallel in the cloud's order.
+    let mut place = vec![u32::MAX; n];
+    for (j, &i) in order.iter().enumerate() {
+        place[i as usize] = j as u32;
+    }
+    drop(order);
+    let degenerate = std::sync::atomic::AtomicUsize::new(0);
+    out.nx
+        .par_iter_mut()
+        .zip(out.ny.par_iter_mut())
+        .zip(out.nz.par_iter_mut())
+        .zip(out.curvature.par_iter_mut())
+        .zip(out.planarity.par_iter_mut())
+        .zip(out.k_used.par_iter_mut())
+        .enumerate()
+        .with_min_len(4096)
+        .for_each(|(i, (((((nx, ny), nz), curvature), planarity), k_used))| {
+            let j = place[i];
+            if j == u32::MAX || !valid[i] {
+                return;
+            }
+            let Some(fit) = fits[j as usize] else {
+                degenerate.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                return;
+            };
+            let mut nrm = fit.normal.map(|v| v as f64);
+            if options.orient {
+                if let Some(o) = cloud.origin.of_point(i) {
+                    let to_sensor = [o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]];
+                    let dot: f64 = (0..3).map(|a| nrm[a] * to_sensor[a]).sum();
+                    if dot < 0.0 {
+                        nrm = nrm.map(|v| -v);
+                    }
                 }
             }
-        }
-        out.nx[i] = nrm.x as f32;
-        out.ny[i] = nrm.y as f32;
-        out.nz[i] = nrm.z as f32;
-        out.curvature[i] = fit.curvature;
-        out.planarity[i] = fit.planarity;
-        out.k_used[i] = fit.k;
-    }
+            (*nx, *ny, *nz) = (nrm[0] as f32, nrm[1] as f32, nrm[2] as f32);
+            *curvature = fit.curvature;
+            *planarity = fit.planarity;
+            *k_used = fit.k;
+        });
+    out.degenerate = degenerate.into_inner();
     Ok(out)
 }
 

@@ -189,7 +189,8 @@ pub(crate) enum RowEncoding {
 }
 
 /// Writes every row of `cols`, encoded in parallel in windows of rows and
-/// written in order (memory stays bounded by the window, not the file).
+/// written in order (memory stays bounded by two windows, not the file);
+/// the next window is encoded while the last one is being written.
 pub(crate) fn write_rows<W: std::io::Write>(
     cols: &[Column<'_>],
     n: usize,
@@ -199,15 +200,25 @@ pub(crate) fn write_rows<W: std::io::Write>(
     use rayon::prelude::*;
     const ROWS_PER_CHUNK: usize = 1 << 15;
     const CHUNKS_PER_WINDOW: usize = 32;
+    let row_bytes: usize = cols.iter().map(|c| c.scalar_type().size()).sum();
     let encode = |range: std::ops::Range<usize>| -> Vec<u8> {
-        let row_bytes: usize = cols.iter().map(|c| c.scalar_type().size()).sum();
-        let mut buf = Vec::with_capacity(range.len() * row_bytes * 2);
-        let mut line = String::new();
-        for i in range {
-            match encoding {
-                RowEncoding::LittleEndian => cols.iter().for_each(|c| c.data.write_le(i, &mut buf)),
-                RowEncoding::BigEndian => cols.iter().for_each(|c| c.data.write_be(i, &mut buf)),
-                RowEncoding::Text(sep) => {
+        match encoding {
+            RowEncoding::LittleEndian | RowEncoding::BigEndian => {
+                // Column by column into fixed-size records.
+                let big = matches!(encoding, RowEncoding::BigEndian);
+                let mut buf = vec![0u8; range.len() * row_bytes];
+                let mut offset = 0;
+                for c in cols {
+                    c.data
+                        .scatter_bytes(range.clone(), &mut buf, row_bytes, offset, big);
+                    offset += c.scalar_type().size();
+                }
+                buf
+            }
+            RowEncoding::Text(sep) => {
+                let mut buf = Vec::with_capacity(range.len() * row_bytes * 2);
+                let mut line = String::new();
+                for i in range {
                     line.clear();
                     for (k, c) in cols.iter().enumerate() {
                         if k > 0 {
@@ -218,24 +229,38 @@ pub(crate) fn write_rows<W: std::io::Write>(
                     line.push('\n');
                     buf.extend_from_slice(line.as_bytes());
                 }
+                buf
             }
         }
-        buf
     };
     let window = ROWS_PER_CHUNK * CHUNKS_PER_WINDOW;
-    let mut start = 0;
-    while start < n {
+    let encode_window = |start: usize| -> Vec<Vec<u8>> {
         let end = (start + window).min(n);
-        let chunks: Vec<Vec<u8>> = (start..end)
+        (start..end)
             .step_by(ROWS_PER_CHUNK)
             .collect::<Vec<_>>()
             .into_par_iter()
             .map(|a| encode(a..(a + ROWS_PER_CHUNK).min(end)))
-            .collect();
-        for c in &chunks {
-            w.write_all(c)?;
+            .collect()
+    };
+    let mut pending: Vec<Vec<u8>> = Vec::new();
+    let mut start = 0;
+    loop {
+        let next = (start < n).then_some(start);
+        let mut encoded = None;
+        // This thread writes (the writer need not be Send) while the pool
+        // encodes the next window.
+        let written = rayon::in_place_scope(|scope| {
+            scope.spawn(|_| encoded = next.map(encode_window));
+            pending.iter().try_for_each(|c| w.write_all(c))
+        });
+        written?;
+        match encoded {
+            Some(chunks) => {
+                pending = chunks;
+                start += window;
+            }
+            None => return Ok(()),
         }
-        start = end;
     }
-    Ok(())
 }
