@@ -193,6 +193,53 @@ impl FieldData {
         each_variant!(self, v => out.extend_from_slice(&v[i].to_le_bytes()))
     }
 
+    /// Reads `n` values of type `ty` out of fixed-size records (value i at
+    /// `i * stride + offset`; the caller has checked that `data` holds
+    /// them), little- or big-endian. One match per column, not per value:
+    /// the binary readers' inner loop.
+    pub fn from_records(
+        ty: ScalarType,
+        data: &[u8],
+        n: usize,
+        stride: usize,
+        offset: usize,
+        big_endian: bool,
+    ) -> Self {
+        macro_rules! read {
+            ($variant:ident, $t:ty) => {{
+                const SIZE: usize = std::mem::size_of::<$t>();
+                let records = data.get(offset..).unwrap_or_default();
+                FieldData::$variant(
+                    records
+                        .chunks(stride.max(1))
+                        .take(n)
+                        .map(|r| {
+                            let mut a = [0u8; SIZE];
+                            a.copy_from_slice(&r[..SIZE]);
+                            if big_endian {
+                                <$t>::from_be_bytes(a)
+                            } else {
+                                <$t>::from_le_bytes(a)
+                            }
+                        })
+                        .collect(),
+                )
+            }};
+        }
+        match ty {
+            ScalarType::U8 => read!(U8, u8),
+            ScalarType::I8 => read!(I8, i8),
+            ScalarType::U16 => read!(U16, u16),
+            ScalarType::I16 => read!(I16, i16),
+            ScalarType::U32 => read!(U32, u32),
+            ScalarType::I32 => read!(I32, i32),
+            ScalarType::U64 => read!(U64, u64),
+            ScalarType::I64 => read!(I64, i64),
+            ScalarType::F32 => read!(F32, f32),
+            ScalarType::F64 => read!(F64, f64),
+        }
+    }
+
     /// Writes values `rows` into `out` as fixed-size records: value i at
     /// `(i - rows.start) * stride + offset`, little- or big-endian. One
     /// match per column, not per value: the binary writers' inner loop.

@@ -43,7 +43,6 @@ struct BlockScratch {
     block: Candidates,
     /// …and those of the current sub-block, filtered from them.
     cand: Candidates,
-    dist: Vec<f32>,
     top: Vec<u64>,
     /// The previous point's k-th squared distance.
     hint: f32,
@@ -101,28 +100,40 @@ fn nearest_k(
     k: usize,
     sorted: bool,
     hint: f32,
-    d: &mut Vec<f32>,
     top: &mut Vec<u64>,
 ) {
-    // Struct of arrays, so this loop vectorises.
-    d.clear();
-    d.extend(cand.x.iter().zip(&cand.y).zip(&cand.z).map(|((x, y), z)| {
-        (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) + (z - p[2]) * (z - p[2])
-    }));
     let ids = &cand.ids;
+    let m = ids.len();
+    let limit = if hint > 0.0 {
+        hint * 1.5
+    } else {
+        f32::INFINITY
+    };
+    // One pass: every candidate's key is written, and the slot advances only
+    // for those within the limit (branch-free compaction).
     top.clear();
-    let limit = hint * 1.5;
-    if hint > 0.0 {
-        top.extend(
-            d.iter()
-                .zip(ids)
-                .filter(|(&dq, _)| dq <= limit)
-                .map(|(&dq, &id)| pack(dq, id)),
-        );
+    top.resize(m, 0);
+    let mut len = 0;
+    for (((x, y), z), &id) in cand.x.iter().zip(&cand.y).zip(&cand.z).zip(ids) {
+        let (x, y, z) = (x - p[0], y - p[1], z - p[2]);
+        let dq = x * x + y * y + z * z;
+        top[len] = pack(dq, id);
+        len += usize::from(dq <= limit);
     }
+    top.truncate(len);
     if top.len() < k {
         top.clear();
-        top.extend(d.iter().zip(ids).map(|(&dq, &id)| pack(dq, id)));
+        top.extend(
+            cand.x
+                .iter()
+                .zip(&cand.y)
+                .zip(&cand.z)
+                .zip(ids)
+                .map(|(((x, y), z), &id)| {
+                    let (x, y, z) = (x - p[0], y - p[1], z - p[2]);
+                    pack(x * x + y * y + z * z, id)
+                }),
+        );
     }
     if top.len() > k {
         top.select_nth_unstable(k - 1);
@@ -379,29 +390,33 @@ impl KnnIndex {
             let r_s = rho_s + margin;
             if dist2(&c_s, &c).sqrt() + r_s <= radius * (1.0 - 1e-5) {
                 let r2 = r_s * r_s;
-                let b = &s.block;
-                // Distances in one vectorised loop, then the compaction.
-                s.dist.clear();
-                s.dist
-                    .extend(b.x.iter().zip(&b.y).zip(&b.z).map(|((x, y), z)| {
-                        (x - c_s[0]) * (x - c_s[0])
-                            + (y - c_s[1]) * (y - c_s[1])
-                            + (z - c_s[2]) * (z - c_s[2])
-                    }));
-                s.cand.clear();
-                for (t, _) in s.dist.iter().enumerate().filter(|(_, &d)| d <= r2) {
-                    s.cand.x.push(b.x[t]);
-                    s.cand.y.push(b.y[t]);
-                    s.cand.z.push(b.z[t]);
-                    s.cand.ids.push(b.ids[t]);
+                let (b, c) = (&s.block, &mut s.cand);
+                let m = b.ids.len();
+                // Branch-free compaction, as in `nearest_k`.
+                for v in [&mut c.x, &mut c.y, &mut c.z] {
+                    v.resize(m, 0.0);
                 }
+                c.ids.resize(m, 0);
+                let mut len = 0;
+                for t in 0..m {
+                    let (x, y, z) = (b.x[t], b.y[t], b.z[t]);
+                    let d = (x - c_s[0]) * (x - c_s[0])
+                        + (y - c_s[1]) * (y - c_s[1])
+                        + (z - c_s[2]) * (z - c_s[2]);
+                    (c.x[len], c.y[len], c.z[len], c.ids[len]) = (x, y, z, b.ids[t]);
+                    len += usize::from(d <= r2);
+                }
+                for v in [&mut c.x, &mut c.y, &mut c.z] {
+                    v.truncate(len);
+                }
+                c.ids.truncate(len);
             } else {
                 self.gather(&c_s, r_s, &mut s.cand);
             }
             for (off, p) in sp.iter().enumerate() {
                 let j = sub.start + off;
                 let exact = s.cand.ids.len() >= k && {
-                    nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.dist, &mut s.top);
+                    nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.top);
                     // The k-th distance is the largest kept (the list may be unsorted).
                     let kth2 = s
                         .top

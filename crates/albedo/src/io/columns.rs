@@ -170,13 +170,28 @@ pub(crate) fn decode_column(
     ty: ScalarType,
     big_endian: bool,
 ) -> FieldData {
-    let size = ty.size();
-    let mut out = FieldData::with_capacity(ty, n);
-    for i in 0..n {
-        let at = i * stride + offset;
-        out.push_bytes(&data[at..at + size], big_endian);
-    }
-    out
+    FieldData::from_records(ty, data, n, stride, offset, big_endian)
+}
+
+/// Decodes the columns `(name, offset, type)` of fixed-size records in
+/// parallel, one column a task.
+pub(crate) fn decode_columns(
+    data: &[u8],
+    n: usize,
+    stride: usize,
+    layout: &[(String, usize, ScalarType)],
+    big_endian: bool,
+) -> Vec<(String, FieldData)> {
+    use rayon::prelude::*;
+    layout
+        .par_iter()
+        .map(|(name, offset, ty)| {
+            (
+                name.clone(),
+                decode_column(data, n, stride, *offset, *ty, big_endian),
+            )
+        })
+        .collect()
 }
 
 /// How rows are encoded by [`write_rows`].

@@ -5,7 +5,7 @@
 //! `comment albedo_origin x y z`, `comment albedo_scan_origin i x y z` and
 //! `comment albedo_grid rows cols`.
 
-use super::columns::{assemble, columns, decode_column, write_rows, ColourLayout, RowEncoding};
+use super::columns::{assemble, columns, decode_columns, write_rows, ColourLayout, RowEncoding};
 use super::text::{parse_value, Tokens};
 use crate::bail_format;
 use crate::cloud::{FieldData, PointCloud, ScalarType, SensorOrigin};
@@ -299,15 +299,14 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
             }
             let data = &body[at..];
             let mut offset = 0;
+            let mut layout = Vec::new();
             for p in &vertex.properties {
                 if let Property::Scalar(name, t) = p {
-                    cols.push((
-                        name.clone(),
-                        decode_column(data, n, stride, offset, *t, big),
-                    ));
+                    layout.push((name.clone(), offset, *t));
                     offset += t.size();
                 }
             }
+            cols.extend(decode_columns(data, n, stride, &layout, big));
         }
     }
     let mut cloud = assemble(cols)?;
