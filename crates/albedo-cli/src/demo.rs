@@ -633,19 +633,26 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     }
 
     // 6. Self-calibration of raw-intensity spinning frames, when at hand.
-    for (file, key, name) in [
+    // (file, metrics key and picture prefix, name, the raw picture's name)
+    for (file, key, name, raw_png) in [
         (
             "ouster/OS-2-128-U1_v2.3.0_1024x10_frame0.pcd",
             "ouster",
             "Ouster OS2-128",
+            "ouster_signal.png",
         ),
-        ("pcd_128ring/000000.pcd", "ring128", "128-beam PCD"),
+        (
+            "pcd_128ring/000000.pcd",
+            "ring128",
+            "128-beam PCD",
+            "ring128_raw.png",
+        ),
     ] {
         if let Some(path) = shared_file(file) {
             progress.stage(&format!(
                 "self-calibration of the {name} frame (no targets)"
             ));
-            let m = self_calibrated_panorama(dir, &mut figures, &path, key, name)?;
+            let m = self_calibrated_panorama(dir, &mut figures, &path, (key, raw_png), name)?;
             metrics.insert(format!("{key}_self_calibration"), m);
         }
     }
@@ -799,7 +806,7 @@ fn self_calibrated_panorama(
     dir: &Path,
     figures: &mut Vec<Figure>,
     path: &Path,
-    key: &str,
+    (key, raw_png): (&str, &str),
     name: &str,
 ) -> anyhow::Result<Value> {
     use albedo::reflectance::selfcal::{calibrate_scan, spearman, SelfCalOptions};
@@ -859,6 +866,8 @@ fn self_calibrated_panorama(
         "file": path.display().to_string(),
         "patches": cal.patches,
         "rings": gains.len(),
+        "ring_gain_min": json_number(q(0.0)),
+        "ring_gain_max": json_number(q(1.0)),
         "ring_gain_p05": json_number(q(0.05)),
         "ring_gain_p95": json_number(q(0.95)),
         "stripes_raw": stripes(&raw),
@@ -892,7 +901,7 @@ fn self_calibrated_panorama(
         m["spearman_kd_without_ring_gains"] = json_number(s_plain);
     }
     let log = |v: &[f64]| v.iter().map(|x| x.ln()).collect::<Vec<f64>>();
-    picture(dir, figures, &format!("{key}_raw.png"), &oc, &log(&raw), RenderOptions {
+    picture(dir, figures, raw_png, &oc, &log(&raw), RenderOptions {
         colormap: Colormap::Turbo,
         title: format!("{name}: log raw intensity (before)"),
         label: "ln intensity".into(),
