@@ -12,7 +12,9 @@ use serde_json::json;
 const PROGRESS_POINTS: usize = 1_000_000;
 
 pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
+    albedo::timing::mark("start");
     let read = read_cloud(&args.input_file, &args.input)?;
+    albedo::timing::mark("read");
     let mut cloud = read.cloud;
     let options = NormalOptions {
         k: args.k,
@@ -49,7 +51,9 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    albedo::timing::mark("normals");
     let geometry = range_and_incidence(&cloud, &normals);
+    albedo::timing::mark("range");
     let valid_points = n - normals.invalid;
     let with_normal = normals.nx.iter().filter(|v| !v.is_nan()).count();
     let facing = with_normal - geometry.facing_away;
@@ -86,6 +90,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
     });
     crate::stages::set_geometry_fields(&mut cloud, normals, geometry.range, geometry.incidence_deg);
     crate::output::write_cloud(&args.output_file, &cloud, &args.output)?;
+    albedo::timing::mark("write");
     if args.json {
         print_stdout(&(serde_json::to_string_pretty(&summary)? + "\n"))?;
     } else {

@@ -104,6 +104,15 @@ pub enum FieldData {
     F64(Vec<f64>),
 }
 
+/// `n` copies of `value`, written in parallel: `vec![value; n]` fills a
+/// large non-zero vector on one thread (every page faulted in serially).
+pub fn filled<T: Copy + Send + Sync>(n: usize, value: T) -> Vec<T> {
+    use rayon::prelude::*;
+    let mut out = Vec::with_capacity(n);
+    out.par_extend(rayon::iter::repeat_n(value, n));
+    out
+}
+
 macro_rules! each_variant {
     ($data:expr, $v:ident => $body:expr) => {
         match $data {
@@ -167,6 +176,35 @@ impl FieldData {
     #[allow(clippy::unnecessary_cast)]
     pub fn get_f64(&self, i: usize) -> f64 {
         each_variant!(self, v => v[i] as f64)
+    }
+
+    /// A column of type `ty` whose i-th value is `value(i)`, converted as by
+    /// [`FieldData::push_f64`]; filled in parallel.
+    pub fn from_fn_f64(ty: ScalarType, n: usize, value: impl Fn(usize) -> f64 + Sync) -> Self {
+        use rayon::prelude::*;
+        macro_rules! fill {
+            ($variant:ident, $conv:expr) => {
+                FieldData::$variant(
+                    (0..n)
+                        .into_par_iter()
+                        .with_min_len(1 << 14)
+                        .map(|i| $conv(value(i)))
+                        .collect(),
+                )
+            };
+        }
+        match ty {
+            ScalarType::U8 => fill!(U8, |v: f64| v.round() as u8),
+            ScalarType::I8 => fill!(I8, |v: f64| v.round() as i8),
+            ScalarType::U16 => fill!(U16, |v: f64| v.round() as u16),
+            ScalarType::I16 => fill!(I16, |v: f64| v.round() as i16),
+            ScalarType::U32 => fill!(U32, |v: f64| v.round() as u32),
+            ScalarType::I32 => fill!(I32, |v: f64| v.round() as i32),
+            ScalarType::U64 => fill!(U64, |v: f64| v.round() as u64),
+            ScalarType::I64 => fill!(I64, |v: f64| v.round() as i64),
+            ScalarType::F32 => fill!(F32, |v: f64| v as f32),
+            ScalarType::F64 => fill!(F64, |v: f64| v),
+        }
     }
 
     /// Appends a value given as f64, converted to the column's type
@@ -297,7 +335,8 @@ impl FieldData {
     /// The values as f64, for analysis.
     #[allow(clippy::unnecessary_cast)]
     pub fn to_f64_vec(&self) -> Vec<f64> {
-        each_variant!(self, v => v.iter().map(|&x| x as f64).collect())
+        use rayon::prelude::*;
+        each_variant!(self, v => v.par_iter().with_min_len(1 << 14).map(|&x| x as f64).collect())
     }
 
     /// Writes the i-th value as text at full precision (`nan` for NaN).
@@ -372,13 +411,14 @@ impl Intensity {
     pub fn from_raw(source_name: &str, raw: &FieldData) -> Intensity {
         let ty = raw.scalar_type();
         let n = raw.len();
-        let mut max = 0.0f64;
-        for i in 0..n {
-            let v = raw.get_f64(i);
-            if v.is_finite() && v > max {
-                max = v;
-            }
-        }
+        use rayon::prelude::*;
+        let max = (0..n)
+            .into_par_iter()
+            .with_min_len(1 << 14)
+            .map(|i| raw.get_f64(i))
+            .filter(|v| v.is_finite())
+            .fold(|| 0.0f64, f64::max)
+            .reduce(|| 0.0, f64::max);
         let (kind, full_scale) = match ty {
             ScalarType::U8 => (IntensityKind::U8, 255.0),
             // LAS asks for 16-bit intensity, but many writers store 0..255.
@@ -396,6 +436,8 @@ impl Intensity {
             _ => (IntensityKind::Counts, max.max(1.0)),
         };
         let values = (0..n)
+            .into_par_iter()
+            .with_min_len(1 << 14)
             .map(|i| (raw.get_f64(i) / full_scale) as f32)
             .collect();
         Intensity {
@@ -422,11 +464,7 @@ impl Intensity {
 
     /// The whole channel back in its source type.
     pub fn to_raw(&self) -> FieldData {
-        let mut out = FieldData::with_capacity(self.source_type, self.values.len());
-        for i in 0..self.values.len() {
-            out.push_f64(self.raw(i));
-        }
-        out
+        FieldData::from_fn_f64(self.source_type, self.values.len(), |i| self.raw(i))
     }
 }
 

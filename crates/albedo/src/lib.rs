@@ -29,6 +29,7 @@ pub mod render;
 pub mod segment;
 pub mod simulate;
 pub mod stats;
+pub mod timing;
 
 pub use cloud::{
     Field, FieldData, Intensity, IntensityKind, PointCloud, Rgb, ScalarType, SensorOrigin,

@@ -1,7 +1,7 @@
 //! Range and incidence angle per point.
 
 use super::normals::Normals;
-use crate::cloud::PointCloud;
+use crate::cloud::{filled, PointCloud};
 use rayon::prelude::*;
 
 /// `range` (m) = |p − origin|; `incidence_deg` = arccos(|n · ray|) in degrees,
@@ -18,8 +18,8 @@ pub struct RangeIncidence {
 pub fn range_and_incidence(cloud: &PointCloud, normals: &Normals) -> RangeIncidence {
     let n = cloud.len();
     let mut out = RangeIncidence {
-        range: vec![f32::NAN; n],
-        incidence_deg: vec![f32::NAN; n],
+        range: filled(n, f32::NAN),
+        incidence_deg: filled(n, f32::NAN),
         facing_away: 0,
     };
     // Written in place: no per-point tuple buffer on top of the outputs.

@@ -88,12 +88,13 @@ fn packed_distance(key: u64) -> f32 {
 }
 
 /// The k smallest (squared distance, id) of the candidates, packed (see
-/// [`pack`]), ascending (or, with `sorted` false, in no particular order):
-/// the distances in one tight loop, then a selection. `hint` is a guess of
-/// the k-th squared distance (the previous point's, in curve order): the
-/// selection then runs only on the few candidates below 1.5 × the guess,
-/// when there are at least k.
-#[allow(clippy::too_many_arguments)]
+/// [`pack`]), ascending (or, with `sorted` false, in no particular order).
+/// `hint` is a guess of the k-th squared distance (the previous point's, in
+/// curve order): one pass keeps the few candidates below 1.5 × the guess;
+/// those below 0.8 × the guess (usually a few fewer than k) are surely in,
+/// so only the missing handful is picked from the rest, by repeated minimum.
+/// (A general selection of the k among them took a tenth of all normals'
+/// time.)
 fn nearest_k(
     p: &[f32; 3],
     cand: &Candidates,
@@ -121,7 +122,7 @@ fn nearest_k(
         len += usize::from(dq <= limit);
     }
     top.truncate(len);
-    if top.len() < k {
+    if len < k {
         top.clear();
         top.extend(
             cand.x
@@ -134,6 +135,31 @@ fn nearest_k(
                     pack(x * x + y * y + z * z, id)
                 }),
         );
+    } else if len > k && hint > 0.0 {
+        // The sure ones to the front (branch-free partition)…
+        let sure = pack(hint * 0.8, u32::MAX);
+        let mut a = 0;
+        for t in 0..len {
+            let key = top[t];
+            top.swap(t, a);
+            a += usize::from(key <= sure);
+        }
+        if a < k && k - a <= 8 {
+            // …then the nearest of the others, one by one.
+            for t in a..k {
+                let (mut best, mut at) = (top[t], t);
+                for (u, &key) in top.iter().enumerate().skip(t + 1) {
+                    let less = key < best;
+                    best = if less { key } else { best };
+                    at = if less { u } else { at };
+                }
+                top.swap(t, at);
+            }
+            top.truncate(k);
+        } else if a < k {
+            top[a..].select_nth_unstable(k - a - 1);
+            top.truncate(k);
+        }
     }
     if top.len() > k {
         top.select_nth_unstable(k - 1);
@@ -178,42 +204,82 @@ fn spread(v: u64) -> u64 {
     x
 }
 
-/// The 3D Hilbert index of `bits`-bit coordinates (≤ 21; Skilling, "Programming the
-/// Hilbert curve", 2004): its runs are more compact than a Z-order's, which
-/// jumps between distant cells at every power-of-two boundary.
-fn hilbert(mut x: [u32; 3], bits: u32) -> u64 {
+/// The 3D Hilbert indices of `L` points of `bits`-bit coordinates (≤ 21;
+/// Skilling, "Programming the Hilbert curve", 2004), `x[axis][lane]`: its
+/// runs are more compact than a Z-order's, which jumps between distant
+/// cells at every power-of-two boundary.
+///
+/// Branch-free (masks instead of ifs: the bits are random, so branches were
+/// mispredicted half the time) and lane by lane, so that the compiler keeps
+/// several points' long dependency chains in flight at once (SIMD): one
+/// point at a time took 58 ns, latency-bound.
+// Lane-wise indexing across the three axes is the point here.
+#[allow(clippy::needless_range_loop)]
+fn hilbert_lanes<const L: usize>(mut x: [[u32; L]; 3], bits: u32) -> [u64; L] {
+    let set = |v: u32, q: u32| 0u32.wrapping_sub(u32::from(v & q != 0));
     let m = 1u32 << (bits - 1);
     // Inverse undo of the rotations and reflections.
     let mut q = m;
     while q > 1 {
         let p = q - 1;
-        for i in 0..3 {
-            if x[i] & q != 0 {
-                x[0] ^= p;
-            } else {
-                let t = (x[0] ^ x[i]) & p;
-                x[0] ^= t;
-                x[i] ^= t;
+        for l in 0..L {
+            // Axis 0: invert the low bits when its bit is set (else a no-op swap).
+            x[0][l] ^= p & set(x[0][l], q);
+        }
+        for i in 1..3 {
+            for l in 0..L {
+                let invert = set(x[i][l], q);
+                // Exchange the low bits of x[0] and x[i] when the bit is clear.
+                let t = (x[0][l] ^ x[i][l]) & p & !invert;
+                x[0][l] ^= (p & invert) ^ t;
+                x[i][l] ^= t;
             }
         }
         q >>= 1;
     }
-    // Gray encode.
-    x[1] ^= x[0];
-    x[2] ^= x[1];
-    let mut t = 0;
-    let mut q = m;
-    while q > 1 {
-        if x[2] & q != 0 {
-            t ^= q - 1;
+    let mut out = [0u64; L];
+    for l in 0..L {
+        // Gray encode.
+        x[1][l] ^= x[0][l];
+        x[2][l] ^= x[1][l];
+        let mut t = 0;
+        let mut q = m;
+        while q > 1 {
+            t ^= (q - 1) & set(x[2][l], q);
+            q >>= 1;
         }
-        q >>= 1;
+        let [a, b, c] = [x[0][l] ^ t, x[1][l] ^ t, x[2][l] ^ t];
+        // The transposed index, interleaved with axis 0 most significant.
+        out[l] = (spread(a as u64) << 2) | (spread(b as u64) << 1) | spread(c as u64);
     }
-    for v in &mut x {
-        *v ^= t;
+    out
+}
+
+/// Hilbert keys of the points `start..start + out.len()`, eight at a time;
+/// `key(i, h)` packs point i's index `h` (or marks it dropped).
+#[allow(clippy::needless_range_loop)]
+fn hilbert_keys<T>(
+    cell: &(impl Fn(usize) -> [u32; 3] + Sync),
+    bits: u32,
+    start: usize,
+    out: &mut [T],
+    key: &impl Fn(usize, u64) -> T,
+) {
+    const L: usize = 8;
+    for (c, out) in out.chunks_mut(L).enumerate() {
+        let base = start + c * L;
+        let mut x = [[0u32; L]; 3];
+        for l in 0..out.len() {
+            let v = cell(base + l);
+            for a in 0..3 {
+                x[a][l] = v[a];
+            }
+        }
+        let h = hilbert_lanes(x, bits);
+        for (l, o) in out.iter_mut().enumerate() {
+            *o = key(base + l, h[l]);
+        }
     }
-    // The transposed index, interleaved with x[0] most significant.
-    (spread(x[0] as u64) << 2) | (spread(x[1] as u64) << 1) | spread(x[2] as u64)
 }
 
 impl KnnIndex {
@@ -239,29 +305,66 @@ impl KnnIndex {
         let bits = if packed { 13 } else { 21 };
         let top = ((1u64 << bits) - 1) as f64;
         let q = top / extent;
-        let key = |i: usize| {
+        let cell = |i: usize| {
             let c = |v: f64, k: usize| ((v - lo[k]) * q).clamp(0.0, top) as u32;
-            hilbert([c(cloud.x[i], 0), c(cloud.y[i], 1), c(cloud.z[i], 2)], bits)
+            [c(cloud.x[i], 0), c(cloud.y[i], 1), c(cloud.z[i], 2)]
         };
-        let sorted: Vec<u32> = if packed {
-            let mut keyed: Vec<u64> = (0..n)
-                .into_par_iter()
-                .filter(|&i| keep(i))
-                .map(|i| (key(i) << INDEX_BITS) | i as u64)
-                .collect();
-            keyed.par_sort_unstable();
+        // Keys for every point, in place (dropped points sort last and are
+        // cut off): an indexed collect, not a filtered one that gathers
+        // pieces and copies them.
+        fn keyed<T: Ord + Copy + Send>(
+            n: usize,
+            cell: &(impl Fn(usize) -> [u32; 3] + Sync),
+            bits: u32,
+            key: impl Fn(usize, u64) -> T + Sync,
+            dropped: T,
+        ) -> Vec<T> {
+            use rayon::prelude::*;
+            const CHUNK: usize = 4096;
+            let mut keyed = vec![dropped; n];
             keyed
-                .into_iter()
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, out)| hilbert_keys(cell, bits, c * CHUNK, out, &key));
+            keyed.par_sort_unstable();
+            let kept = keyed.partition_point(|&k| k < dropped);
+            keyed.truncate(kept);
+            keyed
+        }
+        let sorted: Vec<u32> = if packed {
+            let keyed = keyed(
+                n,
+                &cell,
+                bits,
+                |i, h| {
+                    if keep(i) {
+                        (h << INDEX_BITS) | i as u64
+                    } else {
+                        u64::MAX
+                    }
+                },
+                u64::MAX,
+            );
+            crate::timing::mark("hilbert sort");
+            keyed
+                .into_par_iter()
                 .map(|k| (k & ((1 << INDEX_BITS) - 1)) as u32)
                 .collect()
         } else {
-            let mut keyed: Vec<(u64, u32)> = (0..n)
-                .into_par_iter()
-                .filter(|&i| keep(i))
-                .map(|i| (key(i), i as u32))
-                .collect();
-            keyed.par_sort_unstable();
-            keyed.into_iter().map(|(_, i)| i).collect()
+            let keyed = keyed(
+                n,
+                &cell,
+                bits,
+                |i, h| {
+                    if keep(i) {
+                        (h, i as u32)
+                    } else {
+                        (u64::MAX, u32::MAX)
+                    }
+                },
+                (u64::MAX, u32::MAX),
+            );
+            keyed.into_par_iter().map(|(_, i)| i).collect()
         };
         let local: Vec<[f32; 3]> = sorted
             .par_iter()
@@ -274,7 +377,9 @@ impl KnnIndex {
                 ]
             })
             .collect();
+        crate::timing::mark("local copy");
         let tree = Tree::new_from_slice_parallel(&local).unwrap_or_else(|_| Tree::default());
+        crate::timing::mark("kd-tree");
         KnnIndex {
             tree,
             sorted,
@@ -548,6 +653,32 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// The curve visits every cell of a 16³ grid once, each step to a face
+    /// neighbour; eight lanes at a time give the same keys as one.
+    #[test]
+    fn hilbert_steps_between_face_neighbours() {
+        let bits = 4;
+        let side = 1u32 << bits;
+        let mut cells: Vec<(u64, [u32; 3])> = Vec::new();
+        for x in 0..side {
+            for y in 0..side {
+                for z in 0..side {
+                    let one = hilbert_lanes([[x], [y], [z]], bits)[0];
+                    let eight = hilbert_lanes([[x; 8], [y; 8], [z; 8]], bits);
+                    assert!(eight.iter().all(|&h| h == one));
+                    cells.push((one, [x, y, z]));
+                }
+            }
+        }
+        cells.sort();
+        let keys: Vec<u64> = cells.iter().map(|c| c.0).collect();
+        assert_eq!(keys, (0..(side as u64).pow(3)).collect::<Vec<_>>());
+        for w in cells.windows(2) {
+            let step: u32 = (0..3).map(|a| w[0].1[a].abs_diff(w[1].1[a])).sum();
+            assert_eq!(step, 1, "{:?} -> {:?}", w[0], w[1]);
         }
     }
 }

@@ -521,6 +521,7 @@ pub fn estimate_normals(
                     plane.map(|p| Fit::new(&p))
                 },
             );
+            crate::timing::mark("knn + fits");
             (index.into_order(), fits)
         }
         NeighbourMode::Grid => {
@@ -602,21 +603,29 @@ pub fn estimate_normals(
         }
     };
     let mut out = Normals {
-        nx: vec![f32::NAN; n],
-        ny: vec![f32::NAN; n],
-        nz: vec![f32::NAN; n],
-        curvature: vec![f32::NAN; n],
-        planarity: vec![f32::NAN; n],
+        nx: crate::cloud::filled(n, f32::NAN),
+        ny: crate::cloud::filled(n, f32::NAN),
+        nz: crate::cloud::filled(n, f32::NAN),
+        curvature: crate::cloud::filled(n, f32::NAN),
+        planarity: crate::cloud::filled(n, f32::NAN),
         k_used: vec![0; n],
         degenerate: 0,
         invalid,
     };
     // Each point's place in the fit order (u32::MAX: not fitted), then the
     // outputs filled in parallel in the cloud's order.
-    let mut place = vec![u32::MAX; n];
-    for (j, &i) in order.iter().enumerate() {
-        place[i as usize] = j as u32;
-    }
+    // (Relaxed atomics: plain stores, filled in parallel without unsafe.)
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+    let place: Vec<AtomicU32> = (0..n)
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .map(|_| AtomicU32::new(u32::MAX))
+        .collect();
+    order
+        .par_iter()
+        .enumerate()
+        .with_min_len(1 << 14)
+        .for_each(|(j, &i)| place[i as usize].store(j as u32, Relaxed));
     drop(order);
     let degenerate = std::sync::atomic::AtomicUsize::new(0);
     out.nx
@@ -629,7 +638,7 @@ pub fn estimate_normals(
         .enumerate()
         .with_min_len(4096)
         .for_each(|(i, (((((nx, ny), nz), curvature), planarity), k_used))| {
-            let j = place[i];
+            let j = place[i].load(Relaxed);
             if j == u32::MAX || !valid[i] {
                 return;
             }
@@ -653,6 +662,7 @@ pub fn estimate_normals(
             *k_used = fit.k;
         });
     out.degenerate = degenerate.into_inner();
+    crate::timing::mark("scatter");
     Ok(out)
 }
 

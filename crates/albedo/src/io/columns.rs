@@ -34,7 +34,14 @@ pub(crate) fn coordinate_type(cloud: &PointCloud) -> ScalarType {
 
 fn coordinate_column<'a>(name: &str, values: &'a [f64], ty: ScalarType) -> Column<'a> {
     let data = if ty == ScalarType::F32 {
-        Cow::Owned(FieldData::F32(values.iter().map(|&v| v as f32).collect()))
+        use rayon::prelude::*;
+        Cow::Owned(FieldData::F32(
+            values
+                .par_iter()
+                .with_min_len(1 << 14)
+                .map(|&v| v as f32)
+                .collect(),
+        ))
     } else {
         Cow::Owned(FieldData::F64(values.to_vec()))
     };
@@ -213,25 +220,26 @@ pub(crate) fn write_rows<W: std::io::Write>(
     w: &mut W,
 ) -> std::io::Result<()> {
     use rayon::prelude::*;
-    const ROWS_PER_CHUNK: usize = 1 << 15;
-    const CHUNKS_PER_WINDOW: usize = 32;
+    // A chunk's records fit in a core's L2 cache, so the column-by-column
+    // passes over them stay there.
+    const ROWS_PER_CHUNK: usize = 1 << 12;
+    const CHUNKS_PER_WINDOW: usize = 256;
     let row_bytes: usize = cols.iter().map(|c| c.scalar_type().size()).sum();
-    let encode = |range: std::ops::Range<usize>| -> Vec<u8> {
+    let encode = |range: std::ops::Range<usize>, buf: &mut Vec<u8>| {
+        buf.clear();
         match encoding {
             RowEncoding::LittleEndian | RowEncoding::BigEndian => {
                 // Column by column into fixed-size records.
                 let big = matches!(encoding, RowEncoding::BigEndian);
-                let mut buf = vec![0u8; range.len() * row_bytes];
+                buf.resize(range.len() * row_bytes, 0);
                 let mut offset = 0;
                 for c in cols {
                     c.data
-                        .scatter_bytes(range.clone(), &mut buf, row_bytes, offset, big);
+                        .scatter_bytes(range.clone(), buf, row_bytes, offset, big);
                     offset += c.scalar_type().size();
                 }
-                buf
             }
             RowEncoding::Text(sep) => {
-                let mut buf = Vec::with_capacity(range.len() * row_bytes * 2);
                 let mut line = String::new();
                 for i in range {
                     line.clear();
@@ -244,38 +252,41 @@ pub(crate) fn write_rows<W: std::io::Write>(
                     line.push('\n');
                     buf.extend_from_slice(line.as_bytes());
                 }
-                buf
             }
         }
     };
     let window = ROWS_PER_CHUNK * CHUNKS_PER_WINDOW;
-    let encode_window = |start: usize| -> Vec<Vec<u8>> {
+    // Encodes the window at `start` into `bufs` (one per chunk), reusing
+    // their memory: fresh buffers cost a page fault every 4 KiB.
+    let encode_window = |start: usize, bufs: &mut Vec<Vec<u8>>| {
         let end = (start + window).min(n);
-        (start..end)
-            .step_by(ROWS_PER_CHUNK)
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(|a| encode(a..(a + ROWS_PER_CHUNK).min(end)))
-            .collect()
+        let chunks = (end - start).div_ceil(ROWS_PER_CHUNK);
+        bufs.resize_with(chunks, Vec::new);
+        bufs.truncate(chunks);
+        bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+            let a = start + c * ROWS_PER_CHUNK;
+            encode(a..(a + ROWS_PER_CHUNK).min(end), buf)
+        });
     };
     let mut pending: Vec<Vec<u8>> = Vec::new();
+    let mut spare: Vec<Vec<u8>> = Vec::new();
     let mut start = 0;
     loop {
         let next = (start < n).then_some(start);
-        let mut encoded = None;
         // This thread writes (the writer need not be Send) while the pool
         // encodes the next window.
         let written = rayon::in_place_scope(|scope| {
-            scope.spawn(|_| encoded = next.map(encode_window));
+            if let Some(a) = next {
+                let bufs = &mut spare;
+                scope.spawn(move |_| encode_window(a, bufs));
+            }
             pending.iter().try_for_each(|c| w.write_all(c))
         });
         written?;
-        match encoded {
-            Some(chunks) => {
-                pending = chunks;
-                start += window;
-            }
-            None => return Ok(()),
+        if next.is_none() {
+            return Ok(());
         }
+        std::mem::swap(&mut pending, &mut spare);
+        start += window;
     }
 }
