@@ -44,6 +44,7 @@ struct BlockScratch {
     /// …and those of the current sub-block, filtered from them.
     cand: Candidates,
     top: Vec<u64>,
+    dist: Vec<f32>,
     /// The previous point's k-th squared distance.
     hint: f32,
     ids: Vec<u32>,
@@ -102,6 +103,7 @@ fn nearest_k(
     sorted: bool,
     hint: f32,
     top: &mut Vec<u64>,
+    dist: &mut Vec<f32>,
 ) {
     let ids = &cand.ids;
     let m = ids.len();
@@ -110,14 +112,18 @@ fn nearest_k(
     } else {
         f32::INFINITY
     };
-    // One pass: every candidate's key is written, and the slot advances only
-    // for those within the limit (branch-free compaction).
+    // The distances in one loop that the compiler vectorizes, then a
+    // branch-free compaction: every candidate's key is written, and the
+    // slot advances only for those within the limit.
+    dist.clear();
+    dist.extend(cand.x.iter().zip(&cand.y).zip(&cand.z).map(|((x, y), z)| {
+        let (x, y, z) = (x - p[0], y - p[1], z - p[2]);
+        x * x + y * y + z * z
+    }));
     top.clear();
     top.resize(m, 0);
     let mut len = 0;
-    for (((x, y), z), &id) in cand.x.iter().zip(&cand.y).zip(&cand.z).zip(ids) {
-        let (x, y, z) = (x - p[0], y - p[1], z - p[2]);
-        let dq = x * x + y * y + z * z;
+    for (&dq, &id) in dist.iter().zip(ids) {
         top[len] = pack(dq, id);
         len += usize::from(dq <= limit);
     }
@@ -521,7 +527,7 @@ impl KnnIndex {
             for (off, p) in sp.iter().enumerate() {
                 let j = sub.start + off;
                 let exact = s.cand.ids.len() >= k && {
-                    nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.top);
+                    nearest_k(p, &s.cand, k, sorted, s.hint, &mut s.top, &mut s.dist);
                     // The k-th distance is the largest kept (the list may be unsorted).
                     let kth2 = s
                         .top

@@ -151,20 +151,38 @@ impl Moments {
         self.ss[5] += w * p[2] * p[2];
     }
 
-    fn centroid(&self) -> [f64; 3] {
-        [self.s[0] / self.n, self.s[1] / self.n, self.s[2] / self.n]
+    /// `add(p, 1)` without the multiplications by the weight.
+    #[inline]
+    fn add_unit(&mut self, p: [f64; 3]) {
+        self.n += 1.0;
+        for (s, v) in self.s.iter_mut().zip(p) {
+            *s += v;
+        }
+        self.ss[0] += p[0] * p[0];
+        self.ss[1] += p[0] * p[1];
+        self.ss[2] += p[0] * p[2];
+        self.ss[3] += p[1] * p[1];
+        self.ss[4] += p[1] * p[2];
+        self.ss[5] += p[2] * p[2];
     }
 
-    /// Covariance entries xx, xy, xz, yy, yz, zz.
+    fn centroid(&self) -> [f64; 3] {
+        let inv = 1.0 / self.n;
+        [self.s[0] * inv, self.s[1] * inv, self.s[2] * inv]
+    }
+
+    /// Covariance entries xx, xy, xz, yy, yz, zz (one division, not nine:
+    /// this runs for every point).
     fn covariance(&self) -> [f64; 6] {
+        let inv = 1.0 / self.n;
         let m = self.centroid();
         [
-            self.ss[0] / self.n - m[0] * m[0],
-            self.ss[1] / self.n - m[0] * m[1],
-            self.ss[2] / self.n - m[0] * m[2],
-            self.ss[3] / self.n - m[1] * m[1],
-            self.ss[4] / self.n - m[1] * m[2],
-            self.ss[5] / self.n - m[2] * m[2],
+            self.ss[0] * inv - m[0] * m[0],
+            self.ss[1] * inv - m[0] * m[1],
+            self.ss[2] * inv - m[0] * m[2],
+            self.ss[3] * inv - m[1] * m[1],
+            self.ss[4] * inv - m[1] * m[2],
+            self.ss[5] * inv - m[2] * m[2],
         ]
     }
 
@@ -175,45 +193,20 @@ impl Moments {
         if self.n <= 0.0 {
             return None;
         }
-        let [a00, a01, a02, a11, a12, a22] = self.covariance();
-        let p1 = a01 * a01 + a02 * a02 + a12 * a12;
-        let q = (a00 + a11 + a22) / 3.0;
-        let p2 = (a00 - q).powi(2) + (a11 - q).powi(2) + (a22 - q).powi(2) + 2.0 * p1;
-        let p = (p2 / 6.0).sqrt();
-        if p <= 0.0 {
-            return Some([q.max(0.0); 3]);
-        }
-        let b = |x: f64, diag: bool| if diag { (x - q) / p } else { x / p };
-        let (b00, b01, b02, b11, b12, b22) = (
-            b(a00, true),
-            b(a01, false),
-            b(a02, false),
-            b(a11, true),
-            b(a12, false),
-            b(a22, true),
-        );
-        let det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
-            + b02 * (b01 * b12 - b11 * b02);
-        let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
-        // λ2 from the trigonometric form is accurate; λ0 and λ1 from it are
-        // not when they nearly coincide (acos near 1), so take them from the
-        // trace and the principal minors instead: their sum and product.
-        let l2 = q + 2.0 * p * phi.cos();
-        let sum = (3.0 * q - l2).max(0.0);
-        let minors = a00 * a11 - a01 * a01 + a00 * a22 - a02 * a02 + a11 * a22 - a12 * a12;
-        let product = (minors - l2 * sum).clamp(0.0, sum * sum / 4.0);
-        let l1 = sum / 2.0 + (sum * sum / 4.0 - product).max(0.0).sqrt();
-        let l0 = if l1 > 0.0 { product / l1 } else { 0.0 };
-        Some([l0.max(0.0), l1.max(0.0), l2.max(0.0)])
+        Some(eigenvalues_of(&self.covariance()))
     }
 
     fn plane(&self, k: usize) -> Option<Plane> {
-        let ev = self.eigenvalues()?;
+        if self.n <= 0.0 {
+            return None;
+        }
+        let cov = self.covariance();
+        let ev = eigenvalues_of(&cov);
         // Collinear or a single point: no plane.
         if ev[2] <= 0.0 || ev[1] <= 1e-9 * ev[2] {
             return None;
         }
-        let [c00, c01, c02, c11, c12, c22] = self.covariance();
+        let [c00, c01, c02, c11, c12, c22] = cov;
         // The λ0 eigenvector is orthogonal to the rows of (C − λ0 I): take the
         // largest cross product of two rows (exact for a rank-2 matrix).
         let rows = [
@@ -249,6 +242,42 @@ impl Moments {
             k,
         })
     }
+}
+
+/// Eigenvalues λ0 ≤ λ1 ≤ λ2 of a covariance (xx, xy, xz, yy, yz, zz) in
+/// closed form (the trigonometric solution for symmetric 3×3 matrices).
+fn eigenvalues_of(cov: &[f64; 6]) -> [f64; 3] {
+    let [a00, a01, a02, a11, a12, a22] = *cov;
+    let p1 = a01 * a01 + a02 * a02 + a12 * a12;
+    let q = (a00 + a11 + a22) / 3.0;
+    let p2 = (a00 - q).powi(2) + (a11 - q).powi(2) + (a22 - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if p <= 0.0 {
+        return [q.max(0.0); 3];
+    }
+    let inv_p = 1.0 / p;
+    let b = |x: f64, diag: bool| if diag { (x - q) * inv_p } else { x * inv_p };
+    let (b00, b01, b02, b11, b12, b22) = (
+        b(a00, true),
+        b(a01, false),
+        b(a02, false),
+        b(a11, true),
+        b(a12, false),
+        b(a22, true),
+    );
+    let det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+        + b02 * (b01 * b12 - b11 * b02);
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    // λ2 from the trigonometric form is accurate; λ0 and λ1 from it are
+    // not when they nearly coincide (acos near 1), so take them from the
+    // trace and the principal minors instead: their sum and product.
+    let l2 = q + 2.0 * p * phi.cos();
+    let sum = (3.0 * q - l2).max(0.0);
+    let minors = a00 * a11 - a01 * a01 + a00 * a22 - a02 * a02 + a11 * a22 - a12 * a12;
+    let product = (minors - l2 * sum).clamp(0.0, sum * sum / 4.0);
+    let l1 = sum / 2.0 + (sum * sum / 4.0 - product).max(0.0).sqrt();
+    let l0 = if l1 > 0.0 { product / l1 } else { 0.0 };
+    [l0.max(0.0), l1.max(0.0), l2.max(0.0)]
 }
 
 /// Predicted angular variance of a PCA normal from k points (first-order
@@ -302,7 +331,7 @@ fn fit_pca_checked(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<(Pl
     let mut probe: Option<f64> = None;
     let mut next = 0;
     for (i, p) in pts.iter().enumerate() {
-        m.add(*p, 1.0);
+        m.add_unit(*p);
         let count = i + 1;
         if count == EDGE_PROBE_K {
             probe = m.eigenvalues().map(|ev| ev[0]);
