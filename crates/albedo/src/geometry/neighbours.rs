@@ -21,8 +21,9 @@ use kiddo::SquaredEuclidean;
 
 /// An immutable tree with flat leaf storage: the fastest of kiddo's layouts
 /// measured here, and the leanest (the arena layout took ~50 bytes a point
-/// more once touched).
-type Tree = kiddo::KdTree<f32, u32, kiddo::Eytzinger, kiddo::FlatVec<f32, u32, 3, 32>, 3, 32>;
+/// more once touched). Leaves of 64: one level fewer to build than 32
+/// (10M points: 0.60 s instead of 0.66), and the block queries no slower.
+type Tree = kiddo::KdTree<f32, u32, kiddo::Eytzinger, kiddo::FlatVec<f32, u32, 3, 64>, 3, 64>;
 use std::num::NonZeroUsize;
 
 /// A k-d tree over the valid points of a cloud, in Hilbert order.
