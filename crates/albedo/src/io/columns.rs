@@ -21,8 +21,10 @@ const F32_COORDINATE_LIMIT: f64 = 1.0e4;
 
 /// F32 for sensor-frame clouds, F64 for georeferenced ones.
 pub(crate) fn coordinate_type(cloud: &PointCloud) -> ScalarType {
+    use rayon::prelude::*;
     let far = [&cloud.x, &cloud.y, &cloud.z].iter().any(|c| {
-        c.iter()
+        c.par_iter()
+            .with_min_len(1 << 14)
             .any(|v| v.is_finite() && v.abs() > F32_COORDINATE_LIMIT)
     });
     if far {
