@@ -21,7 +21,27 @@ mod stages;
 use clap::Parser;
 use std::process::ExitCode;
 
+/// Keeps freed memory in the process for reuse. The stages allocate and
+/// free arrays of hundreds of MB in turn (read buffer, sort keys, kd-tree,
+/// fits, outputs, write buffers); glibc maps each from the kernel and
+/// unmaps it when freed, so every stage faulted its memory in afresh: 1.3 s
+/// of kernel time for normals on 10M points on this project's machine, 0.8 s
+/// with this, for 200 MB more peak memory (1.33 GB, Open3D 1.51 GB).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_memory() {
+    // SAFETY: mallopt only sets allocator parameters; it is called before
+    // any other thread exists.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
+
 fn main() -> ExitCode {
+    keep_freed_memory();
     let args = cli::Cli::parse();
     let result = match args.command {
         cli::Command::Info(a) => info::run(a),
