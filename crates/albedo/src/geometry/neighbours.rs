@@ -130,18 +130,9 @@ fn nearest_k(
     }
     top.truncate(len);
     if len < k {
+        // The guess was too small: every candidate.
         top.clear();
-        top.extend(
-            cand.x
-                .iter()
-                .zip(&cand.y)
-                .zip(&cand.z)
-                .zip(ids)
-                .map(|(((x, y), z), &id)| {
-                    let (x, y, z) = (x - p[0], y - p[1], z - p[2]);
-                    pack(x * x + y * y + z * z, id)
-                }),
-        );
+        top.extend(dist.iter().zip(ids).map(|(&dq, &id)| pack(dq, id)));
     } else if len > k && hint > 0.0 {
         // The sure ones to the front (branch-free partition)…
         let sure = pack(hint * 0.8, u32::MAX);
@@ -319,7 +310,7 @@ impl KnnIndex {
         // Keys for every point, in place (dropped points sort last and are
         // cut off): an indexed collect, not a filtered one that gathers
         // pieces and copies them.
-        fn keyed<T: Ord + Copy + Send>(
+        fn keyed<T: Ord + Copy + Send + Sync>(
             n: usize,
             cell: &(impl Fn(usize) -> [u32; 3] + Sync),
             bits: u32,
@@ -328,7 +319,7 @@ impl KnnIndex {
         ) -> Vec<T> {
             use rayon::prelude::*;
             const CHUNK: usize = 4096;
-            let mut keyed = vec![dropped; n];
+            let mut keyed = crate::cloud::filled(n, dropped);
             keyed
                 .par_chunks_mut(CHUNK)
                 .enumerate()
