@@ -562,53 +562,61 @@ fn solve_with(
         buf[..k].iter().map(|&(col, v)| c[col] * v).sum::<f64>()
     };
     for _ in 0..options.iterations.max(1) {
-        let (ata, atb) = starts
-            .par_windows(2)
-            .fold(
-                || (vec![0.0f64; dim * dim], vec![0.0f64; dim]),
-                |(mut ata, mut atb), win| {
-                    let members = &order[win[0]..win[1]];
-                    let mut sw = 0.0;
-                    let mut swy = 0.0;
-                    let mut swb: Vec<(usize, f64)> = Vec::new();
-                    let mut buf = [(0usize, 0.0f64); 5];
-                    for &j in members {
-                        let k = row(j, &mut buf);
-                        let wj = w[j];
-                        sw += wj;
-                        swy += wj * y[j];
-                        for a in 0..k {
-                            let (ca, va) = buf[a];
-                            atb[ca] += wj * va * y[j];
-                            for &(cb, vb) in &buf[..k] {
-                                ata[ca * dim + cb] += wj * va * vb;
-                            }
-                            match swb.iter_mut().find(|e| e.0 == ca) {
-                                Some(e) => e.1 += wj * va,
-                                None => swb.push((ca, wj * va)),
-                            }
-                        }
-                    }
-                    if sw > 0.0 {
-                        // Minus the patch means: Σw(B−B̄)(B−B̄)ᵀ = ΣwBBᵀ − (ΣwB)(ΣwB)ᵀ/Σw.
-                        for &(ca, va) in &swb {
-                            atb[ca] -= va * swy / sw;
-                            for &(cb, vb) in &swb {
-                                ata[ca * dim + cb] -= va * vb / sw;
+        // Patches in chunks of a size fixed by their count (not by the
+        // threads), summed in order: the same sums on any machine and run.
+        let patches = starts.len().saturating_sub(1);
+        let chunk = patches.div_ceil(64).max(256);
+        let windows: Vec<&[usize]> = starts.windows(2).collect();
+        let partial: Vec<(Vec<f64>, Vec<f64>)> = windows
+            .par_chunks(chunk)
+            .map(|wins| {
+                wins.iter().fold(
+                    (vec![0.0f64; dim * dim], vec![0.0f64; dim]),
+                    |(mut ata, mut atb), win| {
+                        let members = &order[win[0]..win[1]];
+                        let mut sw = 0.0;
+                        let mut swy = 0.0;
+                        let mut swb: Vec<(usize, f64)> = Vec::new();
+                        let mut buf = [(0usize, 0.0f64); 5];
+                        for &j in members {
+                            let k = row(j, &mut buf);
+                            let wj = w[j];
+                            sw += wj;
+                            swy += wj * y[j];
+                            for a in 0..k {
+                                let (ca, va) = buf[a];
+                                atb[ca] += wj * va * y[j];
+                                for &(cb, vb) in &buf[..k] {
+                                    ata[ca * dim + cb] += wj * va * vb;
+                                }
+                                match swb.iter_mut().find(|e| e.0 == ca) {
+                                    Some(e) => e.1 += wj * va,
+                                    None => swb.push((ca, wj * va)),
+                                }
                             }
                         }
-                    }
-                    (ata, atb)
-                },
-            )
-            .reduce(
-                || (vec![0.0f64; dim * dim], vec![0.0f64; dim]),
-                |(mut a1, mut b1), (a2, b2)| {
-                    a1.iter_mut().zip(&a2).for_each(|(x, y)| *x += y);
-                    b1.iter_mut().zip(&b2).for_each(|(x, y)| *x += y);
-                    (a1, b1)
-                },
-            );
+                        if sw > 0.0 {
+                            // Minus the patch means: Σw(B−B̄)(B−B̄)ᵀ = ΣwBBᵀ − (ΣwB)(ΣwB)ᵀ/Σw.
+                            for &(ca, va) in &swb {
+                                atb[ca] -= va * swy / sw;
+                                for &(cb, vb) in &swb {
+                                    ata[ca * dim + cb] -= va * vb / sw;
+                                }
+                            }
+                        }
+                        (ata, atb)
+                    },
+                )
+            })
+            .collect();
+        let (ata, atb) = partial.into_iter().fold(
+            (vec![0.0f64; dim * dim], vec![0.0f64; dim]),
+            |(mut a1, mut b1), (a2, b2)| {
+                a1.iter_mut().zip(&a2).for_each(|(x, y)| *x += y);
+                b1.iter_mut().zip(&b2).for_each(|(x, y)| *x += y);
+                (a1, b1)
+            },
+        );
         let total: f64 = w.iter().sum();
         let mut a = DMatrix::from_row_slice(dim, dim, &ata);
         // Smoothness on each curve's second differences; a tiny ridge fixes
