@@ -1,36 +1,25 @@
 //! `albedo convert`: any readable format to any writable one.
 
 use crate::cli::ConvertArgs;
-use crate::output::{read_cloud, warn};
-use serde_json::json;
+use crate::output::{print_json, with_terminal};
+use albedo::pipeline::convert::{self, ConvertJob};
 
 pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
-    let read = read_cloud(&args.input_file, &args.input)?;
-    let cloud = &read.cloud;
-    let lost = albedo::io::write(&args.output_file, cloud, &args.output.write_options())?;
-    for l in &lost {
-        warn(&format!(
-            "{}: the target cannot hold {l}",
-            args.output_file.display()
-        ));
-    }
+    let job = ConvertJob {
+        input: args.input_file.clone(),
+        output: args.output_file.clone(),
+        read: args.input.read_options(),
+        write: args.output.write_options(),
+    };
+    let r = with_terminal(|log| convert::run(&job, log))?;
     if args.json {
-        let value = json!({
-            "input": args.input_file.display().to_string(),
-            "output": args.output_file.display().to_string(),
-            "input_format": read.format.name(),
-            "points": cloud.len(),
-            "fields": cloud.field_names(),
-            "not_kept": lost,
-        });
-        crate::output::print_stdout(&(serde_json::to_string_pretty(&value)? + "\n"))?;
-    } else {
-        eprintln!(
-            "wrote {} points ({} fields) to {}",
-            cloud.len(),
-            cloud.field_names().len(),
-            args.output_file.display()
-        );
+        return print_json(&r);
     }
+    eprintln!(
+        "wrote {} points ({} fields) to {}",
+        r.points,
+        r.fields.len(),
+        r.output
+    );
     Ok(())
 }

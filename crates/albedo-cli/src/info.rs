@@ -1,10 +1,8 @@
 //! `albedo info`: what a file holds.
 
 use crate::cli::InfoArgs;
-use crate::output::{json_number, read_cloud};
-use albedo::stats::summarise_fields;
-use albedo::SensorOrigin;
-use serde_json::json;
+use crate::output::{print_json, with_terminal};
+use albedo::pipeline::info;
 
 macro_rules! outln {
     ($out:expr, $($arg:tt)*) => {{
@@ -14,67 +12,30 @@ macro_rules! outln {
 }
 
 pub fn run(args: InfoArgs) -> anyhow::Result<()> {
-    let read = read_cloud(&args.file, &args.input)?;
-    let cloud = &read.cloud;
-    let fields = summarise_fields(cloud);
-    let invalid = cloud.invalid_count();
-    let bounds = cloud.bounds();
-    let (origin, scan_origins): (Option<[f64; 3]>, Vec<[f64; 3]>) = match &cloud.origin {
-        SensorOrigin::Unknown => (None, vec![]),
-        SensorOrigin::Single(o) => (Some(*o), vec![*o]),
-        SensorOrigin::PerScan { origins, .. } => {
-            let same = origins.windows(2).all(|w| w[0] == w[1]);
-            (same.then(|| origins[0]), origins.clone())
-        }
-    };
-    let grid = cloud.grid.as_ref().map(|g| [g.rows, g.cols]);
+    let r = with_terminal(|log| info::run(&args.file, &args.input.read_options(), log))?;
     if args.json {
-        let value = json!({
-            "file": args.file.display().to_string(),
-            "format": read.format.name(),
-            "points": cloud.len(),
-            "invalid": invalid,
-            "fields": fields.iter().map(|f| json!({
-                "name": f.name,
-                "type": f.type_name,
-                "min": json_number(f.min),
-                "max": json_number(f.max),
-                "nan": f.nan,
-            })).collect::<Vec<_>>(),
-            "bounds": bounds.map(|(lo, hi)| json!({"min": lo, "max": hi})),
-            "origin": origin,
-            "scan_origins": scan_origins,
-            "grid": grid,
-            "intensity": cloud.intensity.as_ref().map(|c| json!({
-                "field": c.source_name,
-                "source_type": c.source_type.name(),
-                "kind": format!("{:?}", c.kind).to_lowercase(),
-                "full_scale": c.full_scale,
-                "offset": c.offset,
-            })),
-        });
-        return crate::output::print_stdout(&(serde_json::to_string_pretty(&value)? + "\n"));
+        return print_json(&r);
     }
     let mut out = String::new();
-    outln!(out, "file:    {}", args.file.display());
-    outln!(out, "format:  {}", read.format);
-    outln!(out, "points:  {} ({} invalid)", cloud.len(), invalid);
-    match (&cloud.origin, origin) {
-        (SensorOrigin::Unknown, _) => outln!(out, "origin:  unknown (give --origin x,y,z)"),
-        (SensorOrigin::PerScan { origins, .. }, _) => {
-            outln!(out, "origin:  {} scans", origins.len());
-            for (i, o) in origins.iter().enumerate() {
+    outln!(out, "file:    {}", r.file);
+    outln!(out, "format:  {}", r.format);
+    outln!(out, "points:  {} ({} invalid)", r.points, r.invalid);
+    match (r.per_scan, r.origin) {
+        (true, _) => {
+            outln!(out, "origin:  {} scans", r.scan_origins.len());
+            for (i, o) in r.scan_origins.iter().enumerate() {
                 outln!(out, "  scan {i}: {}, {}, {}", o[0], o[1], o[2]);
             }
         }
-        (_, Some(o)) => outln!(out, "origin:  {}, {}, {}", o[0], o[1], o[2]),
-        _ => {}
+        (false, Some(o)) => outln!(out, "origin:  {}, {}, {}", o[0], o[1], o[2]),
+        (false, None) => outln!(out, "origin:  unknown (give --origin x,y,z)"),
     }
-    match grid {
-        Some([r, c]) => outln!(out, "grid:    {r} rows × {c} columns"),
+    match r.grid {
+        Some([rows, cols]) => outln!(out, "grid:    {rows} rows × {cols} columns"),
         None => outln!(out, "grid:    none (unorganized)"),
     }
-    if let Some((lo, hi)) = bounds {
+    if let Some(b) = &r.bounds {
+        let (lo, hi) = (b.min, b.max);
         outln!(
             out,
             "bounds:  x {:.3} … {:.3}, y {:.3} … {:.3}, z {:.3} … {:.3}",
@@ -86,16 +47,21 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
             hi[2]
         );
     }
-    if let Some(c) = &cloud.intensity {
+    if let Some(c) = &r.intensity {
         outln!(
             out,
             "intensity: '{}' ({} × {} + {}), normalised to [0, 1]",
-            c.source_name,
+            c.field,
             c.source_type,
             c.full_scale,
             c.offset
         );
     }
+    print_fields(&mut out, &r.fields);
+    crate::output::print_stdout(&out)
+}
+
+fn print_fields(out: &mut String, fields: &[info::FieldInfo]) {
     let width = fields
         .iter()
         .map(|f| f.name.len())
@@ -112,7 +78,7 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
         "max",
         "nan"
     );
-    for f in &fields {
+    for f in fields {
         outln!(
             out,
             "  {:width$}  {:5}  {:>16}  {:>16}  {:>8}",
@@ -123,7 +89,6 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
             f.nan
         );
     }
-    crate::output::print_stdout(&out)
 }
 
 fn fmt_num(v: f64) -> String {

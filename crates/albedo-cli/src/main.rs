@@ -1,7 +1,7 @@
 //! `albedo`: material reflectance from LiDAR intensity.
 //!
-//! The binary is glue: every command parses its flags, calls the library and
-//! prints. Errors go to stderr with the file named, and exit with status 2.
+//! The binary is glue: every command parses its flags into a job of the
+//! library's `pipeline`, runs it and prints its report. Errors go to stderr with the file named, and exit with status 2.
 
 mod calibrate;
 mod characterize;
@@ -16,7 +16,6 @@ mod render;
 mod roc;
 mod segment;
 mod simulate;
-mod stages;
 
 use clap::Parser;
 use std::process::ExitCode;

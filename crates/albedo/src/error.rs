@@ -41,6 +41,17 @@ pub enum Error {
     /// The request cannot be met (an unknown format, a missing field, ...).
     #[error("{0}")]
     Usage(String),
+    /// The geometry stage could not run (no origin, too few points, ...).
+    #[error(transparent)]
+    Geometry(#[from] crate::geometry::GeometryError),
+    /// An error with what was being done when it happened (usually a
+    /// file's name): `scan.ply: ` before the cause.
+    #[error("{context}")]
+    Context {
+        context: String,
+        #[source]
+        source: Box<Error>,
+    },
 }
 
 impl Error {
@@ -60,3 +71,27 @@ impl Error {
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Shorthand for `Err(Error::Usage(format!(...)))`: a request that cannot
+/// be met, with the message the user reads.
+#[macro_export]
+macro_rules! bail_usage {
+    ($($arg:tt)*) => {
+        return Err($crate::error::Error::Usage(format!($($arg)*)))
+    };
+}
+
+/// Adds what was being done (a file's name) to an error, as `anyhow`'s
+/// `with_context` does.
+pub trait ResultExt<T> {
+    fn context_with(self, context: impl FnOnce() -> String) -> Result<T>;
+}
+
+impl<T> ResultExt<T> for Result<T> {
+    fn context_with(self, context: impl FnOnce() -> String) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            context: context(),
+            source: Box::new(e),
+        })
+    }
+}

@@ -9,7 +9,9 @@
 //! - [`cloud`]: the in-memory struct-of-arrays point cloud;
 //! - [`io`]: readers and writers for LAS/LAZ, E57, PLY, PCD, KITTI, nuScenes and CSV;
 //! - [`geometry`]: neighbours, normals, range and incidence angle;
-//! - [`reflectance`]: the reflectance models of eq. 1–5 and Oren–Nayar, behind one trait.
+//! - [`reflectance`]: the reflectance models of eq. 1–5 and Oren–Nayar, behind one trait;
+//! - [`segment`], [`eval`], [`render`], [`simulate`]: segments, ROC, pictures, scans with a known truth;
+//! - [`pipeline`]: each command as a typed job with a report, for the CLI and Python.
 //!
 //! ```no_run
 //! let read = albedo::io::read("scan.laz", &albedo::io::ReadOptions::default())?;
@@ -24,6 +26,7 @@ pub mod error;
 pub mod eval;
 pub mod geometry;
 pub mod io;
+pub mod pipeline;
 pub mod reflectance;
 pub mod render;
 pub mod segment;

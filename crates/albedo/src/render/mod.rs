@@ -4,3 +4,6 @@
 pub mod plots;
 
 pub mod image;
+
+/// The demo's report page (HTML).
+pub mod report;

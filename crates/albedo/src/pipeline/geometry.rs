@@ -1,0 +1,95 @@
+//! The geometry stage as the jobs run it: normals, range and incidence,
+//! computed when the cloud does not carry them, and added as fields.
+
+use super::inputs::{field_f32, in_file};
+use super::Log;
+use crate::cloud::{names, FieldData, PointCloud};
+use crate::error::Result;
+use crate::geometry::{estimate_normals, range_and_incidence, NormalOptions, Normals};
+use std::path::Path;
+
+/// `range` and `incidence_deg` per point, and whether they were computed.
+pub struct Geometry {
+    pub range: Vec<f32>,
+    pub incidence_deg: Vec<f32>,
+    /// False when the cloud carried both fields already.
+    pub computed: bool,
+}
+
+/// The cloud's own `range` and `incidence_deg` when it has both, else the
+/// geometry stage (normals with `k`, or adaptive when None) is run and its
+/// fields added to the cloud.
+pub fn ensure_geometry(
+    cloud: &mut PointCloud,
+    path: &Path,
+    k: Option<usize>,
+    log: &mut Log,
+) -> Result<Geometry> {
+    if let (Some(range), Some(incidence_deg)) = (
+        field_f32(cloud, names::RANGE),
+        field_f32(cloud, names::INCIDENCE_DEG),
+    ) {
+        return Ok(Geometry {
+            range,
+            incidence_deg,
+            computed: false,
+        });
+    }
+    let options = NormalOptions {
+        k,
+        ..Default::default()
+    };
+    let normals = log.with_progress("normals", cloud.len(), |p| {
+        in_file(path, estimate_normals(cloud, &options, p))
+    })?;
+    if normals.degenerate > 0 {
+        log.warn(format!(
+            "{}: {} points have a degenerate neighbourhood: no normal, no k_d",
+            path.display(),
+            normals.degenerate
+        ));
+    }
+    let g = range_and_incidence(cloud, &normals);
+    set_geometry_fields(cloud, normals, g.range.clone(), g.incidence_deg.clone());
+    Ok(Geometry {
+        range: g.range,
+        incidence_deg: g.incidence_deg,
+        computed: true,
+    })
+}
+
+/// Adds the geometry stage's fields: `nx ny nz curvature planarity range incidence_deg`.
+pub fn set_geometry_fields(
+    cloud: &mut PointCloud,
+    normals: Normals,
+    range: Vec<f32>,
+    incidence_deg: Vec<f32>,
+) {
+    for (name, values) in [
+        (names::NX, normals.nx),
+        (names::NY, normals.ny),
+        (names::NZ, normals.nz),
+        (names::CURVATURE, normals.curvature),
+        ("planarity", normals.planarity),
+        (names::RANGE, range),
+        (names::INCIDENCE_DEG, incidence_deg),
+    ] {
+        cloud.set_field(name, FieldData::F32(values));
+    }
+}
+
+/// Range and incidence of a cloud with normals of `k` neighbours (the
+/// adaptive default when None), without adding fields: for the
+/// calibration series, whose clouds are read only for their returns.
+pub fn range_incidence_of(
+    cloud: &PointCloud,
+    path: &Path,
+    k: Option<usize>,
+) -> Result<crate::geometry::RangeIncidence> {
+    let options = NormalOptions {
+        k,
+        ..Default::default()
+    };
+    let normals = in_file(path, estimate_normals(cloud, &options, &|_| {}))?;
+    Ok(range_and_incidence(cloud, &normals))
+}

@@ -1,0 +1,335 @@
+//! The reflectance job: the per-point k_d map of one scan, under a stored
+//! calibration, a self-calibration, or none (relative k_d).
+
+use super::geometry::ensure_geometry;
+use super::inputs::{load_attenuation, load_signatures, read_cloud};
+use super::selfcal::{self_calibrate_and_write, stored_response, SelfCalibrateOptions};
+use super::{write_cloud, Log};
+use crate::cloud::{names, FieldData, PointCloud};
+use crate::error::{Error, Result};
+use crate::io::{ReadOptions, WriteOptions};
+use crate::reflectance::{
+    kd_map, model_by_name, Basis, KdMap, KdOptions, ReflectanceModel, Signature, MODELS,
+};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Where Z_att (and g(θ), ring gains) come from.
+#[derive(Clone, Debug, Default)]
+pub enum CalibrationSource {
+    /// Z_att = 1: k_d is relative.
+    #[default]
+    None,
+    /// A calibration.toml from `albedo calibrate` or an earlier self-calibration.
+    File(PathBuf),
+    /// Estimated from the scan itself and written beside the output.
+    SelfCalibrate(SelfCalibrateOptions),
+}
+
+#[derive(Clone, Debug)]
+pub struct ReflectanceJob {
+    pub input: PathBuf,
+    pub output: PathBuf,
+    pub read: ReadOptions,
+    pub write: WriteOptions,
+    pub calibration: CalibrationSource,
+    /// Known materials: each point is inverted under the best-matching one.
+    pub materials: Option<PathBuf>,
+    /// With materials: the field naming each point's material id.
+    pub material_field: Option<String>,
+    /// Neighbours in each point's weighted fit.
+    pub k: usize,
+    /// Fixed neighbourhood size for the normals (None: adaptive).
+    pub k_normals: Option<usize>,
+    /// The model fitted without materials.
+    pub model: String,
+    /// The model's shape parameter (None: from the materials, else the model's usual value).
+    pub shape: Option<f64>,
+    pub grazing_limit_deg: f64,
+    /// Weight neighbours by intensity similarity as well as distance.
+    pub bilateral: bool,
+}
+
+impl Default for ReflectanceJob {
+    fn default() -> Self {
+        ReflectanceJob {
+            input: PathBuf::new(),
+            output: PathBuf::new(),
+            read: ReadOptions::default(),
+            write: WriteOptions::default(),
+            calibration: CalibrationSource::None,
+            materials: None,
+            material_field: None,
+            k: 20,
+            k_normals: None,
+            model: "blinn-phong".into(),
+            shape: None,
+            grazing_limit_deg: 80.0,
+            bilateral: true,
+        }
+    }
+}
+
+/// The reflectance job's counts and figures (the CLI's `--json`).
+#[derive(Debug, Serialize)]
+pub struct ReflectanceSummary {
+    pub input: String,
+    pub output: String,
+    pub points: usize,
+    pub with_kd: usize,
+    pub with_ks: usize,
+    pub grazing: usize,
+    pub no_geometry: usize,
+    pub geometry_computed: bool,
+    pub calibrated: bool,
+    pub self_calibrated: bool,
+    pub model: String,
+    pub shape: Vec<f64>,
+    pub materials: Vec<String>,
+    pub relative_noise: f64,
+    pub kd_p05: f64,
+    pub kd_median: f64,
+    pub kd_p95: f64,
+}
+
+pub struct ReflectanceReport {
+    pub summary: ReflectanceSummary,
+    /// The calibration written by a self-calibration.
+    pub calibration_written: Option<PathBuf>,
+}
+
+pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
+    let model = model_named(&job.model)?;
+    let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
+    if cloud.intensity.is_none() {
+        return Err(Error::bad_input(
+            &job.input,
+            format!(
+                "has no intensity channel (fields: {}); name one with --intensity-field",
+                cloud.field_names().join(", ")
+            ),
+        ));
+    }
+    let geometry = ensure_geometry(&mut cloud, &job.input, job.k_normals, log)?;
+    let ring = ring_ids(&cloud, &job.input, log);
+    let (range, incidence) = (&geometry.range, &geometry.incidence_deg);
+    let response = match &job.calibration {
+        CalibrationSource::SelfCalibrate(o) => Some(self_calibrate_and_write(
+            &cloud,
+            (&job.input, &job.output),
+            (range, incidence),
+            ring.as_deref(),
+            o,
+            log,
+        )?),
+        CalibrationSource::File(p) => stored_response(p, ring.as_deref())?,
+        CalibrationSource::None => None,
+    };
+    let (attenuation, calibrated) = match &response {
+        Some(r) => (r.attenuation.clone(), true),
+        None => load_attenuation(job.calibration_file(), log)?,
+    };
+    let signatures = match &job.materials {
+        Some(p) => load_signatures(p, log)?.1,
+        None => Vec::new(),
+    };
+    let shape = shape_of(job.shape, model, &signatures);
+    let options = KdOptions {
+        assigned: assigned_materials(job, &cloud, signatures.len())?,
+        k: job.k,
+        grazing_limit_deg: job.grazing_limit_deg,
+        basis: Basis::new(model, &shape),
+        signatures: signatures.clone(),
+        bilateral: job.bilateral,
+        angle_response: response.as_ref().and_then(|r| r.angle.clone()),
+        gain: response.as_ref().and_then(|r| r.gain.clone()),
+        ..Default::default()
+    };
+    let map = log.with_progress("k_d", cloud.len(), |p| {
+        kd_map(&cloud, range, incidence, &attenuation, &options, p)
+    });
+    warn_of_missing_kd(job, &map, log);
+    let (p05, p50, p95) = kd_percentiles(&map.kd);
+    let summary = ReflectanceSummary {
+        input: job.input.display().to_string(),
+        output: job.output.display().to_string(),
+        points: cloud.len(),
+        with_kd: map.with_kd,
+        with_ks: map.with_ks,
+        grazing: map.grazing,
+        no_geometry: map.no_geometry,
+        geometry_computed: geometry.computed,
+        calibrated,
+        self_calibrated: matches!(job.calibration, CalibrationSource::SelfCalibrate(_)),
+        model: model.name().to_string(),
+        shape,
+        materials: signatures.iter().map(|s| s.name.clone()).collect(),
+        relative_noise: map.relative_noise,
+        kd_p05: p05,
+        kd_median: p50,
+        kd_p95: p95,
+    };
+    add_kd_fields(&mut cloud, map, signatures.len());
+    write_cloud(&job.output, &cloud, &job.write, log)?;
+    Ok(ReflectanceReport {
+        summary,
+        calibration_written: response.and_then(|r| r.written),
+    })
+}
+
+impl ReflectanceJob {
+    fn calibration_file(&self) -> Option<&Path> {
+        match &self.calibration {
+            CalibrationSource::File(p) => Some(p),
+            _ => None,
+        }
+    }
+}
+
+/// A model by its name, or an error listing the names.
+pub fn model_named(name: &str) -> Result<&'static dyn ReflectanceModel> {
+    model_by_name(name).ok_or_else(|| {
+        Error::Usage(format!(
+            "--model {name}: unknown (one of {})",
+            MODELS
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
+    })
+}
+
+/// The shape parameter: the one given, else the materials' median for
+/// this model, else the model's usual value.
+fn shape_of(
+    given: Option<f64>,
+    model: &'static dyn ReflectanceModel,
+    signatures: &[Signature],
+) -> Vec<f64> {
+    if let Some(v) = given {
+        return vec![v];
+    }
+    let mut v: Vec<f64> = signatures
+        .iter()
+        .filter(|s| s.basis.model.name() == model.name())
+        .filter_map(|s| s.basis.params.last().copied())
+        .collect();
+    v.sort_by(f64::total_cmp);
+    match (v.get(v.len() / 2), model.name()) {
+        (Some(&m), _) => vec![m],
+        (None, "blinn-phong") => vec![20.0],
+        (None, "gaussian") => vec![0.2],
+        (None, "beckmann") => vec![0.2],
+        (None, "oren-nayar") => vec![0.3],
+        (None, _) => vec![],
+    }
+}
+
+/// Each point's material id from `material_field` (u16::MAX: chosen per point).
+fn assigned_materials(
+    job: &ReflectanceJob,
+    cloud: &PointCloud,
+    materials: usize,
+) -> Result<Option<Vec<u16>>> {
+    let Some(name) = &job.material_field else {
+        return Ok(None);
+    };
+    let Some(f) = cloud.field(name) else {
+        return Err(Error::bad_input(
+            &job.input,
+            format!(
+                "no field '{name}' for --material-field (fields: {})",
+                cloud.field_names().join(", ")
+            ),
+        ));
+    };
+    Ok(Some(
+        (0..f.data.len())
+            .map(|i| {
+                let v = f.data.get_f64(i);
+                if v >= 0.0 && (v as usize) < materials {
+                    v as u16
+                } else {
+                    u16::MAX
+                }
+            })
+            .collect(),
+    ))
+}
+
+fn warn_of_missing_kd(job: &ReflectanceJob, map: &KdMap, log: &mut Log) {
+    if map.grazing > 0 {
+        log.warn(format!(
+            "{}: {} points are seen above {}° incidence (grazing): their kd is NaN",
+            job.input.display(),
+            map.grazing,
+            job.grazing_limit_deg
+        ));
+    }
+    if map.no_geometry > 0 {
+        log.warn(format!(
+            "{}: {} points have no range, normal or intensity: their kd is NaN",
+            job.input.display(),
+            map.no_geometry
+        ));
+    }
+}
+
+/// The 5th, 50th and 95th percentiles of the finite k_d values.
+fn kd_percentiles(kd: &[f32]) -> (f64, f64, f64) {
+    let mut sorted: Vec<f32> = kd.iter().copied().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(f32::total_cmp);
+    let pct = |q: f64| {
+        sorted
+            .get(((sorted.len().max(1) - 1) as f64 * q) as usize)
+            .map_or(f64::NAN, |v| *v as f64)
+    };
+    (pct(0.05), pct(0.5), pct(0.95))
+}
+
+/// `kd kd_stderr ks`, and with materials `kd_material`: which material's
+/// model each point was inverted under.
+fn add_kd_fields(cloud: &mut PointCloud, map: KdMap, materials: usize) {
+    cloud.set_field(names::KD, FieldData::F32(map.kd));
+    cloud.set_field(names::KD_STDERR, FieldData::F32(map.kd_stderr));
+    cloud.set_field(names::KS, FieldData::F32(map.ks));
+    if materials > 0 {
+        let ids: Vec<i32> = map
+            .signature
+            .iter()
+            .map(|&s| {
+                if (s as usize) < materials {
+                    s as i32
+                } else {
+                    -1
+                }
+            })
+            .collect();
+        cloud.set_field("kd_material", FieldData::I32(ids));
+    }
+}
+
+/// Ring ids: the cloud's `ring` field, or (for KITTI's ringless `.bin`)
+/// recovered from the point order.
+pub fn ring_ids(cloud: &PointCloud, path: &Path, log: &mut Log) -> Option<Vec<u32>> {
+    if let Some(f) = cloud.field(names::RING) {
+        return Some(
+            (0..f.data.len())
+                .map(|i| f.data.get_f64(i) as u32)
+                .collect(),
+        );
+    }
+    let kitti = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bin"));
+    let r = kitti
+        .then(|| crate::geometry::rings::rings_from_order(cloud))
+        .flatten()?;
+    let count = r.iter().max().map_or(0, |m| m + 1);
+    log.note(format!(
+        "{}: no ring field; {count} rings recovered from the point order",
+        path.display()
+    ));
+    Some(r)
+}

@@ -1,0 +1,174 @@
+//! The roc job: how well a score field separates the classes of a truth
+//! field (AUC, Youden's operating point and the paper's rule).
+
+use super::inputs::{parse_ids, read_cloud, values_of};
+use super::Log;
+use crate::error::{Error, Result};
+use crate::eval::{roc, Confusion, Roc};
+use crate::io::ReadOptions;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug)]
+pub struct RocJob {
+    pub input: PathBuf,
+    pub read: ReadOptions,
+    /// The field that scores each point (or `intensity`).
+    pub score: String,
+    /// The field holding the true class ids.
+    pub truth: String,
+    /// Positive ids, comma separated.
+    pub positive: String,
+    /// Negative ids (None: every labelled point that is not positive).
+    pub negative: Option<String>,
+    /// Draw the ROC curve to this PNG.
+    pub plot: Option<PathBuf>,
+}
+
+/// An operating point (the contract's JSON keys).
+#[derive(Debug, Serialize)]
+pub struct OperatingPoint {
+    pub threshold: f64,
+    pub accuracy: f64,
+    pub sensitivity: f64,
+    pub specificity: f64,
+    pub precision: f64,
+    pub f1: f64,
+    pub iou: f64,
+    pub tp: usize,
+    pub fp: usize,
+    pub tn: usize,
+    #[serde(rename = "fn")]
+    pub fn_: usize,
+}
+
+impl From<&Confusion> for OperatingPoint {
+    fn from(c: &Confusion) -> Self {
+        OperatingPoint {
+            threshold: c.threshold,
+            accuracy: c.accuracy,
+            sensitivity: c.sensitivity,
+            specificity: c.specificity,
+            precision: c.precision,
+            f1: c.f1,
+            iou: c.iou,
+            tp: c.tp,
+            fp: c.fp,
+            tn: c.tn,
+            fn_: c.fn_,
+        }
+    }
+}
+
+/// The paper's rule with the curve's figures beside it.
+#[derive(Debug, Serialize)]
+pub struct PaperRule {
+    #[serde(flatten)]
+    pub point: OperatingPoint,
+    pub auc: f64,
+    pub positives: usize,
+    pub negatives: usize,
+}
+
+/// The contract's JSON: auc, the Youden operating point's keys, and
+/// `paper_rule` holding the same keys.
+#[derive(Debug, Serialize)]
+pub struct RocReport {
+    #[serde(flatten)]
+    pub youden: OperatingPoint,
+    pub auc: f64,
+    pub positives: usize,
+    pub negatives: usize,
+    pub unscored: usize,
+    pub direction: crate::eval::Direction,
+    pub paper_rule: PaperRule,
+}
+
+impl From<&Roc> for RocReport {
+    fn from(r: &Roc) -> Self {
+        RocReport {
+            youden: (&r.youden).into(),
+            auc: r.auc,
+            positives: r.positives,
+            negatives: r.negatives,
+            unscored: r.unscored,
+            direction: r.direction,
+            paper_rule: PaperRule {
+                point: (&r.paper_rule).into(),
+                auc: r.auc,
+                positives: r.positives,
+                negatives: r.negatives,
+            },
+        }
+    }
+}
+
+/// Classes from a truth field: positive ids, negative ids (default: every
+/// other labelled point; a point whose truth is NaN is not labelled).
+pub fn classes(truth: &[f64], positive: &[i64], negative: Option<&[i64]>) -> Vec<Option<bool>> {
+    truth
+        .iter()
+        .map(|&t| {
+            if !t.is_finite() {
+                return None;
+            }
+            let id = t as i64;
+            if positive.contains(&id) {
+                Some(true)
+            } else {
+                match negative {
+                    Some(neg) if !neg.contains(&id) => None,
+                    _ => Some(false),
+                }
+            }
+        })
+        .collect()
+}
+
+/// The ROC plot: the curve, the chance line and both operating points.
+pub fn plot(path: &Path, r: &Roc, title: &str) -> Result<()> {
+    let point = |name: &str, c: &Confusion| {
+        (
+            format!("{name} (threshold {:.4})", c.threshold),
+            1.0 - c.specificity,
+            c.sensitivity,
+        )
+    };
+    crate::render::plots::roc_curve(
+        path,
+        &format!("{title} (AUC {:.3})", r.auc),
+        &r.curve,
+        &[
+            point("Youden's J", &r.youden),
+            point("paper rule", &r.paper_rule),
+        ],
+    )
+    .map_err(|e| Error::Usage(format!("{}: {e}", path.display())))
+}
+
+/// The curve itself and the report.
+pub fn run(job: &RocJob, log: &mut Log) -> Result<(Roc, RocReport)> {
+    let cloud = read_cloud(&job.input, &job.read, log)?.cloud;
+    let score = values_of(&cloud, &job.input, &job.score)?;
+    let truth = values_of(&cloud, &job.input, &job.truth)?;
+    let positive = parse_ids(&job.positive)?;
+    let negative = match &job.negative {
+        Some(s) => Some(parse_ids(s)?),
+        None => None,
+    };
+    let class = classes(&truth, &positive, negative.as_deref());
+    let Some(r) = roc(&score, &class) else {
+        return Err(Error::bad_input(
+            &job.input,
+            format!(
+                "needs both positive ({}) and negative points in '{}'",
+                job.positive, job.truth
+            ),
+        ));
+    };
+    if let Some(p) = &job.plot {
+        plot(p, &r, &format!("{} against {}", job.score, job.truth))?;
+    }
+    let report = RocReport::from(&r);
+    Ok((r, report))
+}
