@@ -497,7 +497,6 @@ pub fn estimate_normals(
         NormalMethod::Auto => (*ks.last().unwrap_or(&20)).max(robust_ks[0]),
         _ => *ks.last().unwrap_or(&20),
     };
-    let n = cloud.len();
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
         NormalMethod::Pca => fit_pca(pts, &ks, adaptive),
         NormalMethod::Robust => fit_robust(pts, &ks, adaptive, buf),
@@ -506,131 +505,208 @@ pub fn estimate_normals(
             (_, true) => fit_robust(pts, &robust_ks, false, buf),
         },
     };
-    let valid: Vec<bool> = (0..n).into_par_iter().map(|i| cloud.is_valid(i)).collect();
-    let invalid = valid.iter().filter(|v| !**v).count();
-    // (cloud index, compact fit) for each fitted point: 28 bytes, not a Plane's 64.
+    let valid: Vec<bool> = (0..cloud.len())
+        .into_par_iter()
+        .map(|i| cloud.is_valid(i))
+        .collect();
     // (cloud index of each fit, fits): 32 bytes a point while the tree is
     // alive, so the output arrays are allocated only after it is dropped.
-    let (order, fits): (Vec<u32>, Vec<Option<Fit>>) = match options.neighbours {
+    let (order, fits) = match options.neighbours {
         NeighbourMode::Knn => {
-            let index = KnnIndex::build(cloud, |i| valid[i]);
-            const CHUNK: usize = 4096;
-            // The adaptive rule and the robust method (which looks at the query
-            // point's nearest few) need the neighbours ordered by distance.
-            let fits = index.map_knn(
-                k_query,
-                adaptive || options.method != NormalMethod::Pca,
-                || Scratch {
-                    pts: Vec::with_capacity(k_query),
-                    residuals: Vec::with_capacity(k_query),
-                },
-                |s, j, ids| {
-                    s.pts.clear();
-                    // Relative to the query point, from the index's Hilbert-ordered
-                    // copy (f32 about the cloud's centre: 0.06 mm at 1 km), which
-                    // is in cache where the cloud's own arrays are not.
-                    let p = index.local[j];
-                    for &q in ids {
-                        let l = index.local[q as usize];
-                        s.pts.push([
-                            (l[0] - p[0]) as f64,
-                            (l[1] - p[1]) as f64,
-                            (l[2] - p[2]) as f64,
-                        ]);
+            // The adaptive rule and the robust method (which looks at the
+            // query point's nearest few) need the neighbours ordered by distance.
+            let sorted = adaptive || options.method != NormalMethod::Pca;
+            fits_over_knn(cloud, &valid, (k_query, sorted), &fit, progress)
+        }
+        NeighbourMode::Grid => {
+            let grid = cloud.grid.as_ref().ok_or(GeometryError::NoGrid)?;
+            let window = GridWindow::new(grid, &valid, k_query, options.depth_jump);
+            (
+                (0..cloud.len() as u32).collect(),
+                window.fits(cloud, &valid, &fit, progress),
+            )
+        }
+    };
+    let out = scatter_fits(cloud, &valid, order, &fits, options.orient);
+    crate::timing::mark("scatter");
+    Ok(out)
+}
+
+/// A plane fitted to neighbours relative to the query point (with a
+/// scratch buffer), or None.
+trait PlaneFit: Fn(&[[f64; 3]], &mut Vec<f64>) -> Option<Plane> + Sync {}
+impl<F: Fn(&[[f64; 3]], &mut Vec<f64>) -> Option<Plane> + Sync> PlaneFit for F {}
+
+/// Fits over the k nearest neighbours of every valid point, in the
+/// index's Hilbert order: (cloud index of each fit, fits).
+fn fits_over_knn(
+    cloud: &PointCloud,
+    valid: &[bool],
+    (k_query, sorted): (usize, bool),
+    fit: &impl PlaneFit,
+    progress: &(dyn Fn(usize) + Sync),
+) -> (Vec<u32>, Vec<Option<Fit>>) {
+    let index = KnnIndex::build(cloud, |i| valid[i]);
+    const CHUNK: usize = 4096;
+    let fits = index.map_knn(
+        k_query,
+        sorted,
+        || Scratch {
+            pts: Vec::with_capacity(k_query),
+            residuals: Vec::with_capacity(k_query),
+        },
+        |s, j, ids| {
+            s.pts.clear();
+            // Relative to the query point, from the index's Hilbert-ordered
+            // copy (f32 about the cloud's centre: 0.06 mm at 1 km), which
+            // is in cache where the cloud's own arrays are not.
+            let p = index.local[j];
+            for &q in ids {
+                let l = index.local[q as usize];
+                s.pts.push([
+                    (l[0] - p[0]) as f64,
+                    (l[1] - p[1]) as f64,
+                    (l[2] - p[2]) as f64,
+                ]);
+            }
+            if j % CHUNK == 0 {
+                progress(CHUNK.min(index.len() - j));
+            }
+            let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
+            let plane = if distinct {
+                fit(&s.pts, &mut s.residuals)
+            } else {
+                None
+            };
+            plane.map(|p| Fit::new(&p))
+        },
+    );
+    crate::timing::mark("knn + fits");
+    (index.into_order(), fits)
+}
+
+/// Neighbours of an organized scan: a row × column window around each
+/// point (columns wrap around), cut where the range jumps.
+struct GridWindow<'a> {
+    grid: &'a crate::cloud::Grid,
+    /// The point in each cell (u32::MAX: none), row by row.
+    cell: Vec<u32>,
+    rows: usize,
+    cols: usize,
+    /// Cells on each side of the centre.
+    half: isize,
+    depth_jump: f64,
+}
+
+impl<'a> GridWindow<'a> {
+    fn new(grid: &'a crate::cloud::Grid, valid: &[bool], k_query: usize, depth_jump: f64) -> Self {
+        let (rows, cols) = (grid.rows as usize, grid.cols as usize);
+        let mut cell = vec![u32::MAX; rows * cols];
+        for (i, _) in valid.iter().enumerate().filter(|(_, v)| **v) {
+            let (r, c) = (grid.row[i] as usize, grid.col[i] as usize);
+            if r < rows && c < cols {
+                cell[r * cols + c] = i as u32;
+            }
+        }
+        let half = ((((k_query as f64).sqrt() - 1.0) / 2.0).ceil() as isize).max(1);
+        GridWindow {
+            grid,
+            cell,
+            rows,
+            cols,
+            half,
+            depth_jump,
+        }
+    }
+
+    /// Point i's neighbours relative to it (itself first, then the nearest
+    /// rings of cells first, so fixed-k prefixes are compact).
+    fn gather(&self, cloud: &PointCloud, i: usize, pts: &mut Vec<[f64; 3]>) {
+        let range = |i: usize| {
+            let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
+            ((cloud.x[i] - o[0]).powi(2)
+                + (cloud.y[i] - o[1]).powi(2)
+                + (cloud.z[i] - o[2]).powi(2))
+            .sqrt()
+        };
+        let (r0, c0) = (self.grid.row[i] as isize, self.grid.col[i] as isize);
+        let rp = range(i);
+        pts.clear();
+        let p0 = [cloud.x[i], cloud.y[i], cloud.z[i]];
+        pts.push([0.0; 3]);
+        for ring in 1..=self.half {
+            for dr in -ring..=ring {
+                for dc in -ring..=ring {
+                    if dr.abs() != ring && dc.abs() != ring {
+                        continue;
                     }
-                    if j % CHUNK == 0 {
-                        progress(CHUNK.min(index.len() - j));
+                    let (r, c) = (r0 + dr, (c0 + dc).rem_euclid(self.cols as isize));
+                    if r < 0 || r >= self.rows as isize {
+                        continue;
+                    }
+                    let q = self.cell[r as usize * self.cols + c as usize];
+                    if q == u32::MAX {
+                        continue;
+                    }
+                    let q = q as usize;
+                    if (range(q) - rp).abs() > self.depth_jump * rp {
+                        continue;
+                    }
+                    pts.push([cloud.x[q] - p0[0], cloud.y[q] - p0[1], cloud.z[q] - p0[2]]);
+                }
+            }
+        }
+    }
+
+    /// A fit for every valid point, in the cloud's order.
+    fn fits(
+        &self,
+        cloud: &PointCloud,
+        valid: &[bool],
+        fit: &impl PlaneFit,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Vec<Option<Fit>> {
+        let side = (2 * self.half + 1) as usize;
+        let mut fits: Vec<Option<Fit>> = vec![None; cloud.len()];
+        fits.par_iter_mut()
+            .enumerate()
+            .with_min_len(4096)
+            .for_each_init(
+                || Scratch {
+                    pts: Vec::with_capacity(side * side),
+                    residuals: Vec::new(),
+                },
+                |s, (i, slot)| {
+                    if !valid[i] {
+                        return;
+                    }
+                    self.gather(cloud, i, &mut s.pts);
+                    if i % 4096 == 0 {
+                        progress(4096);
                     }
                     let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
-                    let plane = if distinct {
+                    let plane = if distinct && s.pts.len() >= 3 {
                         fit(&s.pts, &mut s.residuals)
                     } else {
                         None
                     };
-                    plane.map(|p| Fit::new(&p))
+                    *slot = plane.map(|p| Fit::new(&p));
                 },
             );
-            crate::timing::mark("knn + fits");
-            (index.into_order(), fits)
-        }
-        NeighbourMode::Grid => {
-            let grid = cloud.grid.as_ref().ok_or(GeometryError::NoGrid)?;
-            let (rows, cols) = (grid.rows as usize, grid.cols as usize);
-            let mut cell = vec![u32::MAX; rows * cols];
-            for (i, _) in valid.iter().enumerate().filter(|(_, v)| **v) {
-                let (r, c) = (grid.row[i] as usize, grid.col[i] as usize);
-                if r < rows && c < cols {
-                    cell[r * cols + c] = i as u32;
-                }
-            }
-            let half = ((((k_query as f64).sqrt() - 1.0) / 2.0).ceil() as isize).max(1);
-            let range = |i: usize| {
-                let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
-                ((cloud.x[i] - o[0]).powi(2)
-                    + (cloud.y[i] - o[1]).powi(2)
-                    + (cloud.z[i] - o[2]).powi(2))
-                .sqrt()
-            };
-            let mut fits: Vec<Option<Fit>> = vec![None; n];
-            fits.par_iter_mut()
-                .enumerate()
-                .with_min_len(4096)
-                .for_each_init(
-                    || Scratch {
-                        pts: Vec::with_capacity(((2 * half + 1) * (2 * half + 1)) as usize),
-                        residuals: Vec::new(),
-                    },
-                    |s, (i, slot)| {
-                        if !valid[i] {
-                            return;
-                        }
-                        let (r0, c0) = (grid.row[i] as isize, grid.col[i] as isize);
-                        let rp = range(i);
-                        s.pts.clear();
-                        let p0 = [cloud.x[i], cloud.y[i], cloud.z[i]];
-                        s.pts.push([0.0; 3]);
-                        // Nearest cells first, so fixed-k prefixes are compact.
-                        for ring in 1..=half {
-                            for dr in -ring..=ring {
-                                for dc in -ring..=ring {
-                                    if dr.abs() != ring && dc.abs() != ring {
-                                        continue;
-                                    }
-                                    let (r, c) = (r0 + dr, (c0 + dc).rem_euclid(cols as isize));
-                                    if r < 0 || r >= rows as isize {
-                                        continue;
-                                    }
-                                    let q = cell[r as usize * cols + c as usize];
-                                    if q == u32::MAX {
-                                        continue;
-                                    }
-                                    let q = q as usize;
-                                    if (range(q) - rp).abs() > options.depth_jump * rp {
-                                        continue;
-                                    }
-                                    s.pts.push([
-                                        cloud.x[q] - p0[0],
-                                        cloud.y[q] - p0[1],
-                                        cloud.z[q] - p0[2],
-                                    ]);
-                                }
-                            }
-                        }
-                        if i % 4096 == 0 {
-                            progress(4096);
-                        }
-                        let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
-                        let plane = if distinct && s.pts.len() >= 3 {
-                            fit(&s.pts, &mut s.residuals)
-                        } else {
-                            None
-                        };
-                        *slot = plane.map(|p| Fit::new(&p));
-                    },
-                );
-            ((0..n as u32).collect(), fits)
-        }
-    };
+        fits
+    }
+}
+
+/// The fits, in the order `order` gives, scattered into the cloud's order
+/// (in parallel), each normal turned toward its scan's sensor if `orient`.
+fn scatter_fits(
+    cloud: &PointCloud,
+    valid: &[bool],
+    order: Vec<u32>,
+    fits: &[Option<Fit>],
+    orient: bool,
+) -> Normals {
+    let n = cloud.len();
     let mut out = Normals {
         nx: crate::cloud::filled(n, f32::NAN),
         ny: crate::cloud::filled(n, f32::NAN),
@@ -639,7 +715,7 @@ pub fn estimate_normals(
         planarity: crate::cloud::filled(n, f32::NAN),
         k_used: vec![0; n],
         degenerate: 0,
-        invalid,
+        invalid: valid.iter().filter(|v| !**v).count(),
     };
     // Each point's place in the fit order (u32::MAX: not fitted), then the
     // outputs filled in parallel in the cloud's order.
@@ -671,12 +747,12 @@ pub fn estimate_normals(
             if j == u32::MAX || !valid[i] {
                 return;
             }
-            let Some(fit) = fits[j as usize] else {
+            let Some(fit) = fits.get(j as usize).copied().flatten() else {
                 degenerate.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 return;
             };
             let mut nrm = fit.normal.map(|v| v as f64);
-            if options.orient {
+            if orient {
                 if let Some(o) = cloud.origin.of_point(i) {
                     let to_sensor = [o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]];
                     let dot: f64 = (0..3).map(|a| nrm[a] * to_sensor[a]).sum();
@@ -691,8 +767,7 @@ pub fn estimate_normals(
             *k_used = fit.k;
         });
     out.degenerate = degenerate.into_inner();
-    crate::timing::mark("scatter");
-    Ok(out)
+    out
 }
 
 #[cfg(test)]

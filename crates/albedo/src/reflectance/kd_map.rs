@@ -396,28 +396,11 @@ pub fn kd_map(
         out.no_geometry = n;
         return out;
     };
-    let limit = options.grazing_limit_deg;
-    let usable = |i: usize| {
-        let (r, t, v) = (range[i], incidence_deg[i], intensity.values[i]);
-        cloud.is_valid(i) && r.is_finite() && r > 0.0 && t.is_finite() && v.is_finite()
-    };
-    let flags: Vec<u8> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            if !usable(i) {
-                0
-            } else if incidence_deg[i] as f64 > limit {
-                1
-            } else {
-                2
-            }
-        })
-        .collect();
+    let flags = point_flags(cloud, range, incidence_deg, &intensity.values, options);
     out.no_geometry = flags.iter().filter(|f| **f == 0).count();
     out.grazing = flags.iter().filter(|f| **f == 1).count();
     let index = KnnIndex::build(cloud, |i| flags[i] == 2);
-    let m = index.len();
-    if m == 0 {
+    if index.len() == 0 {
         return out;
     }
     let default_table = match &options.angle_response {
@@ -434,58 +417,174 @@ pub fn kd_map(
         .iter()
         .map(|s| Table::new(&s.basis))
         .collect();
-    let samples = {
-        let mut s = Samples {
-            y: vec![0.0; m],
-            theta: vec![0.0; m],
-            q: vec![0.0; m],
-        };
-        s.y.par_iter_mut()
-            .zip(s.theta.par_iter_mut())
-            .zip(s.q.par_iter_mut())
-            .enumerate()
-            .for_each(|(j, ((y, t), q))| {
-                let i = index.sorted[j] as usize;
-                let theta = (incidence_deg[i] as f64).to_radians();
-                let z = attenuation.evaluate(range[i] as f64);
-                let gain = options.gain.as_ref().map_or(1.0, |g| g[i] as f64);
-                let v = intensity.values[i] as f64 / (z * gain);
-                *y = v as f32;
-                *t = theta as f32;
-                let (fd, _) = default_table.terms(theta);
-                *q = (v / fd.max(1e-6)) as f32;
-            });
-        s
+    let returns = Returns {
+        range,
+        incidence_deg,
+        intensity: &intensity.values,
+        attenuation,
     };
-    let k = options.k.max(3);
-    // Pass 1: each neighbourhood's relative spread of single-point k_d (the
-    // noise scale of the bilateral weight) and, with signatures, the material
-    // whose curve fits it best.
-    // Per point and signature, |relative misfit| (capped at 1) in 1/255
-    // steps: the selection sums these over each neighbourhood, so the curves
-    // are evaluated once per point instead of once per neighbour.
+    let samples = samples_of(&index, &returns, options, &default_table);
+    let mut pass = Pass {
+        index: &index,
+        samples: &samples,
+        options,
+        tables: &sig_tables,
+        default_table: &default_table,
+        k: options.k.max(3),
+        pass1: Vec::new(),
+        noise: 0.0,
+    };
+    pass.pass1 = pass.first_pass(&signature_misfits(&samples, options, &sig_tables));
+    let mut rels: Vec<f32> = pass
+        .pass1
+        .iter()
+        .map(|p| p.0)
+        .filter(|v| v.is_finite())
+        .collect();
+    pass.noise = (median(&mut rels) as f64).max(1e-3);
+    out.relative_noise = pass.noise;
+    const CHUNK: usize = 4096;
+    let m = index.len();
+    let fits: Vec<(f32, f32, f32)> = index.map_knn(pass.k, true, Scratch::default, |s, j, ids| {
+        if j % CHUNK == 0 {
+            progress(CHUNK.min(m - j));
+        }
+        pass.fit(s, j, ids)
+    });
+    for (j, &(kd, se, ks)) in fits.iter().enumerate() {
+        let i = index.sorted[j] as usize;
+        out.kd[i] = kd;
+        out.kd_stderr[i] = se;
+        out.ks[i] = ks;
+        out.signature[i] = pass.choice(j);
+    }
+    out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
+    out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
+    out
+}
+
+/// Per point: 0 without a usable geometry or intensity, 1 grazing (above
+/// the limit), 2 mapped.
+fn point_flags(
+    cloud: &PointCloud,
+    range: &[f32],
+    incidence_deg: &[f32],
+    intensity: &[f32],
+    options: &KdOptions,
+) -> Vec<u8> {
+    let limit = options.grazing_limit_deg;
+    let usable = |i: usize| {
+        let (r, t, v) = (range[i], incidence_deg[i], intensity[i]);
+        cloud.is_valid(i) && r.is_finite() && r > 0.0 && t.is_finite() && v.is_finite()
+    };
+    (0..cloud.len())
+        .into_par_iter()
+        .map(|i| {
+            if !usable(i) {
+                0
+            } else if incidence_deg[i] as f64 > limit {
+                1
+            } else {
+                2
+            }
+        })
+        .collect()
+}
+
+/// What each point returned, and the range correction.
+struct Returns<'a> {
+    range: &'a [f32],
+    incidence_deg: &'a [f32],
+    intensity: &'a [f32],
+    attenuation: &'a Attenuation,
+}
+
+/// y = I / (Z(r) · gain), θ and single-point k_d, in the index's order.
+fn samples_of(
+    index: &KnnIndex,
+    r: &Returns,
+    options: &KdOptions,
+    default_table: &Table,
+) -> Samples {
+    let m = index.len();
+    let mut s = Samples {
+        y: vec![0.0; m],
+        theta: vec![0.0; m],
+        q: vec![0.0; m],
+    };
+    s.y.par_iter_mut()
+        .zip(s.theta.par_iter_mut())
+        .zip(s.q.par_iter_mut())
+        .enumerate()
+        .for_each(|(j, ((y, t), q))| {
+            let i = index.sorted[j] as usize;
+            let theta = (r.incidence_deg[i] as f64).to_radians();
+            let z = r.attenuation.evaluate(r.range[i] as f64);
+            let gain = options.gain.as_ref().map_or(1.0, |g| g[i] as f64);
+            let v = r.intensity[i] as f64 / (z * gain);
+            *y = v as f32;
+            *t = theta as f32;
+            let (fd, _) = default_table.terms(theta);
+            *q = (v / fd.max(1e-6)) as f32;
+        });
+    s
+}
+
+/// Per point and signature, |relative misfit| (capped at 1) in 1/255
+/// steps: the selection sums these over each neighbourhood, so the curves
+/// are evaluated once per point instead of once per neighbour.
+fn signature_misfits(samples: &Samples, options: &KdOptions, tables: &[Table]) -> Vec<u8> {
     let ns = options.signatures.len().min(MAX_SIGNATURES);
-    let mut misfit = vec![0u8; m * ns];
+    let mut misfit = vec![0u8; samples.y.len() * ns];
     if ns > 0 {
         misfit.par_chunks_mut(ns).enumerate().for_each(|(j, row)| {
             let (theta, y) = (samples.theta[j] as f64, samples.y[j] as f64);
-            for ((v, sig), table) in row.iter_mut().zip(&options.signatures).zip(&sig_tables) {
+            for ((v, sig), table) in row.iter_mut().zip(&options.signatures).zip(tables) {
                 let (fd, fs) = table.terms(theta);
                 let p = (sig.kd * fd + sig.ks * fs).max(1e-6);
                 *v = (((y - p) / p).abs().min(1.0) * 255.0).round() as u8;
             }
         });
     }
-    let k1 = if options.signatures.is_empty() {
-        k
-    } else {
-        options.select_k.max(k)
-    };
-    // The relative spread of single-point k_d in a neighbourhood (robust:
-    // 1.4826 MAD / median), whose median over the scan is the bilateral scale.
-    let spread = |tmp: &mut Vec<f32>, ids: &[u32]| {
+    misfit
+}
+
+/// Neighbours of the bilateral centre: the median single-point k_d of
+/// this many nearest neighbours that chose the same material.
+const BILATERAL_CENTRE: usize = 7;
+
+/// The two passes over the neighbourhoods.
+struct Pass<'a> {
+    index: &'a KnnIndex,
+    samples: &'a Samples,
+    options: &'a KdOptions,
+    tables: &'a [Table],
+    default_table: &'a Table,
+    k: usize,
+    /// Per point: the spread of single-point k_d and the chosen signature.
+    pass1: Vec<(f32, u16)>,
+    /// The scan's relative k_d noise (the bilateral scale).
+    noise: f64,
+}
+
+impl Pass<'_> {
+    fn selecting(&self) -> bool {
+        !self.options.signatures.is_empty()
+    }
+
+    fn choice(&self, j: usize) -> u16 {
+        if self.selecting() {
+            self.pass1[j].1
+        } else {
+            u16::MAX
+        }
+    }
+
+    /// The relative spread of single-point k_d in a neighbourhood (robust:
+    /// 1.4826 MAD / median), whose median over the scan is the bilateral scale.
+    fn spread(&self, tmp: &mut Vec<f32>, ids: &[u32]) -> f32 {
         tmp.clear();
-        tmp.extend(ids.iter().take(k).map(|&q| samples.q[q as usize]));
+        tmp.extend(ids.iter().take(self.k).map(|&q| self.samples.q[q as usize]));
         let med = median(tmp);
         for v in tmp.iter_mut() {
             *v = (*v - med).abs();
@@ -496,40 +595,50 @@ pub fn kd_map(
         } else {
             f32::NAN
         }
-    };
-    let selecting = !options.signatures.is_empty();
-    // Pass 1, with signatures: each point's material (the curve that fits its
-    // wider neighbourhood best) and its spread. Without, the spread of a
-    // sample of about 50k neighbourhoods is enough for the scale.
-    let pass1: Vec<(f32, u16)> = if selecting {
-        index.map_knn(k1, k1 > k, Scratch::default, |s, j, ids| {
-            let rel = spread(&mut s.tmp, ids);
-            let given = options
-                .assigned
-                .as_ref()
-                .map_or(u16::MAX, |a| a[index.sorted[j] as usize]);
-            let best = if (given as usize) < options.signatures.len() {
-                given
-            } else {
-                // Mean squared relative misfit of each signature's curve, from
-                // the per-point misfits computed once.
-                let ns = options.signatures.len();
-                let mut e = [0u32; MAX_SIGNATURES];
-                for &q in ids {
-                    let row = &misfit[q as usize * ns..(q as usize + 1) * ns];
-                    for (acc, &v) in e.iter_mut().zip(row) {
-                        *acc += (v as u32) * (v as u32);
-                    }
-                }
-                e[..ns]
-                    .iter()
-                    .enumerate()
-                    .min_by_key(|(_, v)| **v)
-                    .map_or(u16::MAX, |(c, _)| c as u16)
-            };
-            (rel, best)
-        })
-    } else {
+    }
+
+    /// The signature whose curve fits the neighbourhood best (least mean
+    /// squared relative misfit), or the one assigned to the point.
+    fn best_signature(&self, j: usize, ids: &[u32], misfit: &[u8]) -> u16 {
+        let options = self.options;
+        let given = options
+            .assigned
+            .as_ref()
+            .map_or(u16::MAX, |a| a[self.index.sorted[j] as usize]);
+        if (given as usize) < options.signatures.len() {
+            return given;
+        }
+        let ns = options.signatures.len();
+        let mut e = [0u32; MAX_SIGNATURES];
+        for &q in ids {
+            let row = &misfit[q as usize * ns..(q as usize + 1) * ns];
+            for (acc, &v) in e.iter_mut().zip(row) {
+                *acc += (v as u32) * (v as u32);
+            }
+        }
+        e[..ns]
+            .iter()
+            .enumerate()
+            .min_by_key(|(_, v)| **v)
+            .map_or(u16::MAX, |(c, _)| c as u16)
+    }
+
+    /// Pass 1, with signatures: each point's material (the curve that fits
+    /// its wider neighbourhood best) and its spread. Without, the spread of
+    /// a sample of about 50k neighbourhoods is enough for the scale.
+    fn first_pass(&self, misfit: &[u8]) -> Vec<(f32, u16)> {
+        let (k, m) = (self.k, self.index.len());
+        if self.selecting() {
+            let k1 = self.options.select_k.max(k);
+            return self
+                .index
+                .map_knn(k1, k1 > k, Scratch::default, |s, j, ids| {
+                    (
+                        self.spread(&mut s.tmp, ids),
+                        self.best_signature(j, ids, misfit),
+                    )
+                });
+        }
         let stride = (m / 50_000).max(1);
         (0..m)
             .into_par_iter()
@@ -537,37 +646,25 @@ pub fn kd_map(
             .map_init(
                 || (Vec::with_capacity(k), Vec::with_capacity(k)),
                 |(ids, tmp), j| {
-                    index.nearest(j, k, ids);
-                    (spread(tmp, ids), u16::MAX)
+                    self.index.nearest(j, k, ids);
+                    (self.spread(tmp, ids), u16::MAX)
                 },
             )
             .collect()
-    };
-    let choice = |j: usize| if selecting { pass1[j].1 } else { u16::MAX };
-    let mut rels: Vec<f32> = pass1
-        .iter()
-        .map(|p| p.0)
-        .filter(|v| v.is_finite())
-        .collect();
-    let noise = (median(&mut rels) as f64).max(1e-3);
-    out.relative_noise = noise;
-    const CHUNK: usize = 4096;
-    const BILATERAL_CENTRE: usize = 7;
-    let fits: Vec<(f32, f32, f32)> = index.map_knn(k, true, Scratch::default, |s, j, ids| {
-        if j % CHUNK == 0 {
-            progress(CHUNK.min(m - j));
-        }
-        let sig = choice(j);
-        let table = match sig_tables.get(sig as usize) {
-            Some(t) => t,
-            None => &default_table,
-        };
+    }
+
+    /// Pass 2: the weighted fit of eq. 1 over one neighbourhood: (k_d,
+    /// its standard error, k_s or NaN).
+    fn fit(&self, s: &mut Scratch, j: usize, ids: &[u32]) -> (f32, f32, f32) {
+        let (options, samples, index) = (self.options, self.samples, self.index);
+        let sig = self.choice(j);
+        let table = self.tables.get(sig as usize).unwrap_or(self.default_table);
         // Bilateral centre: the median single-point k_d of the neighbours
         // that chose the same material.
         s.tmp.clear();
         s.tmp.extend(
             ids.iter()
-                .filter(|&&q| choice(q as usize) == sig)
+                .filter(|&&q| self.choice(q as usize) == sig)
                 .take(BILATERAL_CENTRE)
                 .map(|&q| samples.q[q as usize]),
         );
@@ -586,13 +683,13 @@ pub fn kd_map(
         let mut whole = Sums::new();
         for &q in ids {
             let q = q as usize;
-            if choice(q) != sig {
+            if self.choice(q) != sig {
                 continue;
             }
             let d = dist(&index.local[q], &p) / h;
             let mut w = (-0.5 * d * d).exp();
             if options.bilateral && centre > 0.0 {
-                let delta = (samples.q[q] as f64 - centre) / centre / (2.5 * noise);
+                let delta = (samples.q[q] as f64 - centre) / centre / (2.5 * self.noise);
                 w *= (-0.5 * delta * delta).exp();
             }
             let theta = samples.theta[q] as f64;
@@ -600,7 +697,7 @@ pub fn kd_map(
             sums.add(w, samples.y[q] as f64, fd, fs, theta);
             whole.add(w, samples.y[q] as f64, fd + ratio * fs, 0.0, theta);
         }
-        let has_specular = match options.signatures.get(sig as usize) {
+        let has_specular = match signature {
             Some(s) => s.basis.has_specular(),
             None => options.angle_response.is_none() && options.basis.has_specular(),
         };
@@ -618,17 +715,7 @@ pub fn kd_map(
                 None => (f32::NAN, f32::NAN, f32::NAN),
             },
         }
-    });
-    for (j, &(kd, se, ks)) in fits.iter().enumerate() {
-        let i = index.sorted[j] as usize;
-        out.kd[i] = kd;
-        out.kd_stderr[i] = se;
-        out.ks[i] = ks;
-        out.signature[i] = choice(j);
     }
-    out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
-    out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
-    out
 }
 
 #[inline]

@@ -82,168 +82,256 @@ pub fn region_grow(
         Some(se) => index.sorted.iter().map(|&i| se[i as usize]).collect(),
         None => vec![0.0; m],
     };
-    // The k+1 nearest (the point itself first), as sorted positions.
-    let graph: Vec<[u32; MAX_K]> = index.map_knn(
-        k + 1,
-        false,
-        || (),
-        |_, _, ids| {
-            let mut row = [u32::MAX; MAX_K];
-            for (slot, &q) in row.iter_mut().zip(ids.iter().skip(1)) {
-                *slot = q;
-            }
-            row
-        },
-    );
-    let relative = |a: f32, b: f32| ((a - b).abs() / ((a + b) / 2.0).max(1e-6)) as f64;
-    // Noise: the median relative difference across edges (most edges lie
-    // inside a surface, so the median is the within-surface spread).
-    let tolerance = options.tolerance.unwrap_or_else(|| {
-        let mut d: Vec<f64> = graph
-            .par_iter()
-            .enumerate()
-            .step_by(7)
-            .filter_map(|(j, row)| {
-                let a = kd_sorted[j];
-                let b = kd_sorted[*row.first()? as usize];
-                (a.is_finite() && b.is_finite() && row[0] != u32::MAX).then(|| relative(a, b))
-            })
-            .collect();
-        if d.is_empty() {
-            return 0.05;
-        }
-        let mid = d.len() / 2;
-        let (_, med, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-        (options.noise_factor * *med).max(0.005)
-    });
+    let graph = neighbour_graph(&index, k);
+    let tolerance = options
+        .tolerance
+        .unwrap_or_else(|| noise_tolerance(&graph, &kd_sorted, options.noise_factor));
     let cos_max = options.max_normal_angle_deg.map(|a| a.to_radians().cos());
-    let agree = |a: usize, b: usize| match (normals, cos_max) {
+    let agree = |a: u32, b: u32| match (normals, cos_max) {
         (Some([x, y, z]), Some(c)) => {
+            let (a, b) = (
+                index.sorted[a as usize] as usize,
+                index.sorted[b as usize] as usize,
+            );
             let dot = (x[a] * x[b] + y[a] * y[b] + z[a] * z[b]) as f64;
             dot.abs() >= c
         }
         _ => true,
     };
-    // Seeded growing: the most reliable points seed first, and a neighbour
-    // joins when its k_d is within the tolerance of the region's running
-    // mean (not merely of the neighbour it is reached from, which would let
-    // a region drift across a gradual boundary).
-    let mut seeds: Vec<u32> = (0..m as u32)
-        .filter(|&j| kd_sorted[j as usize].is_finite())
-        .collect();
-    let reliability = |j: u32| {
-        let (a, s) = (kd_sorted[j as usize], se_sorted[j as usize]);
-        if s.is_finite() && a > 0.0 {
-            s / a
-        } else {
-            f32::INFINITY
-        }
+    let grower = Grower {
+        graph: &graph,
+        kd: &kd_sorted,
+        se: &se_sorted,
+        tolerance,
+        options,
     };
-    seeds.sort_by(|&a, &b| reliability(a).total_cmp(&reliability(b)).then(a.cmp(&b)));
-    const NONE: u32 = u32::MAX;
-    let mut region = vec![NONE; m];
-    let mut size: Vec<u32> = Vec::new();
-    let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
-    for &seed in &seeds {
-        if region[seed as usize] != NONE {
-            continue;
-        }
-        let id = size.len() as u32;
-        size.push(1);
-        region[seed as usize] = id;
-        let (mut mean, mut count) = (kd_sorted[seed as usize] as f64, 1.0f64);
-        queue.clear();
-        queue.push_back(seed);
-        while let Some(j) = queue.pop_front() {
-            for &q in graph[j as usize].iter().take_while(|&&q| q != NONE) {
-                let qi = q as usize;
-                let b = kd_sorted[qi];
-                if region[qi] != NONE || !b.is_finite() {
-                    continue;
-                }
-                let rel = (b as f64 - mean).abs() / mean.abs().max(1e-6);
-                // A noisy point gets its own allowance, up to a cap.
-                let own = (options.stderr_factor * se_sorted[qi] as f64 / mean.abs().max(1e-6))
-                    .min(options.max_tolerance);
-                let close = rel <= tolerance || (own.is_finite() && rel <= own);
-                if close && agree(index.sorted[j as usize] as usize, index.sorted[qi] as usize) {
-                    region[qi] = id;
-                    size[id as usize] += 1;
-                    count += 1.0;
-                    mean += (b as f64 - mean) / count;
-                    queue.push_back(q);
+    let (region, size) = grower.grow(&agree);
+    let (mut seg, count) = numbered_by_size(&region, &size, options.min_size);
+    let attached = if options.attach_leftovers {
+        attach_leftovers(&graph, &mut seg)
+    } else {
+        0
+    };
+    let adjacency = graph_adjacency(&graph, &seg);
+    let mut segment = vec![NO_SEGMENT; n];
+    for (j, &s) in seg.iter().enumerate() {
+        segment[index.sorted[j] as usize] = s;
+    }
+    let unassigned = segment.iter().filter(|&&s| s == NO_SEGMENT).count();
+    Regions {
+        segment,
+        count,
+        tolerance,
+        attached,
+        unassigned,
+        adjacency,
+    }
+}
+
+/// No neighbour in a row of the graph.
+const NONE: u32 = u32::MAX;
+
+/// The k nearest of every point (itself left out), as sorted positions.
+fn neighbour_graph(index: &KnnIndex, k: usize) -> Vec<[u32; MAX_K]> {
+    index.map_knn(
+        k + 1,
+        false,
+        || (),
+        |_, _, ids| {
+            let mut row = [NONE; MAX_K];
+            for (slot, &q) in row.iter_mut().zip(ids.iter().skip(1)) {
+                *slot = q;
+            }
+            row
+        },
+    )
+}
+
+fn relative(a: f32, b: f32) -> f64 {
+    ((a - b).abs() / ((a + b) / 2.0).max(1e-6)) as f64
+}
+
+/// Noise: the median relative difference across edges (most edges lie
+/// inside a surface, so the median is the within-surface spread), times
+/// `factor`.
+fn noise_tolerance(graph: &[[u32; MAX_K]], kd: &[f32], factor: f64) -> f64 {
+    let mut d: Vec<f64> = graph
+        .par_iter()
+        .enumerate()
+        .step_by(7)
+        .filter_map(|(j, row)| {
+            let a = kd[j];
+            let b = kd[*row.first()? as usize];
+            (a.is_finite() && b.is_finite() && row[0] != NONE).then(|| relative(a, b))
+        })
+        .collect();
+    if d.is_empty() {
+        return 0.05;
+    }
+    let mid = d.len() / 2;
+    let (_, med, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    (factor * *med).max(0.005)
+}
+
+/// Seeded growing over the graph, on k_d in the index's order.
+struct Grower<'a> {
+    graph: &'a [[u32; MAX_K]],
+    kd: &'a [f32],
+    se: &'a [f32],
+    tolerance: f64,
+    options: &'a RegionOptions,
+}
+
+impl Grower<'_> {
+    /// The seeds, most reliable (least relative standard error) first.
+    fn seeds(&self) -> Vec<u32> {
+        let mut seeds: Vec<u32> = (0..self.kd.len() as u32)
+            .filter(|&j| self.kd[j as usize].is_finite())
+            .collect();
+        let reliability = |j: u32| {
+            let (a, s) = (self.kd[j as usize], self.se[j as usize]);
+            if s.is_finite() && a > 0.0 {
+                s / a
+            } else {
+                f32::INFINITY
+            }
+        };
+        seeds.sort_by(|&a, &b| reliability(a).total_cmp(&reliability(b)).then(a.cmp(&b)));
+        seeds
+    }
+
+    /// Whether point q (k_d `b`) may join a region of running mean `mean`:
+    /// within the tolerance, or (a noisy point) within its own allowance
+    /// up to a cap.
+    fn close(&self, q: usize, b: f32, mean: f64) -> bool {
+        let rel = (b as f64 - mean).abs() / mean.abs().max(1e-6);
+        let own = (self.options.stderr_factor * self.se[q] as f64 / mean.abs().max(1e-6))
+            .min(self.options.max_tolerance);
+        rel <= self.tolerance || (own.is_finite() && rel <= own)
+    }
+
+    /// The most reliable points seed first, and a neighbour joins when its
+    /// k_d is within the tolerance of the region's running mean (not merely
+    /// of the neighbour it is reached from, which would let a region drift
+    /// across a gradual boundary). Returns each point's region and the
+    /// regions' sizes.
+    fn grow(&self, agree: &impl Fn(u32, u32) -> bool) -> (Vec<u32>, Vec<u32>) {
+        let mut region = vec![NONE; self.kd.len()];
+        let mut size: Vec<u32> = Vec::new();
+        let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
+        for seed in self.seeds() {
+            if region[seed as usize] != NONE {
+                continue;
+            }
+            let id = size.len() as u32;
+            size.push(1);
+            region[seed as usize] = id;
+            let (mut mean, mut count) = (self.kd[seed as usize] as f64, 1.0f64);
+            queue.clear();
+            queue.push_back(seed);
+            while let Some(j) = queue.pop_front() {
+                for &q in self.graph[j as usize].iter().take_while(|&&q| q != NONE) {
+                    let qi = q as usize;
+                    let b = self.kd[qi];
+                    if region[qi] != NONE || !b.is_finite() {
+                        continue;
+                    }
+                    if self.close(qi, b, mean) && agree(j, q) {
+                        region[qi] = id;
+                        size[id as usize] += 1;
+                        count += 1.0;
+                        mean += (b as f64 - mean) / count;
+                        queue.push_back(q);
+                    }
                 }
             }
         }
+        (region, size)
     }
-    // Keep regions of min_size points, numbered by size (largest first).
+}
+
+/// Regions of at least `min_size` points, numbered by size (largest
+/// first); the others' points in no segment. Returns (segments, count).
+fn numbered_by_size(region: &[u32], size: &[u32], min_size: usize) -> (Vec<i32>, usize) {
     let mut kept: Vec<u32> = (0..size.len() as u32)
-        .filter(|&r| size[r as usize] as usize >= options.min_size.max(1))
+        .filter(|&r| size[r as usize] as usize >= min_size.max(1))
         .collect();
     kept.sort_by_key(|&r| (std::cmp::Reverse(size[r as usize]), r));
     let mut id_of_root = vec![NO_SEGMENT; size.len()];
     for (id, &r) in kept.iter().enumerate() {
         id_of_root[r as usize] = id as i32;
     }
-    let mut seg: Vec<i32> = (0..m)
-        .map(|j| {
-            if region[j] != NONE {
-                id_of_root[region[j] as usize]
+    let seg = region
+        .iter()
+        .map(|&r| {
+            if r != NONE {
+                id_of_root[r as usize]
             } else {
                 NO_SEGMENT
             }
         })
         .collect();
+    (seg, kept.len())
+}
+
+/// Sweeps until nothing changes: each leftover takes the segment most of
+/// its segmented neighbours have (two at least), so leftovers fill in from
+/// the segments around them. Returns how many were attached.
+fn attach_leftovers(graph: &[[u32; MAX_K]], seg: &mut [i32]) -> usize {
     let mut attached = 0;
-    if options.attach_leftovers {
-        // Sweeps until nothing changes: each leftover takes the segment most
-        // of its segmented neighbours have (two at least), so leftovers fill
-        // in from the segments around them.
-        let mut left: Vec<u32> = (0..m as u32)
-            .filter(|&j| seg[j as usize] == NO_SEGMENT)
+    let mut left: Vec<u32> = (0..seg.len() as u32)
+        .filter(|&j| seg[j as usize] == NO_SEGMENT)
+        .collect();
+    while !left.is_empty() {
+        let decided: Vec<(u32, i32)> = left
+            .par_iter()
+            .map(|&j| (j, majority_of_neighbours(&graph[j as usize], seg)))
             .collect();
-        while !left.is_empty() {
-            let decided: Vec<(u32, i32)> = left
-                .par_iter()
-                .map(|&j| {
-                    let mut votes: [(i32, u8); MAX_K] = [(NO_SEGMENT, 0); MAX_K];
-                    let mut segmented = 0u8;
-                    for &q in graph[j as usize].iter().take_while(|&&q| q != u32::MAX) {
-                        let s = seg[q as usize];
-                        if s == NO_SEGMENT {
-                            continue;
-                        }
-                        segmented += 1;
-                        if let Some(v) = votes.iter_mut().find(|v| v.0 == s || v.1 == 0) {
-                            v.0 = s;
-                            v.1 += 1;
-                        }
-                    }
-                    match votes.iter().max_by_key(|v| v.1) {
-                        Some(&(s, c)) if segmented >= 2 && c > 0 => (j, s),
-                        _ => (j, NO_SEGMENT),
-                    }
-                })
-                .collect();
-            let before = left.len();
-            for &(j, s) in &decided {
-                seg[j as usize] = s;
-            }
-            left.retain(|&j| seg[j as usize] == NO_SEGMENT);
-            attached += before - left.len();
-            if left.len() == before {
-                break;
-            }
+        let before = left.len();
+        for &(j, s) in &decided {
+            seg[j as usize] = s;
+        }
+        left.retain(|&j| seg[j as usize] == NO_SEGMENT);
+        attached += before - left.len();
+        if left.len() == before {
+            break;
         }
     }
-    // Edges between segments: which segments touch, and how strongly.
+    attached
+}
+
+/// The segment most of a point's segmented neighbours have, when two at
+/// least are segmented.
+fn majority_of_neighbours(row: &[u32; MAX_K], seg: &[i32]) -> i32 {
+    let mut votes: [(i32, u8); MAX_K] = [(NO_SEGMENT, 0); MAX_K];
+    let mut segmented = 0u8;
+    for &q in row.iter().take_while(|&&q| q != NONE) {
+        let s = seg[q as usize];
+        if s == NO_SEGMENT {
+            continue;
+        }
+        segmented += 1;
+        if let Some(v) = votes.iter_mut().find(|v| v.0 == s || v.1 == 0) {
+            v.0 = s;
+            v.1 += 1;
+        }
+    }
+    match votes.iter().max_by_key(|v| v.1) {
+        Some(&(s, c)) if segmented >= 2 && c > 0 => s,
+        _ => NO_SEGMENT,
+    }
+}
+
+/// Edges between segments: which segments touch, and how strongly, as
+/// (a, b, edges) with a < b, sorted.
+fn graph_adjacency(graph: &[[u32; MAX_K]], seg: &[i32]) -> Vec<(i32, i32, u32)> {
     let mut touching: std::collections::HashMap<(i32, i32), u32> = std::collections::HashMap::new();
     for (j, row) in graph.iter().enumerate() {
         let a = seg[j];
         if a == NO_SEGMENT {
             continue;
         }
-        for &q in row.iter().take_while(|&&q| q != u32::MAX) {
+        for &q in row.iter().take_while(|&&q| q != NONE) {
             let b = seg[q as usize];
             if b != NO_SEGMENT && b != a {
                 *touching.entry((a.min(b), a.max(b))).or_insert(0) += 1;
@@ -253,19 +341,7 @@ pub fn region_grow(
     let mut adjacency: Vec<(i32, i32, u32)> =
         touching.into_iter().map(|((a, b), c)| (a, b, c)).collect();
     adjacency.sort_unstable();
-    let mut segment = vec![NO_SEGMENT; n];
-    for (j, &s) in seg.iter().enumerate() {
-        segment[index.sorted[j] as usize] = s;
-    }
-    let unassigned = segment.iter().filter(|&&s| s == NO_SEGMENT).count();
-    Regions {
-        segment,
-        count: kept.len(),
-        tolerance,
-        attached,
-        unassigned,
-        adjacency,
-    }
+    adjacency
 }
 
 /// (a, b, edges) for each pair of segments a < b that touch in the
