@@ -400,7 +400,7 @@ pub fn kd_map(
     out.no_geometry = flags.iter().filter(|f| **f == 0).count();
     out.grazing = flags.iter().filter(|f| **f == 1).count();
     let index = KnnIndex::build(cloud, |i| flags[i] == 2);
-    if index.len() == 0 {
+    if index.is_empty() {
         return out;
     }
     let default_table = match &options.angle_response {
