@@ -44,6 +44,8 @@ fn commands(data: &Path) -> Vec<(&'static str, Vec<String>)> {
     let kitti = d("semantickitti_seq00/velodyne/000000.bin");
     let os1 = d("ouster/OS-1-32-G_v2.1.1_1024x10_frame0.pcd");
     let autzen = d("las_als/autzen_trim.laz");
+    let sample_c = d("las_als/sample_c.las");
+    let ring = d("pcd_128ring/000000.pcd");
     let nus =
         d("nuscenes_lidar_top/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin");
     let s = |v: &[&str]| v.iter().map(|a| a.to_string()).collect::<Vec<_>>();
@@ -55,6 +57,27 @@ fn commands(data: &Path) -> Vec<(&'static str, Vec<String>)> {
         ("convert_pump", s(&["convert", &pump, "pump.ply", "--json"])),
         ("convert_kitti", s(&["convert", &kitti, "kitti.laz"])),
         ("convert_os1", s(&["convert", &os1, "os1.csv"])),
+        ("convert_pump_e57", s(&["convert", &pump, "pump.e57"])),
+        ("convert_kitti_e57", s(&["convert", &kitti, "kitti.e57"])),
+        ("convert_os1_e57", s(&["convert", &os1, "os1.e57"])),
+        (
+            "convert_e57_back",
+            s(&["convert", "pump.e57", "pump_back.ply"]),
+        ),
+        (
+            "convert_sample_c",
+            s(&["convert", &sample_c, "sample_c.laz"]),
+        ),
+        (
+            "convert_ring",
+            s(&[
+                "convert",
+                &ring,
+                "ring.pcd",
+                "--encoding",
+                "binary_compressed",
+            ]),
+        ),
         (
             "normals_pump",
             s(&["normals", &pump, "pump_normals.ply", "--json"]),
