@@ -547,12 +547,15 @@ fn value(data: &FieldData, i: usize) -> RecordValue {
     }
 }
 
+/// Points start..end of one scan, and its origin.
+type Run = (usize, usize, Option<[f64; 3]>);
+
 /// The scans to write, in file order: contiguous runs of one scan index
 /// (so the point order is kept), each with its origin; and what is lost.
-fn scan_runs(cloud: &PointCloud) -> (Vec<(usize, usize, Option<[f64; 3]>)>, Vec<String>) {
+fn scan_runs(cloud: &PointCloud) -> (Vec<Run>, Vec<String>) {
     let n = cloud.len();
     let mut lost = Vec::new();
-    let mut runs: Vec<(usize, usize, Option<[f64; 3]>)> = Vec::new();
+    let mut runs: Vec<Run> = Vec::new();
     match &cloud.origin {
         SensorOrigin::PerScan { origins, scan } => {
             let mut start = 0;

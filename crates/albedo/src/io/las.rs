@@ -157,69 +157,79 @@ fn check_size(path: &Path, file: &mut std::fs::File, len: u64) -> Result<()> {
     Ok(())
 }
 
-/// Reads a LAS or LAZ file, with notes on what albedo does not keep
-/// (waveform packets).
-pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+/// Opens a LAS/LAZ file after checking its signature and size.
+fn open_checked(path: &Path) -> Result<std::fs::File> {
+    use std::io::{Read, Seek};
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if len == 0 {
         return Err(Error::bad_input(path, "the file is empty"));
     }
-    let mut file = file;
-    {
-        use std::io::{Read, Seek};
-        let mut magic = [0u8; 4];
-        if file.read_exact(&mut magic).is_err() || &magic != b"LASF" {
-            return Err(Error::bad_input(
-                path,
-                "not a LAS file (no 'LASF' signature)",
-            ));
-        }
-        file.rewind().map_err(|e| Error::io(path, e))?;
-    }
-    check_size(path, &mut file, len)?;
-    let options = las::ReaderOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
-    let mut reader =
-        las::Reader::with_options(io::BufReader::new(file), options).map_err(|e| bad(path, e))?;
-    let header = reader.header().clone();
-    let expected = header.number_of_points() as usize;
-    let format = *header.point_format();
-    let data = reader.read_all().map_err(|e| bad(path, e))?;
-    if data.len() != expected {
+    let mut magic = [0u8; 4];
+    if file.read_exact(&mut magic).is_err() || &magic != b"LASF" {
         return Err(Error::bad_input(
             path,
-            format!("header says {expected} points, data holds {}", data.len()),
+            "not a LAS file (no 'LASF' signature)",
         ));
     }
-    let descriptors = header
-        .all_vlrs()
-        .find(|v| v.user_id == EXTRA_BYTES_USER && v.record_id == EXTRA_BYTES_RECORD)
-        .map(|v| parse_descriptors(&v.data))
-        .unwrap_or_default();
-    let n = data.len();
-    let mut x = Vec::with_capacity(n);
-    let mut y = Vec::with_capacity(n);
-    let mut z = Vec::with_capacity(n);
-    let mut intensity = Vec::with_capacity(n);
-    let mut u8_fields: Vec<Vec<u8>> = (0..10).map(|_| Vec::with_capacity(n)).collect();
-    let mut scan_angle = Vec::with_capacity(n);
-    let mut user_data = Vec::with_capacity(n);
-    let mut source_id = Vec::with_capacity(n);
-    let mut gps = Vec::with_capacity(if format.has_gps_time { n } else { 0 });
-    let mut nir = Vec::with_capacity(if format.has_nir { n } else { 0 });
-    let (mut r, mut g, mut b) = (Vec::new(), Vec::new(), Vec::new());
-    let mut extra: Vec<FieldData> = descriptors
-        .iter()
-        .map(|d| FieldData::with_capacity(d.ty.unwrap_or(ScalarType::U8), n))
-        .collect();
-    let mut undocumented: Vec<Vec<u8>> = Vec::new();
-    let documented_len: usize = descriptors.iter().map(|d| d.size).sum();
-    for p in data.points() {
-        let p = p.map_err(|e| bad(path, e))?;
-        x.push(p.x);
-        y.push(p.y);
-        z.push(p.z);
-        intensity.push(p.intensity);
+    file.rewind().map_err(|e| Error::io(path, e))?;
+    check_size(path, &mut file, len)?;
+    Ok(file)
+}
+
+/// The point records' attributes as columns.
+struct LasColumns {
+    format: las::point::Format,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    intensity: Vec<u16>,
+    /// The ten one-byte attributes, in the order of `STANDARD_FIELDS`.
+    u8_fields: Vec<Vec<u8>>,
+    scan_angle: Vec<f32>,
+    user_data: Vec<u8>,
+    source_id: Vec<u16>,
+    gps: Vec<f64>,
+    nir: Vec<u16>,
+    rgb: [Vec<u16>; 3],
+    extra: Vec<FieldData>,
+    undocumented: Vec<Vec<u8>>,
+    documented_len: usize,
+    /// The number of points, for the columns' capacity.
+    n: usize,
+}
+
+impl LasColumns {
+    fn new(format: las::point::Format, descriptors: &[ExtraDescriptor], n: usize) -> Self {
+        LasColumns {
+            format,
+            x: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            z: Vec::with_capacity(n),
+            intensity: Vec::with_capacity(n),
+            u8_fields: (0..10).map(|_| Vec::with_capacity(n)).collect(),
+            scan_angle: Vec::with_capacity(n),
+            user_data: Vec::with_capacity(n),
+            source_id: Vec::with_capacity(n),
+            gps: Vec::with_capacity(if format.has_gps_time { n } else { 0 }),
+            nir: Vec::with_capacity(if format.has_nir { n } else { 0 }),
+            rgb: [Vec::new(), Vec::new(), Vec::new()],
+            extra: descriptors
+                .iter()
+                .map(|d| FieldData::with_capacity(d.ty.unwrap_or(ScalarType::U8), n))
+                .collect(),
+            undocumented: Vec::new(),
+            documented_len: descriptors.iter().map(|d| d.size).sum(),
+            n,
+        }
+    }
+
+    fn push(&mut self, p: &las::Point, descriptors: &[ExtraDescriptor]) {
+        let format = self.format;
+        self.x.push(p.x);
+        self.y.push(p.y);
+        self.z.push(p.z);
+        self.intensity.push(p.intensity);
         let mut class = u8::from(p.classification);
         if !format.is_extended && p.is_overlap {
             class = OVERLAP_CLASS;
@@ -236,26 +246,32 @@ pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
             (format.is_extended && p.is_overlap) as u8,
             p.scanner_channel,
         ];
-        for (f, v) in u8_fields.iter_mut().zip(flags) {
+        for (f, v) in self.u8_fields.iter_mut().zip(flags) {
             f.push(v);
         }
-        scan_angle.push(p.scan_angle);
-        user_data.push(p.user_data);
-        source_id.push(p.point_source_id);
-        if let Some(t) = p.gps_time {
-            gps.push(t);
+        self.scan_angle.push(p.scan_angle);
+        self.user_data.push(p.user_data);
+        self.source_id.push(p.point_source_id);
+        // Every point of a format with the attribute gets a value, so the
+        // columns stay as long as the cloud (a reader may leave a zero out).
+        if format.has_gps_time {
+            self.gps.push(p.gps_time.unwrap_or(0.0));
         }
-        if let Some(v) = p.nir {
-            nir.push(v);
+        if format.has_nir {
+            self.nir.push(p.nir.unwrap_or(0));
         }
         if let Some(c) = p.color {
-            r.push(c.red);
-            g.push(c.green);
-            b.push(c.blue);
+            self.rgb[0].push(c.red);
+            self.rgb[1].push(c.green);
+            self.rgb[2].push(c.blue);
         }
+        self.push_extra_bytes(&p.extra_bytes, descriptors);
+    }
+
+    fn push_extra_bytes(&mut self, extra_bytes: &[u8], descriptors: &[ExtraDescriptor]) {
         let mut at = 0;
-        for (d, col) in descriptors.iter().zip(extra.iter_mut()) {
-            let Some(bytes) = p.extra_bytes.get(at..at + d.size) else {
+        for (d, col) in descriptors.iter().zip(self.extra.iter_mut()) {
+            let Some(bytes) = extra_bytes.get(at..at + d.size) else {
                 break;
             };
             if d.ty.is_some() {
@@ -266,72 +282,83 @@ pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
             at += d.size;
         }
         // Bytes no descriptor describes are kept one field per byte.
-        let rest = p.extra_bytes.len().saturating_sub(documented_len);
-        if undocumented.len() < rest {
-            undocumented.resize_with(rest, || Vec::with_capacity(n));
+        let documented = self.documented_len;
+        let rest = extra_bytes.len().saturating_sub(documented);
+        if self.undocumented.len() < rest {
+            let n = self.n;
+            self.undocumented
+                .resize_with(rest, || Vec::with_capacity(n));
         }
-        for (k, col) in undocumented.iter_mut().enumerate() {
-            col.push(p.extra_bytes.get(documented_len + k).copied().unwrap_or(0));
+        for (k, col) in self.undocumented.iter_mut().enumerate() {
+            col.push(extra_bytes.get(documented + k).copied().unwrap_or(0));
         }
     }
-    let mut cloud = PointCloud {
-        x,
-        y,
-        z,
-        intensity: Some(Intensity::from_raw(
-            names::INTENSITY,
-            &FieldData::U16(intensity),
-        )),
-        ..Default::default()
-    };
-    let t = header.transforms();
-    cloud.coordinate_resolution = Some([t.x.scale, t.y.scale, t.z.scale]);
-    cloud.coordinate_offset = Some([t.x.offset, t.y.offset, t.z.offset]);
-    if r.len() == n && n > 0 || (format.has_color && n == 0) {
-        // Many writers store 8-bit colour in LAS's 16-bit channels.
-        let max = r.iter().chain(&g).chain(&b).copied().max().unwrap_or(0);
-        let bits = if max <= 255 { 8 } else { 16 };
-        cloud.rgb = Some(Rgb { r, g, b, bits });
-    }
-    let mut push = |name: &str, data: FieldData| {
-        cloud.fields.push(Field {
-            name: name.to_string(),
-            data,
-        })
-    };
-    let flag_names = &STANDARD_FIELDS[..10];
-    for (k, (name, v)) in flag_names.iter().zip(u8_fields).enumerate() {
-        // Legacy formats have no overlap flag or scanner channel.
-        if !format.is_extended && (k == 8 || k == 9) {
-            continue;
-        }
-        push(name, FieldData::U8(v));
-    }
-    push("scan_angle", FieldData::F32(scan_angle));
-    push("user_data", FieldData::U8(user_data));
-    push("point_source_id", FieldData::U16(source_id));
-    if format.has_gps_time {
-        push("gps_time", FieldData::F64(gps));
-    }
-    if format.has_nir {
-        push("nir", FieldData::U16(nir));
-    }
-    for (d, col) in descriptors.iter().zip(extra) {
-        let data = match (d.scale, d.offset) {
-            (None, None) => col,
-            (s, o) => {
-                let (s, o) = (s.unwrap_or(1.0), o.unwrap_or(0.0));
-                FieldData::F64((0..col.len()).map(|i| col.get_f64(i) * s + o).collect())
-            }
+
+    /// The cloud: coordinates, intensity, colour and every attribute as a field.
+    fn into_cloud(self, descriptors: &[ExtraDescriptor]) -> PointCloud {
+        let (format, n) = (self.format, self.x.len());
+        let mut cloud = PointCloud {
+            x: self.x,
+            y: self.y,
+            z: self.z,
+            intensity: Some(Intensity::from_raw(
+                names::INTENSITY,
+                &FieldData::U16(self.intensity),
+            )),
+            ..Default::default()
         };
-        if data.len() == n {
-            push(&d.name, data);
+        let [r, g, b] = self.rgb;
+        if r.len() == n && n > 0 || (format.has_color && n == 0) {
+            // Many writers store 8-bit colour in LAS's 16-bit channels.
+            let max = r.iter().chain(&g).chain(&b).copied().max().unwrap_or(0);
+            let bits = if max <= 255 { 8 } else { 16 };
+            cloud.rgb = Some(Rgb { r, g, b, bits });
         }
+        let mut push = |name: &str, data: FieldData| {
+            cloud.fields.push(Field {
+                name: name.to_string(),
+                data,
+            })
+        };
+        let flag_names = &STANDARD_FIELDS[..10];
+        for (k, (name, v)) in flag_names.iter().zip(self.u8_fields).enumerate() {
+            // Legacy formats have no overlap flag or scanner channel.
+            if !format.is_extended && (k == 8 || k == 9) {
+                continue;
+            }
+            push(name, FieldData::U8(v));
+        }
+        push("scan_angle", FieldData::F32(self.scan_angle));
+        push("user_data", FieldData::U8(self.user_data));
+        push("point_source_id", FieldData::U16(self.source_id));
+        if format.has_gps_time {
+            push("gps_time", FieldData::F64(self.gps));
+        }
+        if format.has_nir {
+            push("nir", FieldData::U16(self.nir));
+        }
+        for (d, col) in descriptors.iter().zip(self.extra) {
+            let data = match (d.scale, d.offset) {
+                (None, None) => col,
+                (s, o) => {
+                    let (s, o) = (s.unwrap_or(1.0), o.unwrap_or(0.0));
+                    FieldData::F64((0..col.len()).map(|i| col.get_f64(i) * s + o).collect())
+                }
+            };
+            if data.len() == n {
+                push(&d.name, data);
+            }
+        }
+        for (k, col) in self.undocumented.into_iter().enumerate() {
+            push(&format!("extra_byte_{k}"), FieldData::U8(col));
+        }
+        cloud
     }
-    for (k, col) in undocumented.into_iter().enumerate() {
-        push(&format!("extra_byte_{k}"), FieldData::U8(col));
-    }
-    // The origin and grid albedo recorded, if any.
+}
+
+/// What albedo recorded in its VLR: the intensity's source name and scale,
+/// the scans' origins and the grid's dimensions.
+fn apply_albedo_vlr(header: &las::Header, cloud: &mut PointCloud) {
     let mut origins = Vec::new();
     let mut dims = None;
     if let Some(v) = header
@@ -368,8 +395,41 @@ pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
             }
         }
     }
-    super::per_scan_origin(&mut cloud, origins);
-    super::grid_from_fields(&mut cloud, dims);
+    super::per_scan_origin(cloud, origins);
+    super::grid_from_fields(cloud, dims);
+}
+
+/// Reads a LAS or LAZ file, with notes on what albedo does not keep
+/// (waveform packets).
+pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
+    let file = open_checked(path)?;
+    let options = las::ReaderOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
+    let mut reader =
+        las::Reader::with_options(io::BufReader::new(file), options).map_err(|e| bad(path, e))?;
+    let header = reader.header().clone();
+    let expected = header.number_of_points() as usize;
+    let format = *header.point_format();
+    let data = reader.read_all().map_err(|e| bad(path, e))?;
+    if data.len() != expected {
+        return Err(Error::bad_input(
+            path,
+            format!("header says {expected} points, data holds {}", data.len()),
+        ));
+    }
+    let descriptors = header
+        .all_vlrs()
+        .find(|v| v.user_id == EXTRA_BYTES_USER && v.record_id == EXTRA_BYTES_RECORD)
+        .map(|v| parse_descriptors(&v.data))
+        .unwrap_or_default();
+    let mut columns = LasColumns::new(format, &descriptors, data.len());
+    for p in data.points() {
+        columns.push(&p.map_err(|e| bad(path, e))?, &descriptors);
+    }
+    let mut cloud = columns.into_cloud(&descriptors);
+    let t = header.transforms();
+    cloud.coordinate_resolution = Some([t.x.scale, t.y.scale, t.z.scale]);
+    cloud.coordinate_offset = Some([t.x.offset, t.y.offset, t.z.offset]);
+    apply_albedo_vlr(&header, &mut cloud);
     let mut notes = Vec::new();
     if format.has_waveform {
         notes.push(
@@ -383,43 +443,82 @@ fn to_las_err(e: las::Error) -> io::Error {
     io::Error::other(e)
 }
 
-/// Writes LAS 1.2 (point formats 0–3) when that holds everything, else LAS
-/// 1.4 (formats 6–8, and extra bytes for every non-standard field).
-pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Result<Vec<String>> {
-    let mut lost = Vec::new();
-    let n = cloud.len();
-    let field = |name: &str| cloud.field(name).map(|f| &f.data);
-    let all_fields = super::flat_fields(cloud, true);
-    let extras: Vec<&(String, std::borrow::Cow<'_, FieldData>)> = all_fields
-        .iter()
-        .filter(|(name, _)| !STANDARD_FIELDS.contains(&name.as_str()))
-        .collect();
-    let max_of = |name: &str| {
-        field(name).map_or(0.0, |d| {
-            (0..d.len()).map(|i| d.get_f64(i)).fold(0.0, f64::max)
-        })
-    };
-    let needs_extended = field("nir").is_some()
-        || max_of("scanner_channel") > 0.0
-        || max_of("classification") > 31.0
-        || max_of("return_number") > 7.0
-        || max_of("number_of_returns") > 7.0;
-    let has_gps = field("gps_time").is_some();
-    let has_rgb = cloud.rgb.is_some();
-    let point_format = match (needs_extended, has_gps, has_rgb) {
-        (true, _, false) => 6,
-        (true, _, true) if field("nir").is_some() => 8,
-        (true, _, true) => 7,
-        (false, false, false) => 0,
-        (false, true, false) => 1,
-        (false, false, true) => 2,
-        (false, true, true) => 3,
-    };
-    let mut format = las::point::Format::new(point_format).map_err(to_las_err)?;
+type Extras<'a> = Vec<&'a (String, std::borrow::Cow<'a, FieldData>)>;
+
+/// The point format that holds the cloud: LAS 1.2's 0–3 when it can, else
+/// 1.4's 6–8 (NIR, scanner channels, classes above 31, more than 7 returns).
+struct PointLayout {
+    point_format: u8,
+    needs_extended: bool,
+    has_gps: bool,
+    /// Bytes of extra fields per point.
+    extra_len: usize,
+}
+
+impl PointLayout {
+    fn of(cloud: &PointCloud, extras: &Extras) -> Self {
+        let field = |name: &str| cloud.field(name).map(|f| &f.data);
+        let max_of = |name: &str| {
+            field(name).map_or(0.0, |d| {
+                (0..d.len()).map(|i| d.get_f64(i)).fold(0.0, f64::max)
+            })
+        };
+        let needs_extended = field("nir").is_some()
+            || max_of("scanner_channel") > 0.0
+            || max_of("classification") > 31.0
+            || max_of("return_number") > 7.0
+            || max_of("number_of_returns") > 7.0;
+        let has_gps = field("gps_time").is_some();
+        let point_format = match (needs_extended, has_gps, cloud.rgb.is_some()) {
+            (true, _, false) => 6,
+            (true, _, true) if field("nir").is_some() => 8,
+            (true, _, true) => 7,
+            (false, false, false) => 0,
+            (false, true, false) => 1,
+            (false, false, true) => 2,
+            (false, true, true) => 3,
+        };
+        PointLayout {
+            point_format,
+            needs_extended,
+            has_gps,
+            extra_len: extras.iter().map(|(_, d)| d.scalar_type().size()).sum(),
+        }
+    }
+}
+
+/// What LAS has no place for but albedo records in its VLR: the scans'
+/// origins, the grid, and the intensity's source name and full scale.
+fn albedo_note(cloud: &PointCloud) -> String {
+    let mut note = String::new();
+    for o in super::origins_of(cloud) {
+        note += &format!("origin {} {} {}\n", o[0], o[1], o[2]);
+    }
+    if let Some(g) = &cloud.grid {
+        note += &format!("grid {} {}\n", g.rows, g.cols);
+    }
+    // LAS intensity has no name or full scale; keep the source's for readers.
+    if let Some(c) = &cloud.intensity {
+        if integer_intensity(cloud) && c.full_scale != 65535.0 {
+            note += &format!("intensity {} {}\n", c.source_name, c.full_scale);
+        }
+    }
+    note
+}
+
+/// The header: version, point format, transforms, the extra-bytes VLR
+/// and albedo's.
+fn header_of(
+    cloud: &PointCloud,
+    layout: &PointLayout,
+    extras: &Extras,
+    compress: bool,
+    lost: &mut Vec<String>,
+) -> io::Result<las::Header> {
+    let mut format = las::point::Format::new(layout.point_format).map_err(to_las_err)?;
     format.is_compressed = compress;
-    let extra_len: usize = extras.iter().map(|(_, d)| d.scalar_type().size()).sum();
-    format.extra_bytes = extra_len as u16;
-    let version = if needs_extended || extra_len > 0 {
+    format.extra_bytes = layout.extra_len as u16;
+    let version = if layout.needs_extended || layout.extra_len > 0 {
         (1, 4)
     } else {
         (1, 2)
@@ -430,7 +529,7 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
     builder.transforms = transforms(cloud);
     if !extras.is_empty() {
         let mut data = Vec::with_capacity(extras.len() * 192);
-        for (name, d) in &extras {
+        for (name, d) in extras {
             if name.len() > 32 {
                 lost.push(format!(
                     "the name of extra field '{name}' is cut to 32 bytes"
@@ -445,19 +544,7 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
             data,
         });
     }
-    let mut note = String::new();
-    for o in super::origins_of(cloud) {
-        note += &format!("origin {} {} {}\n", o[0], o[1], o[2]);
-    }
-    if let Some(g) = &cloud.grid {
-        note += &format!("grid {} {}\n", g.rows, g.cols);
-    }
-    // LAS intensity has no name or full scale; keep the source's for readers.
-    if let Some(c) = &cloud.intensity {
-        if integer_intensity(cloud) && c.full_scale != 65535.0 {
-            note += &format!("intensity {} {}\n", c.source_name, c.full_scale);
-        }
-    }
+    let note = albedo_note(cloud);
     if !note.is_empty() {
         builder.vlrs.push(las::Vlr {
             user_id: ALBEDO_VLR_USER.into(),
@@ -466,90 +553,117 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
             data: note.into_bytes(),
         });
     }
-    let header = builder.into_header().map_err(to_las_err)?;
+    builder.into_header().map_err(to_las_err)
+}
+
+/// Point i as a LAS record; a point with no finite position is written
+/// at the offset and flagged withheld.
+fn point_of(cloud: &PointCloud, i: usize, layout: &PointLayout, extras: &Extras) -> las::Point {
+    let field = |name: &str| cloud.field(name).map(|f| &f.data);
+    let get_u8 = |name: &str| field(name).map_or(0, |d| d.get_f64(i) as u8);
+    let mut p = las::Point {
+        x: cloud.x[i],
+        y: cloud.y[i],
+        z: cloud.z[i],
+        ..Default::default()
+    };
+    if !cloud.is_finite(i) {
+        p.x = cloud.coordinate_offset.map_or(0.0, |o| o[0]);
+        p.y = cloud.coordinate_offset.map_or(0.0, |o| o[1]);
+        p.z = cloud.coordinate_offset.map_or(0.0, |o| o[2]);
+        p.is_withheld = true;
+    }
+    p.intensity = match &cloud.intensity {
+        Some(c) if raw_counts_fit(cloud) => c.raw(i).round().clamp(0.0, 65535.0) as u16,
+        Some(c) => (c.values[i] as f64 * 65535.0).round().clamp(0.0, 65535.0) as u16,
+        None => 0,
+    };
+    let class = get_u8("classification");
+    if !layout.needs_extended && class == OVERLAP_CLASS {
+        p.is_overlap = true;
+        p.classification = las::point::Classification::Unclassified;
+    } else {
+        p.classification = las::point::Classification::new(class)
+            .unwrap_or(las::point::Classification::Unclassified);
+    }
+    p.return_number = get_u8("return_number");
+    p.number_of_returns = get_u8("number_of_returns");
+    if get_u8("scan_direction") != 0 {
+        p.scan_direction = las::point::ScanDirection::LeftToRight;
+    }
+    p.is_edge_of_flight_line = get_u8("edge_of_flight_line") != 0;
+    p.is_synthetic = get_u8("synthetic") != 0;
+    p.is_key_point = get_u8("key_point") != 0;
+    p.is_withheld |= get_u8("withheld") != 0;
+    p.is_overlap |= get_u8("overlap") != 0;
+    p.scanner_channel = get_u8("scanner_channel");
+    p.scan_angle = field("scan_angle").map_or(0.0, |d| d.get_f64(i) as f32);
+    p.user_data = get_u8("user_data");
+    p.point_source_id = field("point_source_id").map_or(0, |d| d.get_f64(i) as u16);
+    if layout.has_gps || layout.needs_extended {
+        p.gps_time = Some(field("gps_time").map_or(0.0, |d| d.get_f64(i)));
+    }
+    if let Some(c) = &cloud.rgb {
+        // Values are written as they are: 8-bit colour stays 0..255, as
+        // in the 8-bit LAS files it usually comes from.
+        p.color = Some(las::Color::new(c.r[i], c.g[i], c.b[i]));
+    }
+    if layout.point_format == 8 {
+        p.nir = Some(field("nir").map_or(0, |d| d.get_f64(i) as u16));
+    }
+    if layout.extra_len > 0 {
+        let mut bytes = Vec::with_capacity(layout.extra_len);
+        for (_, d) in extras {
+            d.write_le(i, &mut bytes);
+        }
+        p.extra_bytes = bytes;
+    }
+    p
+}
+
+/// Writes LAS 1.2 (point formats 0–3) when that holds everything, else LAS
+/// 1.4 (formats 6–8, and extra bytes for every non-standard field).
+pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Result<Vec<String>> {
+    let mut lost = Vec::new();
+    let all_fields = super::flat_fields(cloud, true);
+    let extras: Extras = all_fields
+        .iter()
+        .filter(|(name, _)| !STANDARD_FIELDS.contains(&name.as_str()))
+        .collect();
+    let layout = PointLayout::of(cloud, &extras);
+    let header = header_of(cloud, &layout, &extras, compress, &mut lost)?;
     let options = las::WriterOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
     let mut writer =
         las::Writer::with_options(io::BufWriter::with_capacity(1 << 20, file), header, options)
             .map_err(to_las_err)?;
-    let get_u8 = |name: &str, i: usize| field(name).map_or(0, |d| d.get_f64(i) as u8);
-    let intensity = cloud.intensity.as_ref();
-    let integer_intensity =
-        intensity.is_some_and(|c| !c.source_type.is_float() && c.full_scale <= 65535.0);
-    let mut invalid = 0usize;
-    for i in 0..n {
-        let mut p = las::Point {
-            x: cloud.x[i],
-            y: cloud.y[i],
-            z: cloud.z[i],
-            ..Default::default()
-        };
-        if !cloud.is_finite(i) {
-            invalid += 1;
-            p.x = cloud.coordinate_offset.map_or(0.0, |o| o[0]);
-            p.y = cloud.coordinate_offset.map_or(0.0, |o| o[1]);
-            p.z = cloud.coordinate_offset.map_or(0.0, |o| o[2]);
-            p.is_withheld = true;
-        }
-        p.intensity = match intensity {
-            Some(c) if integer_intensity => c.raw(i).round().clamp(0.0, 65535.0) as u16,
-            Some(c) => (c.values[i] as f64 * 65535.0).round().clamp(0.0, 65535.0) as u16,
-            None => 0,
-        };
-        let class = get_u8("classification", i);
-        if !needs_extended && class == OVERLAP_CLASS {
-            p.is_overlap = true;
-            p.classification = las::point::Classification::Unclassified;
-        } else {
-            p.classification = las::point::Classification::new(class)
-                .unwrap_or(las::point::Classification::Unclassified);
-        }
-        p.return_number = get_u8("return_number", i);
-        p.number_of_returns = get_u8("number_of_returns", i);
-        if get_u8("scan_direction", i) != 0 {
-            p.scan_direction = las::point::ScanDirection::LeftToRight;
-        }
-        p.is_edge_of_flight_line = get_u8("edge_of_flight_line", i) != 0;
-        p.is_synthetic = get_u8("synthetic", i) != 0;
-        p.is_key_point = get_u8("key_point", i) != 0;
-        p.is_withheld |= get_u8("withheld", i) != 0;
-        p.is_overlap |= get_u8("overlap", i) != 0;
-        p.scanner_channel = get_u8("scanner_channel", i);
-        p.scan_angle = field("scan_angle").map_or(0.0, |d| d.get_f64(i) as f32);
-        p.user_data = get_u8("user_data", i);
-        p.point_source_id = field("point_source_id").map_or(0, |d| d.get_f64(i) as u16);
-        if has_gps || needs_extended {
-            p.gps_time = Some(field("gps_time").map_or(0.0, |d| d.get_f64(i)));
-        }
-        if let Some(c) = &cloud.rgb {
-            // Values are written as they are: 8-bit colour stays 0..255, as
-            // in the 8-bit LAS files it usually comes from.
-            p.color = Some(las::Color::new(c.r[i], c.g[i], c.b[i]));
-        }
-        if point_format == 8 {
-            p.nir = Some(field("nir").map_or(0, |d| d.get_f64(i) as u16));
-        }
-        if extra_len > 0 {
-            let mut bytes = Vec::with_capacity(extra_len);
-            for (_, d) in &extras {
-                d.write_le(i, &mut bytes);
-            }
-            p.extra_bytes = bytes;
-        }
-        writer.write_point(p).map_err(to_las_err)?;
+    for i in 0..cloud.len() {
+        writer
+            .write_point(point_of(cloud, i, &layout, &extras))
+            .map_err(to_las_err)?;
     }
     writer.close().map_err(to_las_err)?;
+    let invalid = (0..cloud.len()).filter(|&i| !cloud.is_finite(i)).count();
     if invalid > 0 {
         lost.push(format!(
             "{invalid} points with NaN or infinite coordinates (LAS cannot store them: written at the offset and flagged withheld)"
         ));
     }
-    if intensity.is_some() && !integer_intensity {
+    if cloud.intensity.is_some() && !raw_counts_fit(cloud) {
         lost.push("intensity is stored as 16-bit integers (normalised value × 65535)".into());
     }
     Ok(lost)
 }
 
 /// True when the source intensity is integral and fits LAS's u16 as it is.
+/// Whether the intensity's raw counts fit LAS's 16 bits as they are (the
+/// points are then written in the source's counts).
+fn raw_counts_fit(cloud: &PointCloud) -> bool {
+    cloud
+        .intensity
+        .as_ref()
+        .is_some_and(|c| !c.source_type.is_float() && c.full_scale <= 65535.0)
+}
+
 fn integer_intensity(cloud: &PointCloud) -> bool {
     cloud
         .intensity
