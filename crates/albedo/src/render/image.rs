@@ -139,23 +139,21 @@ const BAR: u32 = 140;
 const TITLE: u32 = 44;
 const MARGIN: u32 = 10;
 
-/// Projects every finite point to (u, v, depth), u right and v up, in any unit.
-fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
-    let n = cloud.len();
-    let origin = |i: usize| cloud.origin.of_point(i);
-    let centre = {
-        let (mut s, mut c) = ([0.0; 3], 0usize);
-        for i in (0..n).filter(|&i| cloud.is_valid(i)) {
-            s[0] += cloud.x[i];
-            s[1] += cloud.y[i];
-            s[2] += cloud.z[i];
-            c += 1;
-        }
-        s.map(|v| v / c.max(1) as f64)
-    };
-    let o0 = (0..n).find_map(origin);
-    // The horizontal look direction: from the sensor to the centre.
-    let look = match o0 {
+/// The mean of the valid points.
+fn centre_of(cloud: &crate::PointCloud) -> [f64; 3] {
+    let (mut s, mut c) = ([0.0; 3], 0usize);
+    for i in (0..cloud.len()).filter(|&i| cloud.is_valid(i)) {
+        s[0] += cloud.x[i];
+        s[1] += cloud.y[i];
+        s[2] += cloud.z[i];
+        c += 1;
+    }
+    s.map(|v| v / c.max(1) as f64)
+}
+
+/// The horizontal look direction: from the sensor to the centre.
+fn look_direction(sensor: Option<[f64; 3]>, centre: [f64; 3]) -> [f64; 2] {
+    match sensor {
         Some(o) => {
             let d = [centre[0] - o[0], centre[1] - o[1]];
             let l = d[0].hypot(d[1]);
@@ -166,119 +164,164 @@ fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
             }
         }
         None => [0.0, 1.0],
-    };
-    // An organized scan without an origin is drawn on its own grid.
-    let grid_panorama = view == View::Panorama && o0.is_none() && cloud.grid.is_some();
-    // Rows count down from the top beam on some sensors (Ouster) and up from
-    // the bottom one on others: the higher half of the rows is drawn on top.
+    }
+}
+
+/// Rows count down from the top beam on some sensors (Ouster) and up from
+/// the bottom one on others: true when the higher half of the rows looks
+/// higher (so it is drawn on top).
+fn rows_count_up(cloud: &crate::PointCloud, g: &crate::cloud::Grid) -> bool {
+    let half = g.rows / 2;
+    let (mut upper, mut lower) = ((0.0, 0usize), (0.0, 0usize));
+    for i in (0..cloud.len()).filter(|&i| cloud.is_valid(i)) {
+        let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
+        let d = [cloud.x[i] - o[0], cloud.y[i] - o[1], cloud.z[i] - o[2]];
+        let el = d[2].atan2(d[0].hypot(d[1]));
+        let side = if g.row[i] < half {
+            &mut upper
+        } else {
+            &mut lower
+        };
+        side.0 += el;
+        side.1 += 1;
+    }
+    upper.1 > 0 && lower.1 > 0 && upper.0 / (upper.1 as f64) < lower.0 / (lower.1 as f64)
+}
+
+/// How the points of one view are projected.
+struct Projection {
+    view: View,
+    /// An organized scan without an origin is drawn on its own grid.
+    grid_panorama: bool,
+    rows_up: bool,
+    /// The first point's sensor, the centre and the look direction.
+    sensor: Option<[f64; 3]>,
+    centre: [f64; 3],
+    look: [f64; 2],
+}
+
+impl Projection {
+    fn point(&self, cloud: &crate::PointCloud, i: usize) -> Option<[f64; 3]> {
+        if !cloud.is_valid(i) {
+            return None;
+        }
+        let (p, look, centre) = ([cloud.x[i], cloud.y[i], cloud.z[i]], self.look, self.centre);
+        match self.view {
+            View::Panorama if self.grid_panorama => {
+                let g = cloud.grid.as_ref()?;
+                let row = g.row[i] as f64;
+                Some([g.col[i] as f64, if self.rows_up { row } else { -row }, 0.0])
+            }
+            View::Panorama => {
+                let o = cloud.origin.of_point(i)?;
+                let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let az = d[1].atan2(d[0]);
+                let el = d[2].atan2(d[0].hypot(d[1]));
+                // Azimuth grows to the left as seen from the sensor.
+                Some([-az, el, r])
+            }
+            View::Top => Some([p[0], p[1], -p[2]]),
+            View::Front => {
+                let o = self
+                    .sensor
+                    .unwrap_or([centre[0], centre[1] - 1.0, centre[2]]);
+                let rel = [p[0] - o[0], p[1] - o[1]];
+                let depth = rel[0] * look[0] + rel[1] * look[1];
+                let u = rel[0] * look[1] - rel[1] * look[0];
+                Some([u, p[2], depth])
+            }
+            View::Perspective => {
+                let o = self
+                    .sensor
+                    .unwrap_or([centre[0], centre[1] - 10.0, centre[2] + 5.0]);
+                let rel = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+                let depth = rel[0] * look[0] + rel[1] * look[1];
+                if depth <= 1e-3 {
+                    return None;
+                }
+                let u = (rel[0] * look[1] - rel[1] * look[0]) / depth;
+                Some([u, rel[2] / depth, depth])
+            }
+        }
+    }
+}
+
+/// Projects every finite point to (u, v, depth), u right and v up, in any unit.
+fn project(cloud: &crate::PointCloud, view: View) -> Vec<Option<[f64; 3]>> {
+    let centre = centre_of(cloud);
+    let sensor = (0..cloud.len()).find_map(|i| cloud.origin.of_point(i));
+    let grid_panorama = view == View::Panorama && sensor.is_none() && cloud.grid.is_some();
     let rows_up = cloud
         .grid
         .as_ref()
         .filter(|_| grid_panorama)
-        .is_some_and(|g| {
-            let half = g.rows / 2;
-            let (mut upper, mut lower) = ((0.0, 0usize), (0.0, 0usize));
-            for i in (0..n).filter(|&i| cloud.is_valid(i)) {
-                let o = origin(i).unwrap_or([0.0; 3]);
-                let d = [cloud.x[i] - o[0], cloud.y[i] - o[1], cloud.z[i] - o[2]];
-                let el = d[2].atan2(d[0].hypot(d[1]));
-                let side = if g.row[i] < half {
-                    &mut upper
-                } else {
-                    &mut lower
-                };
-                side.0 += el;
-                side.1 += 1;
-            }
-            upper.1 > 0 && lower.1 > 0 && upper.0 / (upper.1 as f64) < lower.0 / (lower.1 as f64)
-        });
-    let mut uv: Vec<Option<[f64; 3]>> = (0..n)
-        .map(|i| {
-            if !cloud.is_valid(i) {
-                return None;
-            }
-            let p = [cloud.x[i], cloud.y[i], cloud.z[i]];
-            match view {
-                View::Panorama if grid_panorama => {
-                    let g = cloud.grid.as_ref()?;
-                    let row = g.row[i] as f64;
-                    Some([g.col[i] as f64, if rows_up { row } else { -row }, 0.0])
-                }
-                View::Panorama => {
-                    let o = origin(i)?;
-                    let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    let az = d[1].atan2(d[0]);
-                    let el = d[2].atan2(d[0].hypot(d[1]));
-                    // Azimuth grows to the left as seen from the sensor.
-                    Some([-az, el, r])
-                }
-                View::Top => Some([p[0], p[1], -p[2]]),
-                View::Front => {
-                    let o = o0.unwrap_or([centre[0], centre[1] - 1.0, centre[2]]);
-                    let rel = [p[0] - o[0], p[1] - o[1]];
-                    let depth = rel[0] * look[0] + rel[1] * look[1];
-                    let u = rel[0] * look[1] - rel[1] * look[0];
-                    Some([u, p[2], depth])
-                }
-                View::Perspective => {
-                    let o = o0.unwrap_or([centre[0], centre[1] - 10.0, centre[2] + 5.0]);
-                    let rel = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
-                    let depth = rel[0] * look[0] + rel[1] * look[1];
-                    if depth <= 1e-3 {
-                        return None;
-                    }
-                    let u = (rel[0] * look[1] - rel[1] * look[0]) / depth;
-                    Some([u, rel[2] / depth, depth])
-                }
-            }
-        })
+        .is_some_and(|g| rows_count_up(cloud, g));
+    let projection = Projection {
+        view,
+        grid_panorama,
+        rows_up,
+        sensor,
+        centre,
+        look: look_direction(sensor, centre),
+    };
+    let mut uv: Vec<Option<[f64; 3]>> = (0..cloud.len())
+        .map(|i| projection.point(cloud, i))
         .collect();
-    // A panorama that spans the ±180° seam is turned so that its widest
-    // empty azimuth sector is at the edges; a few stray returns far above
-    // or below the beams (0.2 % each side) are left out of the picture, so
-    // that they do not squash the scan into a thin band.
     if view == View::Panorama && !grid_panorama {
-        let el: Vec<f64> = uv.iter().flatten().map(|p| p[1]).collect();
-        let (el_lo, el_hi) = (quantile(&el, 0.002), quantile(&el, 0.998));
-        for p in uv.iter_mut() {
-            if p.is_some_and(|q| q[1] < el_lo || q[1] > el_hi) {
-                *p = None;
-            }
+        trim_stray_returns(&mut uv);
+        turn_seam_to_the_edges(&mut uv);
+    }
+    uv
+}
+
+/// A few stray returns far above or below the beams (0.2 % each side) are
+/// left out of a panorama, so that they do not squash the scan into a
+/// thin band.
+fn trim_stray_returns(uv: &mut [Option<[f64; 3]>]) {
+    let el: Vec<f64> = uv.iter().flatten().map(|p| p[1]).collect();
+    let (el_lo, el_hi) = (quantile(&el, 0.002), quantile(&el, 0.998));
+    for p in uv.iter_mut() {
+        if p.is_some_and(|q| q[1] < el_lo || q[1] > el_hi) {
+            *p = None;
         }
-        let mut used = [false; 360];
-        for p in uv.iter().flatten() {
-            let b = ((p[0].to_degrees() + 180.0).floor() as i64).rem_euclid(360) as usize;
-            used[b] = true;
-        }
-        let (mut best, mut run, mut best_end) = (0, 0, 0);
-        for k in 0..720 {
-            if used[k % 360] {
-                run = 0;
-            } else {
-                run += 1;
-                if run > best {
-                    best = run;
-                    best_end = k % 360;
-                }
-            }
-        }
-        if best > 0 && best < 360 {
-            // Rotate so that the first used sector after the gap is at −180°.
-            let shift = (best_end as f64 + 1.0).to_radians();
-            for p in uv.iter_mut().flatten() {
-                let mut a = p[0] - shift;
-                while a < -std::f64::consts::PI {
-                    a += std::f64::consts::TAU;
-                }
-                while a >= std::f64::consts::PI {
-                    a -= std::f64::consts::TAU;
-                }
-                p[0] = a;
+    }
+}
+
+/// A panorama that spans the ±180° seam is turned so that its widest
+/// empty azimuth sector is at the edges.
+fn turn_seam_to_the_edges(uv: &mut [Option<[f64; 3]>]) {
+    let mut used = [false; 360];
+    for p in uv.iter().flatten() {
+        let b = ((p[0].to_degrees() + 180.0).floor() as i64).rem_euclid(360) as usize;
+        used[b] = true;
+    }
+    let (mut best, mut run, mut best_end) = (0, 0, 0);
+    for k in 0..720 {
+        if used[k % 360] {
+            run = 0;
+        } else {
+            run += 1;
+            if run > best {
+                best = run;
+                best_end = k % 360;
             }
         }
     }
-    uv
+    if best > 0 && best < 360 {
+        // Rotate so that the first used sector after the gap is at −180°.
+        let shift = (best_end as f64 + 1.0).to_radians();
+        for p in uv.iter_mut().flatten() {
+            let mut a = p[0] - shift;
+            while a < -std::f64::consts::PI {
+                a += std::f64::consts::TAU;
+            }
+            while a >= std::f64::consts::PI {
+                a -= std::f64::consts::TAU;
+            }
+            p[0] = a;
+        }
+    }
 }
 
 /// The `q`-quantile of the finite values.
@@ -292,62 +335,85 @@ fn quantile(values: &[f64], q: f64) -> f64 {
     *x
 }
 
-/// Draws the cloud coloured by `values` (one per point; NaN drawn grey) to
-/// an RGB buffer; returns (buffer, width, height, stats).
-pub fn render_rgb(
-    cloud: &crate::PointCloud,
-    values: &[f64],
-    options: &RenderOptions,
-) -> Result<(Vec<u8>, u32, u32, RenderStats), PlotError> {
-    register_font();
-    let uv = project(cloud, options.view);
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in uv.iter().flatten() {
-        for a in 0..2 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
+/// The frame of the picture: the projected points' bounds and the
+/// picture's size in pixels.
+struct Frame {
+    lo: [f64; 2],
+    hi: [f64; 2],
+    span: [f64; 2],
+    w: u32,
+    h: u32,
+}
+
+impl Frame {
+    fn of(uv: &[Option<[f64; 3]>], options: &RenderOptions) -> Result<Frame, PlotError> {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in uv.iter().flatten() {
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
         }
+        if lo[0] > hi[0] {
+            return Err(PlotError("no point to draw".into()));
+        }
+        let span = [(hi[0] - lo[0]).max(1e-9), (hi[1] - lo[1]).max(1e-9)];
+        let w = options.width.clamp(64, 8000);
+        let h = ((w as f64 * span[1] / span[0]).round() as u32).clamp(48, 4000);
+        // A spinning scanner's panorama is 360° wide and ~25° high: stretch it
+        // so that its rings stay visible.
+        let h = if options.view == View::Panorama {
+            h.max(w / 4)
+        } else {
+            h
+        };
+        Ok(Frame { lo, hi, span, w, h })
     }
-    if lo[0] > hi[0] {
-        return Err(PlotError("no point to draw".into()));
+
+    fn pixel(&self, p: &[f64; 3]) -> (i64, i64) {
+        let px = ((p[0] - self.lo[0]) / self.span[0] * (self.w - 1) as f64).round() as i64;
+        let py = ((self.hi[1] - p[1]) / self.span[1] * (self.h - 1) as f64).round() as i64;
+        (px, py)
     }
-    let span = [(hi[0] - lo[0]).max(1e-9), (hi[1] - lo[1]).max(1e-9)];
-    let w = options.width.clamp(64, 8000);
-    let h = ((w as f64 * span[1] / span[0]).round() as u32).clamp(48, 4000);
-    // A spinning scanner's panorama is 360° wide and ~25° high: stretch it
-    // so that its rings stay visible.
-    let h = if options.view == View::Panorama {
-        h.max(w / 4)
-    } else {
-        h
-    };
-    let drawn = uv.iter().flatten().count();
-    // Splat radius: fill the gaps between points at the picture's density.
-    let radius = (((w as f64 * h as f64) / drawn.max(1) as f64).sqrt() / 2.0)
-        .ceil()
-        .clamp(0.0, 4.0) as i64;
+}
+
+/// The values at the ends of the colour map: the given range, else the
+/// 1st and 99th percentiles (a unit range around a constant).
+fn value_range(values: &[f64], options: &RenderOptions) -> (f64, f64) {
     let (vlo, vhi) = options
         .range
         .filter(|_| !options.categorical)
         .unwrap_or_else(|| (quantile(values, 0.01), quantile(values, 0.99)));
-    let (vlo, vhi) = if vlo.is_finite() && vhi.is_finite() && vhi > vlo {
+    if vlo.is_finite() && vhi.is_finite() && vhi > vlo {
         (vlo, vhi)
     } else if vlo.is_finite() {
         (vlo - 0.5, vlo + 0.5)
     } else {
         (0.0, 1.0)
-    };
+    }
+}
+
+/// Splats every projected point in its colour (grey without a value),
+/// nearer points over farther ones.
+fn splat(
+    uv: &[Option<[f64; 3]>],
+    values: &[f64],
+    frame: &Frame,
+    options: &RenderOptions,
+    stats: &mut RenderStats,
+) -> Vec<u8> {
+    let (w, h) = (frame.w, frame.h);
+    let (vlo, vhi) = stats.range;
+    let drawn = uv.iter().flatten().count();
+    // Splat radius: fill the gaps between points at the picture's density.
+    let radius = (((w as f64 * h as f64) / drawn.max(1) as f64).sqrt() / 2.0)
+        .ceil()
+        .clamp(0.0, 4.0) as i64;
     let mut depth = vec![f32::INFINITY; (w * h) as usize];
     let mut image = vec![255u8; (w * h * 3) as usize];
-    let mut stats = RenderStats {
-        range: (vlo, vhi),
-        ..Default::default()
-    };
-    for (i, p) in uv.iter().enumerate() {
+    for (p, &v) in uv.iter().zip(values) {
         let Some(p) = p else { continue };
-        let px = ((p[0] - lo[0]) / span[0] * (w - 1) as f64).round() as i64;
-        let py = ((hi[1] - p[1]) / span[1] * (h - 1) as f64).round() as i64;
-        let v = values[i];
+        let (px, py) = frame.pixel(p);
         let colour = match (options.categorical, v.is_finite()) {
             (true, _) => category_colour(v),
             (false, true) => Some(options.colormap.rgb((v - vlo) / (vhi - vlo))),
@@ -379,7 +445,90 @@ pub fn render_rgb(
             }
         }
     }
-    // Compose: title above, colour bar right.
+    image
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+fn draw_err<E: std::error::Error + Send + Sync>(err: DrawingAreaErrorKind<E>) -> PlotError {
+    PlotError(err.to_string())
+}
+
+/// The legend of a categorical picture: a swatch and a name per id.
+fn draw_legend(root: &Area, w: u32, legend: &[(i64, String)]) -> Result<(), PlotError> {
+    let bx = (w + 2 * MARGIN + 10) as i32;
+    for (k, (id, name)) in legend.iter().enumerate() {
+        let y = (TITLE + MARGIN + 10) as i32 + 24 * k as i32;
+        let [r, g, b] = category_colour(*id as f64).unwrap_or([170, 170, 170]);
+        root.draw(&Rectangle::new(
+            [(bx, y), (bx + 16, y + 16)],
+            RGBColor(r, g, b).filled(),
+        ))
+        .map_err(draw_err)?;
+        root.draw(&Text::new(
+            name.clone(),
+            (bx + 22, y),
+            ("sans-serif", 15).into_font().color(&BLACK),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// The colour bar with five ticks and the field's name.
+fn draw_colour_bar(
+    root: &Area,
+    (w, h): (u32, u32),
+    (vlo, vhi): (f64, f64),
+    options: &RenderOptions,
+) -> Result<(), PlotError> {
+    let (bx, by0, by1) = (
+        (w + 2 * MARGIN + 16) as i32,
+        (TITLE + MARGIN + 20) as i32,
+        (TITLE + MARGIN + h) as i32 - 20,
+    );
+    let by1 = by1.max(by0 + 20);
+    for y in by0..=by1 {
+        let t = (by1 - y) as f64 / (by1 - by0) as f64;
+        let [r, g, b] = options.colormap.rgb(t);
+        root.draw(&Rectangle::new(
+            [(bx, y), (bx + 22, y + 1)],
+            RGBColor(r, g, b).filled(),
+        ))
+        .map_err(draw_err)?;
+    }
+    root.draw(&Rectangle::new(
+        [(bx, by0), (bx + 22, by1 + 1)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(draw_err)?;
+    for k in 0..=4 {
+        let t = k as f64 / 4.0;
+        let y = by1 - ((by1 - by0) as f64 * t) as i32;
+        let value = vlo + t * (vhi - vlo);
+        root.draw(&Text::new(
+            format!("{value:.3}"),
+            (bx + 28, y - 8),
+            ("sans-serif", 15).into_font().color(&BLACK),
+        ))
+        .map_err(draw_err)?;
+    }
+    root.draw(&Text::new(
+        options.label.clone(),
+        (bx - 4, by0 - 20),
+        ("sans-serif", 16).into_font().color(&BLACK),
+    ))
+    .map_err(draw_err)
+}
+
+/// The picture with its title above and its colour bar (or legend) to the
+/// right; returns the canvas and its size.
+fn compose(
+    image: &[u8],
+    (w, h): (u32, u32),
+    range: (f64, f64),
+    options: &RenderOptions,
+) -> Result<(Vec<u8>, u32, u32), PlotError> {
     let (cw, ch) = (w + BAR + 2 * MARGIN, h + TITLE + 2 * MARGIN);
     let mut canvas = vec![255u8; (cw * ch * 3) as usize];
     for y in 0..h {
@@ -389,71 +538,38 @@ pub fn render_rgb(
     }
     {
         let root = BitMapBackend::with_buffer(&mut canvas, (cw, ch)).into_drawing_area();
-        let e = |err: DrawingAreaErrorKind<_>| PlotError(err.to_string());
         root.draw(&Text::new(
             options.title.clone(),
             (MARGIN as i32, 10),
             ("sans-serif", 24).into_font().color(&BLACK),
         ))
-        .map_err(e)?;
+        .map_err(draw_err)?;
         if options.categorical {
-            let bx = (w + 2 * MARGIN + 10) as i32;
-            for (k, (id, name)) in options.legend.iter().enumerate() {
-                let y = (TITLE + MARGIN + 10) as i32 + 24 * k as i32;
-                let [r, g, b] = category_colour(*id as f64).unwrap_or([170, 170, 170]);
-                root.draw(&Rectangle::new(
-                    [(bx, y), (bx + 16, y + 16)],
-                    RGBColor(r, g, b).filled(),
-                ))
-                .map_err(e)?;
-                root.draw(&Text::new(
-                    name.clone(),
-                    (bx + 22, y),
-                    ("sans-serif", 15).into_font().color(&BLACK),
-                ))
-                .map_err(e)?;
-            }
+            draw_legend(&root, w, &options.legend)?;
         } else {
-            let (bx, by0, by1) = (
-                (w + 2 * MARGIN + 16) as i32,
-                (TITLE + MARGIN + 20) as i32,
-                (TITLE + MARGIN + h) as i32 - 20,
-            );
-            let by1 = by1.max(by0 + 20);
-            for y in by0..=by1 {
-                let t = (by1 - y) as f64 / (by1 - by0) as f64;
-                let [r, g, b] = options.colormap.rgb(t);
-                root.draw(&Rectangle::new(
-                    [(bx, y), (bx + 22, y + 1)],
-                    RGBColor(r, g, b).filled(),
-                ))
-                .map_err(e)?;
-            }
-            root.draw(&Rectangle::new(
-                [(bx, by0), (bx + 22, by1 + 1)],
-                BLACK.stroke_width(1),
-            ))
-            .map_err(e)?;
-            for k in 0..=4 {
-                let t = k as f64 / 4.0;
-                let y = by1 - ((by1 - by0) as f64 * t) as i32;
-                let value = vlo + t * (vhi - vlo);
-                root.draw(&Text::new(
-                    format!("{value:.3}"),
-                    (bx + 28, y - 8),
-                    ("sans-serif", 15).into_font().color(&BLACK),
-                ))
-                .map_err(e)?;
-            }
-            root.draw(&Text::new(
-                options.label.clone(),
-                (bx - 4, by0 - 20),
-                ("sans-serif", 16).into_font().color(&BLACK),
-            ))
-            .map_err(e)?;
+            draw_colour_bar(&root, (w, h), range, options)?;
         }
-        root.present().map_err(e)?;
+        root.present().map_err(draw_err)?;
     }
+    Ok((canvas, cw, ch))
+}
+
+/// Draws the cloud coloured by `values` (one per point; NaN drawn grey) to
+/// an RGB buffer; returns (buffer, width, height, stats).
+pub fn render_rgb(
+    cloud: &crate::PointCloud,
+    values: &[f64],
+    options: &RenderOptions,
+) -> Result<(Vec<u8>, u32, u32, RenderStats), PlotError> {
+    register_font();
+    let uv = project(cloud, options.view);
+    let frame = Frame::of(&uv, options)?;
+    let mut stats = RenderStats {
+        range: value_range(values, options),
+        ..Default::default()
+    };
+    let image = splat(&uv, values, &frame, options, &mut stats);
+    let (canvas, cw, ch) = compose(&image, (frame.w, frame.h), stats.range, options)?;
     stats.width = cw;
     stats.height = ch;
     Ok((canvas, cw, ch, stats))

@@ -211,164 +211,210 @@ impl SceneFile {
 
     /// Builds the scene with mesh paths relative to `base`.
     pub fn load_from(&self, base: &std::path::Path) -> Result<LoadedScene, SceneError> {
-        let mut materials = Vec::new();
+        let mut materials: Vec<Material> = Vec::new();
         let mut sources = Vec::new();
         for m in &self.materials {
-            let Some(model) = model_by_name(&m.model) else {
-                return err(format!(
-                    "material '{}': unknown model '{}' (lambertian, blinn-phong, gaussian, beckmann, oren-nayar)",
-                    m.name, m.model
-                ));
-            };
-            let mut params = Vec::new();
-            for (k, &name) in model.parameter_names().iter().enumerate() {
-                let v = match name {
-                    "kd" => Some(m.kd),
-                    "ks" => m.ks,
-                    "n" => m.n,
-                    "m" => m.m,
-                    "B" => m.b,
-                    "sigma" => m.sigma,
-                    _ => None,
-                };
-                let Some(v) = v else {
-                    return err(format!(
-                        "material '{}': model {} needs '{name}'",
-                        m.name,
-                        model.name()
-                    ));
-                };
-                let (lo, hi) = model.bounds()[k];
-                if !(lo..=hi).contains(&v) {
-                    return err(format!(
-                        "material '{}': {name} = {v} is outside [{lo}, {hi}]",
-                        m.name
-                    ));
-                }
-                params.push(v);
-            }
-            if materials.iter().any(|x: &Material| x.name == m.name) {
+            let material = m.material()?;
+            if materials.iter().any(|x| x.name == m.name) {
                 return err(format!("material '{}' is defined twice", m.name));
             }
-            materials.push(Material {
-                name: m.name.clone(),
-                model,
-                params,
-                roughness_deg: m.roughness_deg.max(0.0),
-            });
+            materials.push(material);
             sources.push(m.source.clone());
         }
-        let mut objects = Vec::new();
-        for (i, o) in self.objects.iter().enumerate() {
-            let what = format!("object {} ({})", i + 1, o.shape);
-            let Some(material) = materials.iter().position(|m| m.name == o.material) else {
-                return err(format!("{what}: no material named '{}'", o.material));
-            };
-            let positive = |v: Option<f64>, name: &str| -> Result<f64, SceneError> {
-                match v {
-                    Some(x) if x > 0.0 && x.is_finite() => Ok(x),
-                    Some(x) => err(format!("{what}: {name} = {x} must be positive")),
-                    None => err(format!("{what}: needs {name}")),
-                }
-            };
-            let size = |n: usize| -> Result<Vec<f64>, SceneError> {
-                match &o.size {
-                    Some(s) if s.len() == n && s.iter().all(|v| *v > 0.0) => Ok(s.clone()),
-                    Some(s) => err(format!("{what}: size needs {n} positive values, has {s:?}")),
-                    None => err(format!("{what}: needs size")),
-                }
-            };
-            let mut rot = rotation(o.rotation_deg.unwrap_or([0.0; 3]));
-            let shape = match o.shape.as_str() {
-                "plane" => {
-                    if let Some(n) = o.normal {
-                        let n = Vector3::from(n);
-                        if n.norm() == 0.0 {
-                            return err(format!("{what}: normal is zero"));
-                        }
-                        rot = UnitQuaternion::rotation_between(&Vector3::z(), &n).unwrap_or_else(
-                            || {
-                                UnitQuaternion::from_axis_angle(
-                                    &Vector3::x_axis(),
-                                    std::f64::consts::PI,
-                                )
-                            },
-                        );
-                    }
-                    let half_extents = match &o.size {
-                        None => None,
-                        Some(_) => {
-                            let s = size(2)?;
-                            Some([s[0] / 2.0, s[1] / 2.0])
-                        }
-                    };
-                    Shape::Plane { half_extents }
-                }
-                "box" => {
-                    let s = size(3)?;
-                    Shape::Cuboid {
-                        half_extents: [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0],
-                    }
-                }
-                "sphere" => Shape::Sphere {
-                    radius: positive(o.radius, "radius")?,
-                },
-                "cylinder" => Shape::Cylinder {
-                    radius: positive(o.radius, "radius")?,
-                    half_height: positive(o.height, "height")? / 2.0,
-                },
-                "mesh" => {
-                    let Some(rel) = &o.path else {
-                        return err(format!("{what}: needs path (a .ply or .obj file)"));
-                    };
-                    let (mut v, t) = crate::io::mesh::read_mesh(&base.join(rel))
-                        .map_err(|e| SceneError(format!("{what}: {e}")))?;
-                    let scale = o.scale.unwrap_or(1.0);
-                    if !(scale > 0.0 && scale.is_finite()) {
-                        return err(format!("{what}: scale = {scale} must be positive"));
-                    }
-                    for p in &mut v {
-                        *p = p.map(|c| c * scale);
-                    }
-                    let mesh = super::mesh::TriMesh::new(v, t)
-                        .map_err(|e| SceneError(format!("{what}: {e}")))?;
-                    Shape::Mesh(std::sync::Arc::new(mesh))
-                }
-                other => {
-                    return err(format!(
-                        "object {}: unknown shape '{other}' (plane, box, sphere, cylinder, mesh)",
-                        i + 1
-                    ))
-                }
-            };
-            objects.push(Object {
-                shape,
-                pose: pose(o.position, rot),
-                material,
-                label: o.label.unwrap_or(i as u32 + 1),
-            });
-        }
+        let objects = self
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| o.object(i, &materials, base))
+            .collect::<Result<Vec<_>, _>>()?;
         let s = &self.scanner;
-        let scanner_pose = pose(s.position, rotation(s.rotation_deg));
-        let range3 = |v: Option<[f64; 3]>, name: &str| -> Result<(f64, f64, f64), SceneError> {
-            match v {
-                Some([a, b, c]) if c > 0.0 && b >= a => Ok((a, b, c)),
-                Some(v) => err(format!(
-                    "scanner: {name} must be [first, last, step] with step > 0, has {v:?}"
-                )),
-                None => err(format!("scanner: a {} scanner needs {name}", s.kind)),
+        Ok(LoadedScene {
+            scene: Scene { objects, materials },
+            scanner: s.scanner()?,
+            receiver: s.receiver()?,
+            seed: self.seed,
+            sources,
+        })
+    }
+}
+
+impl MaterialSpec {
+    /// The material, its parameters checked against the model's bounds.
+    fn material(&self) -> Result<Material, SceneError> {
+        let m = self;
+        let Some(model) = model_by_name(&m.model) else {
+            return err(format!(
+                "material '{}': unknown model '{}' (lambertian, blinn-phong, gaussian, beckmann, oren-nayar)",
+                m.name, m.model
+            ));
+        };
+        let mut params = Vec::new();
+        for (k, &name) in model.parameter_names().iter().enumerate() {
+            let v = match name {
+                "kd" => Some(m.kd),
+                "ks" => m.ks,
+                "n" => m.n,
+                "m" => m.m,
+                "B" => m.b,
+                "sigma" => m.sigma,
+                _ => None,
+            };
+            let Some(v) = v else {
+                return err(format!(
+                    "material '{}': model {} needs '{name}'",
+                    m.name,
+                    model.name()
+                ));
+            };
+            let (lo, hi) = model.bounds()[k];
+            if !(lo..=hi).contains(&v) {
+                return err(format!(
+                    "material '{}': {name} = {v} is outside [{lo}, {hi}]",
+                    m.name
+                ));
+            }
+            params.push(v);
+        }
+        Ok(Material {
+            name: m.name.clone(),
+            model,
+            params,
+            roughness_deg: m.roughness_deg.max(0.0),
+        })
+    }
+}
+
+impl ObjectSpec {
+    /// Object i (numbered from 1 in messages), its material found by name.
+    fn object(
+        &self,
+        i: usize,
+        materials: &[Material],
+        base: &std::path::Path,
+    ) -> Result<Object, SceneError> {
+        let what = format!("object {} ({})", i + 1, self.shape);
+        let Some(material) = materials.iter().position(|m| m.name == self.material) else {
+            return err(format!("{what}: no material named '{}'", self.material));
+        };
+        let mut rot = rotation(self.rotation_deg.unwrap_or([0.0; 3]));
+        let shape = match self.shape.as_str() {
+            "plane" => {
+                if let Some(n) = self.normal {
+                    rot = rotation_to_normal(&what, n)?;
+                }
+                let half_extents = match &self.size {
+                    None => None,
+                    Some(_) => {
+                        let s = self.size_of(&what, 2)?;
+                        Some([s[0] / 2.0, s[1] / 2.0])
+                    }
+                };
+                Shape::Plane { half_extents }
+            }
+            "box" => {
+                let s = self.size_of(&what, 3)?;
+                Shape::Cuboid {
+                    half_extents: [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0],
+                }
+            }
+            "sphere" => Shape::Sphere {
+                radius: positive(&what, self.radius, "radius")?,
+            },
+            "cylinder" => Shape::Cylinder {
+                radius: positive(&what, self.radius, "radius")?,
+                half_height: positive(&what, self.height, "height")? / 2.0,
+            },
+            "mesh" => self.mesh(&what, base)?,
+            other => {
+                return err(format!(
+                    "object {}: unknown shape '{other}' (plane, box, sphere, cylinder, mesh)",
+                    i + 1
+                ))
             }
         };
-        let scanner = match s.kind.as_str() {
+        Ok(Object {
+            shape,
+            pose: pose(self.position, rot),
+            material,
+            label: self.label.unwrap_or(i as u32 + 1),
+        })
+    }
+
+    fn size_of(&self, what: &str, n: usize) -> Result<Vec<f64>, SceneError> {
+        match &self.size {
+            Some(s) if s.len() == n && s.iter().all(|v| *v > 0.0) => Ok(s.clone()),
+            Some(s) => err(format!("{what}: size needs {n} positive values, has {s:?}")),
+            None => err(format!("{what}: needs size")),
+        }
+    }
+
+    /// A mesh from a .ply or .obj file (relative to `base`), scaled.
+    fn mesh(&self, what: &str, base: &std::path::Path) -> Result<Shape, SceneError> {
+        let Some(rel) = &self.path else {
+            return err(format!("{what}: needs path (a .ply or .obj file)"));
+        };
+        let (mut v, t) = crate::io::mesh::read_mesh(&base.join(rel))
+            .map_err(|e| SceneError(format!("{what}: {e}")))?;
+        let scale = self.scale.unwrap_or(1.0);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return err(format!("{what}: scale = {scale} must be positive"));
+        }
+        for p in &mut v {
+            *p = p.map(|c| c * scale);
+        }
+        let mesh =
+            super::mesh::TriMesh::new(v, t).map_err(|e| SceneError(format!("{what}: {e}")))?;
+        Ok(Shape::Mesh(std::sync::Arc::new(mesh)))
+    }
+}
+
+fn positive(what: &str, v: Option<f64>, name: &str) -> Result<f64, SceneError> {
+    match v {
+        Some(x) if x > 0.0 && x.is_finite() => Ok(x),
+        Some(x) => err(format!("{what}: {name} = {x} must be positive")),
+        None => err(format!("{what}: needs {name}")),
+    }
+}
+
+/// The rotation that takes the plane's +z to `n`.
+fn rotation_to_normal(what: &str, n: [f64; 3]) -> Result<UnitQuaternion<f64>, SceneError> {
+    let n = Vector3::from(n);
+    if n.norm() == 0.0 {
+        return err(format!("{what}: normal is zero"));
+    }
+    Ok(
+        UnitQuaternion::rotation_between(&Vector3::z(), &n).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        }),
+    )
+}
+
+impl ScannerSpec {
+    /// [first, last, step] of an angle sweep, checked.
+    fn sweep(&self, v: Option<[f64; 3]>, name: &str) -> Result<(f64, f64, f64), SceneError> {
+        match v {
+            Some([a, b, c]) if c > 0.0 && b >= a => Ok((a, b, c)),
+            Some(v) => err(format!(
+                "scanner: {name} must be [first, last, step] with step > 0, has {v:?}"
+            )),
+            None => err(format!("scanner: a {} scanner needs {name}", self.kind)),
+        }
+    }
+
+    /// The scanner's geometry: its pose and the rays it casts.
+    fn scanner(&self) -> Result<Scanner, SceneError> {
+        let s = self;
+        let scanner_pose = pose(s.position, rotation(s.rotation_deg));
+        Ok(match s.kind.as_str() {
             "terrestrial" => Scanner::Terrestrial(Terrestrial {
                 pose: scanner_pose,
-                azimuth_deg: range3(s.azimuth_deg, "azimuth_deg")?,
-                elevation_deg: range3(s.elevation_deg, "elevation_deg")?,
+                azimuth_deg: s.sweep(s.azimuth_deg, "azimuth_deg")?,
+                elevation_deg: s.sweep(s.elevation_deg, "elevation_deg")?,
             }),
             "line" => Scanner::Line(LineScanner {
                 pose: scanner_pose,
-                fan_deg: range3(s.fan_deg, "fan_deg")?,
-                pan_deg: range3(s.pan_deg, "pan_deg")?,
+                fan_deg: s.sweep(s.fan_deg, "fan_deg")?,
+                pan_deg: s.sweep(s.pan_deg, "pan_deg")?,
             }),
             "spinning" => {
                 let step = match s.azimuth_step_deg {
@@ -392,7 +438,12 @@ impl SceneFile {
                     "scanner: unknown type '{other}' (terrestrial, line, spinning)"
                 ))
             }
-        };
+        })
+    }
+
+    /// The receiver: noise, attenuation, quantisation, range and dropout, checked.
+    fn receiver(&self) -> Result<Receiver, SceneError> {
+        let s = self;
         let quantisation = match s.quantisation.as_str() {
             "float" => Quantisation::Float,
             "8bit" => Quantisation::Bits8,
@@ -424,20 +475,14 @@ impl SceneFile {
                 return err(format!("scanner: {name} = {v} must be ≥ 0"));
             }
         }
-        Ok(LoadedScene {
-            scene: Scene { objects, materials },
-            scanner,
-            receiver: Receiver {
-                range_noise_m: s.range_noise_m,
-                intensity_noise: s.intensity_noise,
-                attenuation,
-                quantisation,
-                max_range_m: s.max_range_m,
-                dropout: s.dropout,
-                beam_divergence_mrad: s.beam_divergence_mrad,
-            },
-            seed: self.seed,
-            sources,
+        Ok(Receiver {
+            range_noise_m: s.range_noise_m,
+            intensity_noise: s.intensity_noise,
+            attenuation,
+            quantisation,
+            max_range_m: s.max_range_m,
+            dropout: s.dropout,
+            beam_divergence_mrad: s.beam_divergence_mrad,
         })
     }
 }
