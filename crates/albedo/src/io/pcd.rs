@@ -60,35 +60,28 @@ fn type_code(ty: ScalarType) -> (&'static str, usize) {
     (kind, ty.size())
 }
 
-fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
-    let mut pos = 0;
-    let mut names_: Vec<String> = Vec::new();
-    let mut sizes: Vec<String> = Vec::new();
-    let mut types: Vec<String> = Vec::new();
-    let mut counts: Vec<usize> = Vec::new();
-    let (mut width, mut height, mut points) = (None, None, None);
-    let mut viewpoint = None;
-    let mut data = None;
-    let mut seen_any = false;
-    while data.is_none() {
-        let Some(len) = bytes[pos..].iter().position(|&b| b == b'\n') else {
-            if seen_any {
-                bail_format!("truncated header: no DATA line");
-            }
-            bail_format!("not a PCD file (no header lines)");
-        };
-        let raw = &bytes[pos..pos + len];
-        pos += len + 1;
-        let Ok(line) = std::str::from_utf8(raw) else {
-            bail_format!("not a PCD file (the header is not text)");
-        };
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+/// The header's lines as read, before they are checked against each other.
+#[derive(Default)]
+struct RawHeader {
+    names: Vec<String>,
+    sizes: Vec<String>,
+    types: Vec<String>,
+    counts: Vec<usize>,
+    width: Option<usize>,
+    height: Option<usize>,
+    points: Option<usize>,
+    viewpoint: Option<[f64; 7]>,
+    data: Option<DataKind>,
+    seen_any: bool,
+}
+
+impl RawHeader {
+    /// Takes one header line (not blank, not a comment).
+    fn take(&mut self, line: &str) -> Result<(), FormatError> {
         let mut words = line.split_ascii_whitespace();
         let key = words.next().unwrap_or("");
         let rest: Vec<&str> = words.collect();
+        let words = || rest.iter().map(|s| s.to_string()).collect();
         let number = |what: &str| -> Result<usize, FormatError> {
             rest.first()
                 .and_then(|w| w.parse::<usize>().ok())
@@ -98,11 +91,11 @@ fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
         };
         match key {
             "VERSION" => {}
-            "FIELDS" | "COLUMNS" => names_ = rest.iter().map(|s| s.to_string()).collect(),
-            "SIZE" => sizes = rest.iter().map(|s| s.to_string()).collect(),
-            "TYPE" => types = rest.iter().map(|s| s.to_string()).collect(),
+            "FIELDS" | "COLUMNS" => self.names = words(),
+            "SIZE" => self.sizes = words(),
+            "TYPE" => self.types = words(),
             "COUNT" => {
-                counts = rest
+                self.counts = rest
                     .iter()
                     .map(|s| s.parse::<usize>())
                     .collect::<Result<_, _>>()
@@ -113,74 +106,101 @@ fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
                         ))
                     })?
             }
-            "WIDTH" => width = Some(number("WIDTH")?),
-            "HEIGHT" => height = Some(number("HEIGHT")?),
-            "POINTS" => points = Some(number("POINTS")?),
+            "WIDTH" => self.width = Some(number("WIDTH")?),
+            "HEIGHT" => self.height = Some(number("HEIGHT")?),
+            "POINTS" => self.points = Some(number("POINTS")?),
             "VIEWPOINT" => {
                 let v: Vec<f64> = rest.iter().filter_map(|s| s.parse().ok()).collect();
-                if v.len() != 7 {
+                let Ok(a) = <[f64; 7]>::try_from(v.as_slice()) else {
                     bail_format!("VIEWPOINT needs 7 numbers, has '{}'", rest.join(" "));
-                }
-                let mut a = [0.0; 7];
-                a.copy_from_slice(&v);
-                viewpoint = Some(a);
+                };
+                self.viewpoint = Some(a);
             }
             "DATA" => {
-                data = Some(match rest.first().copied() {
+                self.data = Some(match rest.first().copied() {
                     Some("ascii") => DataKind::Ascii,
                     Some("binary") => DataKind::Binary,
                     Some("binary_compressed") => DataKind::Compressed,
                     other => bail_format!("unknown DATA kind '{}'", other.unwrap_or("")),
                 })
             }
-            _ if !seen_any => bail_format!("not a PCD file (first header line is '{line}')"),
+            _ if !self.seen_any => bail_format!("not a PCD file (first header line is '{line}')"),
             _ => bail_format!("unknown header line '{line}'"),
         }
-        seen_any = true;
+        self.seen_any = true;
+        Ok(())
     }
-    if names_.is_empty() {
-        bail_format!("header has no FIELDS line");
-    }
-    if counts.is_empty() {
-        counts = vec![1; names_.len()];
-    }
-    if sizes.len() != names_.len() || types.len() != names_.len() || counts.len() != names_.len() {
-        bail_format!(
-            "header lists {} FIELDS but {} SIZE, {} TYPE and {} COUNT entries",
-            names_.len(),
-            sizes.len(),
-            types.len(),
-            counts.len()
-        );
-    }
-    // PCL's widest descriptors (SHOT) have a few hundred elements.
-    const MAX_ELEMENTS: usize = 1 << 16;
-    if counts
-        .iter()
-        .try_fold(0usize, |a, &c| a.checked_add(c))
-        .is_none_or(|t| t > MAX_ELEMENTS)
-    {
-        bail_format!("COUNT asks for more than {MAX_ELEMENTS} values per point");
-    }
-    let mut fields = Vec::with_capacity(names_.len());
-    for i in 0..names_.len() {
-        let Some(ty) = field_type(&types[i], &sizes[i]) else {
+
+    /// The fields, their FIELDS, SIZE, TYPE and COUNT lines checked against
+    /// each other.
+    fn fields(&mut self) -> Result<Vec<PcdField>, FormatError> {
+        let names = &self.names;
+        if names.is_empty() {
+            bail_format!("header has no FIELDS line");
+        }
+        if self.counts.is_empty() {
+            self.counts = vec![1; names.len()];
+        }
+        let (sizes, types, counts) = (&self.sizes, &self.types, &self.counts);
+        if sizes.len() != names.len() || types.len() != names.len() || counts.len() != names.len() {
             bail_format!(
-                "unknown field type for '{}': TYPE {} SIZE {}",
-                names_[i],
-                types[i],
-                sizes[i]
+                "header lists {} FIELDS but {} SIZE, {} TYPE and {} COUNT entries",
+                names.len(),
+                sizes.len(),
+                types.len(),
+                counts.len()
             );
-        };
-        fields.push(PcdField {
-            name: names_[i].clone(),
-            ty,
-            count: counts[i],
-        });
+        }
+        // PCL's widest descriptors (SHOT) have a few hundred elements.
+        const MAX_ELEMENTS: usize = 1 << 16;
+        if counts
+            .iter()
+            .try_fold(0usize, |a, &c| a.checked_add(c))
+            .is_none_or(|t| t > MAX_ELEMENTS)
+        {
+            bail_format!("COUNT asks for more than {MAX_ELEMENTS} values per point");
+        }
+        let mut fields = Vec::with_capacity(names.len());
+        for (((name, ty), size), &count) in names.iter().zip(types).zip(sizes).zip(counts) {
+            let Some(t) = field_type(ty, size) else {
+                bail_format!("unknown field type for '{name}': TYPE {ty} SIZE {size}");
+            };
+            fields.push(PcdField {
+                name: name.clone(),
+                ty: t,
+                count,
+            });
+        }
+        Ok(fields)
     }
-    let width = width.ok_or_else(|| FormatError::new("header has no WIDTH"))?;
-    let height = height.unwrap_or(1);
-    let points = points.unwrap_or(width.saturating_mul(height));
+}
+
+fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
+    let mut pos = 0;
+    let mut raw = RawHeader::default();
+    while raw.data.is_none() {
+        let Some(len) = bytes[pos..].iter().position(|&b| b == b'\n') else {
+            if raw.seen_any {
+                bail_format!("truncated header: no DATA line");
+            }
+            bail_format!("not a PCD file (no header lines)");
+        };
+        let line = &bytes[pos..pos + len];
+        pos += len + 1;
+        let Ok(line) = std::str::from_utf8(line) else {
+            bail_format!("not a PCD file (the header is not text)");
+        };
+        let line = line.trim();
+        if !line.is_empty() && !line.starts_with('#') {
+            raw.take(line)?;
+        }
+    }
+    let fields = raw.fields()?;
+    let width = raw
+        .width
+        .ok_or_else(|| FormatError::new("header has no WIDTH"))?;
+    let height = raw.height.unwrap_or(1);
+    let points = raw.points.unwrap_or(width.saturating_mul(height));
     if width.checked_mul(height) != Some(points) {
         bail_format!("WIDTH {width} × HEIGHT {height} does not match POINTS {points}");
     }
@@ -189,8 +209,8 @@ fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
         width,
         height,
         points,
-        viewpoint,
-        data: data.unwrap_or(DataKind::Ascii),
+        viewpoint: raw.viewpoint,
+        data: raw.data.unwrap_or(DataKind::Ascii),
         body_start: pos,
     })
 }

@@ -65,13 +65,10 @@ fn lstsq(a: DMatrix<f64>, b: DVector<f64>) -> Option<DVector<f64>> {
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
-/// Fits one attenuation model. Each scan is summarised by its median range
-/// and the interquartile mean of Z (robust to speckle and outliers), so
-/// every distance weighs the same however many points it has.
-pub fn fit_attenuation(
-    model: &str,
-    series: &[DistanceSeries],
-) -> Result<AttenuationFit, CalibrationError> {
+/// Each scan summarised by its median range and the interquartile mean of
+/// Z (robust to speckle and outliers), scans at the same distance merged
+/// (median): one (r, Z) per distance, by range.
+fn distance_points(series: &[DistanceSeries]) -> Vec<(f64, f64)> {
     let mut groups: Vec<(f64, f64)> = series
         .iter()
         .filter_map(|s| {
@@ -85,11 +82,7 @@ pub fn fit_attenuation(
             (!r.is_empty()).then(|| (median(&mut r), interquartile_mean(&mut z)))
         })
         .collect();
-    if groups.is_empty() {
-        return Err(CalibrationError::NoData);
-    }
     groups.sort_by(|a, b| a.0.total_cmp(&b.0));
-    // Scans at the same distance merge.
     let mut merged: Vec<(f64, Vec<f64>)> = Vec::new();
     for (r, z) in groups {
         match merged.last_mut() {
@@ -97,31 +90,24 @@ pub fn fit_attenuation(
             _ => merged.push((r, vec![z])),
         }
     }
-    let points: Vec<(f64, f64)> = merged
+    merged
         .into_iter()
         .map(|(r, mut zs)| (r, median(&mut zs)))
-        .collect();
-    let d = points.len();
-    let (name, k): (&'static str, usize) = match model {
-        "table" => ("table", d),
-        "power" => ("power", 2),
-        "polynomial" => ("polynomial", (d - 1).clamp(1, 3) + 1),
-        "inverse-square" => ("inverse-square", 2),
-        _ => return Err(CalibrationError::Failed("unknown model")),
-    };
-    if d < k || (name != "table" && d < 2) {
-        return Err(CalibrationError::Underdetermined {
-            model: name,
-            distances: d,
-            parameters: k.max(2),
-        });
-    }
-    let r: Vec<f64> = points.iter().map(|p| p.0).collect();
-    let z: Vec<f64> = points.iter().map(|p| p.1).collect();
-    let attenuation = match name {
+        .collect()
+}
+
+/// The model `name` with `k` parameters through the points (r, Z).
+fn solve_model(
+    name: &'static str,
+    k: usize,
+    r: &[f64],
+    z: &[f64],
+) -> Result<Attenuation, CalibrationError> {
+    let d = r.len();
+    Ok(match name {
         "table" => Attenuation::Table {
-            range: r.clone(),
-            factor: z.clone(),
+            range: r.to_vec(),
+            factor: z.to_vec(),
         },
         "power" => {
             // ln Z = ln a − b ln r.
@@ -138,7 +124,7 @@ pub fn fit_attenuation(
         }
         "polynomial" => {
             let a = DMatrix::from_fn(d, k, |i, j| r[i].powi(j as i32));
-            let x = lstsq(a, DVector::from_vec(z.clone()))
+            let x = lstsq(a, DVector::from_vec(z.to_vec()))
                 .ok_or(CalibrationError::Failed("polynomial"))?;
             Attenuation::Polynomial {
                 coefficients: x.iter().copied().collect(),
@@ -161,11 +147,16 @@ pub fn fit_attenuation(
                 near: (x[1] * a).max(0.0),
             }
         }
-    };
-    attenuation
-        .validate()
-        .map_err(|_| CalibrationError::Failed(name))?;
-    // Quality on every observation, not only the medians.
+    })
+}
+
+/// The fit's quality on every observation, not only the medians.
+fn quality_of(
+    attenuation: Attenuation,
+    series: &[DistanceSeries],
+    parameters: usize,
+    k: usize,
+) -> AttenuationFit {
     let (mut rss, mut n, mut sum, mut sum2) = (0.0, 0usize, 0.0, 0.0);
     for s in series {
         for (&ri, &zi) in s.range.iter().zip(&s.z) {
@@ -181,15 +172,51 @@ pub fn fit_attenuation(
     let nf = n as f64;
     let tss = sum2 - sum * sum / nf;
     let ln_s2 = (rss / nf).max(1e-300).ln();
-    Ok(AttenuationFit {
+    AttenuationFit {
         attenuation,
-        parameters: if name == "table" { 2 * d } else { k },
+        parameters,
         rmse: (rss / nf).sqrt(),
         r2: if tss > 0.0 { 1.0 - rss / tss } else { f64::NAN },
         aic: nf * ln_s2 + 2.0 * k as f64,
         bic: nf * ln_s2 + k as f64 * nf.ln(),
         points: n,
-    })
+    }
+}
+
+/// Fits one attenuation model. Each scan is summarised by its median range
+/// and the interquartile mean of Z (robust to speckle and outliers), so
+/// every distance weighs the same however many points it has.
+pub fn fit_attenuation(
+    model: &str,
+    series: &[DistanceSeries],
+) -> Result<AttenuationFit, CalibrationError> {
+    let points = distance_points(series);
+    if points.is_empty() {
+        return Err(CalibrationError::NoData);
+    }
+    let d = points.len();
+    let (name, k): (&'static str, usize) = match model {
+        "table" => ("table", d),
+        "power" => ("power", 2),
+        "polynomial" => ("polynomial", (d - 1).clamp(1, 3) + 1),
+        "inverse-square" => ("inverse-square", 2),
+        _ => return Err(CalibrationError::Failed("unknown model")),
+    };
+    if d < k || (name != "table" && d < 2) {
+        return Err(CalibrationError::Underdetermined {
+            model: name,
+            distances: d,
+            parameters: k.max(2),
+        });
+    }
+    let r: Vec<f64> = points.iter().map(|p| p.0).collect();
+    let z: Vec<f64> = points.iter().map(|p| p.1).collect();
+    let attenuation = solve_model(name, k, &r, &z)?;
+    attenuation
+        .validate()
+        .map_err(|_| CalibrationError::Failed(name))?;
+    let parameters = if name == "table" { 2 * d } else { k };
+    Ok(quality_of(attenuation, series, parameters, k))
 }
 
 /// Every model that can be fitted, best (lowest AIC) first, and why the

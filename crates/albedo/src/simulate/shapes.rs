@@ -44,129 +44,13 @@ impl Shape {
     pub fn cast_local(&self, origin: &Point3<f64>, dir: &Vector3<f64>, max_t: f64) -> Option<Hit> {
         match self {
             Shape::Mesh(mesh) => mesh.cast_local(origin, dir, max_t),
-            Shape::Plane { half_extents } => {
-                if dir.z.abs() < 1e-15 {
-                    return None;
-                }
-                let t = -origin.z / dir.z;
-                if !(t > EPS && t <= max_t) {
-                    return None;
-                }
-                let p = origin + dir * t;
-                if let Some([hx, hy]) = half_extents {
-                    if p.x.abs() > *hx || p.y.abs() > *hy {
-                        return None;
-                    }
-                }
-                let n = if dir.z < 0.0 {
-                    Vector3::z()
-                } else {
-                    -Vector3::z()
-                };
-                Some(Hit { t, normal: n })
-            }
-            Shape::Sphere { radius } => {
-                let o = origin.coords;
-                let b = o.dot(dir);
-                let c = o.norm_squared() - radius * radius;
-                let disc = b * b - c;
-                if disc < 0.0 {
-                    return None;
-                }
-                let s = disc.sqrt();
-                let t = if -b - s > EPS { -b - s } else { -b + s };
-                (t > EPS && t <= max_t).then(|| {
-                    let n = (o + dir * t) / *radius;
-                    // From inside, the surface faces the ray's origin.
-                    Hit {
-                        t,
-                        normal: if c < 0.0 { -n } else { n },
-                    }
-                })
-            }
-            Shape::Cuboid { half_extents } => {
-                // Slab method.
-                let (mut t_near, mut t_far) = (f64::NEG_INFINITY, f64::INFINITY);
-                let mut axis_near = 0;
-                let mut axis_far = 0;
-                for a in 0..3 {
-                    let (o, d, h) = (origin[a], dir[a], half_extents[a]);
-                    if d.abs() < 1e-15 {
-                        if o.abs() > h {
-                            return None;
-                        }
-                        continue;
-                    }
-                    let (mut t0, mut t1) = ((-h - o) / d, (h - o) / d);
-                    if t0 > t1 {
-                        std::mem::swap(&mut t0, &mut t1);
-                    }
-                    if t0 > t_near {
-                        t_near = t0;
-                        axis_near = a;
-                    }
-                    if t1 < t_far {
-                        t_far = t1;
-                        axis_far = a;
-                    }
-                }
-                if t_near > t_far {
-                    return None;
-                }
-                let (t, axis, sign) = if t_near > EPS {
-                    (t_near, axis_near, -dir[axis_near].signum())
-                } else {
-                    // Inside: the exit face, facing back at the ray.
-                    (t_far, axis_far, -dir[axis_far].signum())
-                };
-                if !(t > EPS && t <= max_t) {
-                    return None;
-                }
-                let mut n = Vector3::zeros();
-                n[axis] = sign;
-                Some(Hit { t, normal: n })
-            }
+            Shape::Plane { half_extents } => cast_plane(half_extents, origin, dir, max_t),
+            Shape::Sphere { radius } => cast_sphere(*radius, origin, dir, max_t),
+            Shape::Cuboid { half_extents } => cast_cuboid(half_extents, origin, dir, max_t),
             Shape::Cylinder {
                 radius,
                 half_height,
-            } => {
-                let mut best: Option<Hit> = None;
-                let mut keep = |t: f64, n: Vector3<f64>| {
-                    if t > EPS && t <= max_t && best.is_none_or(|b| t < b.t) {
-                        best = Some(Hit { t, normal: n });
-                    }
-                };
-                // Side: x² + y² = r².
-                let (a, b, c) = (
-                    dir.x * dir.x + dir.y * dir.y,
-                    origin.x * dir.x + origin.y * dir.y,
-                    origin.x * origin.x + origin.y * origin.y - radius * radius,
-                );
-                if a > 1e-15 {
-                    let disc = b * b - a * c;
-                    if disc >= 0.0 {
-                        for t in [(-b - disc.sqrt()) / a, (-b + disc.sqrt()) / a] {
-                            let p = origin + dir * t;
-                            if p.z.abs() <= *half_height {
-                                let n = Vector3::new(p.x, p.y, 0.0) / *radius;
-                                keep(t, if n.dot(dir) > 0.0 { -n } else { n });
-                            }
-                        }
-                    }
-                }
-                // Caps: z = ±h.
-                if dir.z.abs() > 1e-15 {
-                    for z in [-half_height, *half_height] {
-                        let t = (z - origin.z) / dir.z;
-                        let p = origin + dir * t;
-                        if p.x * p.x + p.y * p.y <= radius * radius {
-                            let n = Vector3::new(0.0, 0.0, -dir.z.signum());
-                            keep(t, n);
-                        }
-                    }
-                }
-                best
-            }
+            } => cast_cylinder((*radius, *half_height), origin, dir, max_t),
         }
     }
 
@@ -186,6 +70,149 @@ impl Shape {
                 normal: pose.transform_vector(&h.normal),
             })
     }
+}
+
+/// The plane z = 0 (within ±half_extents when bounded); its normal faces the ray.
+fn cast_plane(
+    half_extents: &Option<[f64; 2]>,
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    max_t: f64,
+) -> Option<Hit> {
+    if dir.z.abs() < 1e-15 {
+        return None;
+    }
+    let t = -origin.z / dir.z;
+    if !(t > EPS && t <= max_t) {
+        return None;
+    }
+    let p = origin + dir * t;
+    if let Some([hx, hy]) = half_extents {
+        if p.x.abs() > *hx || p.y.abs() > *hy {
+            return None;
+        }
+    }
+    let n = if dir.z < 0.0 {
+        Vector3::z()
+    } else {
+        -Vector3::z()
+    };
+    Some(Hit { t, normal: n })
+}
+
+/// A sphere about the origin; from inside, the surface faces the ray's origin.
+fn cast_sphere(radius: f64, origin: &Point3<f64>, dir: &Vector3<f64>, max_t: f64) -> Option<Hit> {
+    let o = origin.coords;
+    let b = o.dot(dir);
+    let c = o.norm_squared() - radius * radius;
+    let disc = b * b - c;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = disc.sqrt();
+    let t = if -b - s > EPS { -b - s } else { -b + s };
+    (t > EPS && t <= max_t).then(|| {
+        let n = (o + dir * t) / radius;
+        // From inside, the surface faces the ray's origin.
+        Hit {
+            t,
+            normal: if c < 0.0 { -n } else { n },
+        }
+    })
+}
+
+/// An axis-aligned box about the origin, by the slab method.
+fn cast_cuboid(
+    half_extents: &[f64; 3],
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    max_t: f64,
+) -> Option<Hit> {
+    // Slab method.
+    let (mut t_near, mut t_far) = (f64::NEG_INFINITY, f64::INFINITY);
+    let mut axis_near = 0;
+    let mut axis_far = 0;
+    for a in 0..3 {
+        let (o, d, h) = (origin[a], dir[a], half_extents[a]);
+        if d.abs() < 1e-15 {
+            if o.abs() > h {
+                return None;
+            }
+            continue;
+        }
+        let (mut t0, mut t1) = ((-h - o) / d, (h - o) / d);
+        if t0 > t1 {
+            std::mem::swap(&mut t0, &mut t1);
+        }
+        if t0 > t_near {
+            t_near = t0;
+            axis_near = a;
+        }
+        if t1 < t_far {
+            t_far = t1;
+            axis_far = a;
+        }
+    }
+    if t_near > t_far {
+        return None;
+    }
+    let (t, axis, sign) = if t_near > EPS {
+        (t_near, axis_near, -dir[axis_near].signum())
+    } else {
+        // Inside: the exit face, facing back at the ray.
+        (t_far, axis_far, -dir[axis_far].signum())
+    };
+    if !(t > EPS && t <= max_t) {
+        return None;
+    }
+    let mut n = Vector3::zeros();
+    n[axis] = sign;
+    Some(Hit { t, normal: n })
+}
+
+/// A capped cylinder about the z axis: the nearer of the side and the caps.
+fn cast_cylinder(
+    (radius, half_height): (f64, f64),
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    max_t: f64,
+) -> Option<Hit> {
+    let mut best: Option<Hit> = None;
+    let mut keep = |t: f64, n: Vector3<f64>| {
+        if t > EPS && t <= max_t && best.is_none_or(|b| t < b.t) {
+            best = Some(Hit { t, normal: n });
+        }
+    };
+    // Side: x² + y² = r².
+    let (a, b, c) = (
+        dir.x * dir.x + dir.y * dir.y,
+        origin.x * dir.x + origin.y * dir.y,
+        origin.x * origin.x + origin.y * origin.y - radius * radius,
+    );
+    if a > 1e-15 {
+        let disc = b * b - a * c;
+        if disc >= 0.0 {
+            for t in [(-b - disc.sqrt()) / a, (-b + disc.sqrt()) / a] {
+                let p = origin + dir * t;
+                if p.z.abs() <= half_height {
+                    let n = Vector3::new(p.x, p.y, 0.0) / radius;
+                    keep(t, if n.dot(dir) > 0.0 { -n } else { n });
+                }
+            }
+        }
+    }
+    // Caps: z = ±h.
+    if dir.z.abs() > 1e-15 {
+        for z in [-half_height, half_height] {
+            let t = (z - origin.z) / dir.z;
+            let p = origin + dir * t;
+            if p.x * p.x + p.y * p.y <= radius * radius {
+                let n = Vector3::new(0.0, 0.0, -dir.z.signum());
+                keep(t, n);
+            }
+        }
+    }
+    best
 }
 
 #[cfg(test)]
