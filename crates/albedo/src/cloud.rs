@@ -18,6 +18,9 @@ pub mod names {
     pub const BLUE: &str = "blue";
     pub const ROW: &str = "row";
     pub const COLUMN: &str = "column";
+    /// The grid's row and column when the cloud has `row`/`column` fields of its own.
+    pub const GRID_ROW: &str = "grid_row";
+    pub const GRID_COLUMN: &str = "grid_column";
     pub const RING: &str = "ring";
     pub const NX: &str = "nx";
     pub const NY: &str = "ny";
@@ -34,6 +37,17 @@ pub mod names {
     pub const INSTANCE: &str = "instance";
     /// Index of the scan a point came from, when a file holds several scans.
     pub const SCAN_INDEX: &str = "scan_index";
+}
+
+/// Names under which the grid is written as fields: `row`/`column`, or
+/// `grid_row`/`grid_column` when the cloud has fields of those names already
+/// (Ouster files carry their own `column`).
+pub fn grid_field_names(cloud: &PointCloud) -> (&'static str, &'static str) {
+    if cloud.field(names::ROW).is_some() || cloud.field(names::COLUMN).is_some() {
+        (names::GRID_ROW, names::GRID_COLUMN)
+    } else {
+        (names::ROW, names::COLUMN)
+    }
 }
 
 /// The storage type of a scalar field, as the source file had it.
@@ -641,7 +655,7 @@ impl PointCloud {
             out.extend(["red".into(), "green".into(), "blue".into()]);
         }
         if self.grid.is_some() {
-            let (row, column) = crate::io::grid_field_names(self);
+            let (row, column) = grid_field_names(self);
             out.extend([row.into(), column.into()]);
         }
         out.extend(self.fields.iter().map(|f| f.name.clone()));

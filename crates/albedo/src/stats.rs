@@ -55,7 +55,7 @@ pub fn summarise_fields(cloud: &PointCloud) -> Vec<FieldSummary> {
         out.push(summarise("blue", t, n, |i| c.b[i] as f64));
     }
     if let Some(g) = &cloud.grid {
-        let (row, column) = crate::io::grid_field_names(cloud);
+        let (row, column) = crate::cloud::grid_field_names(cloud);
         out.push(summarise(row, "u32", n, |i| g.row[i] as f64));
         out.push(summarise(column, "u32", n, |i| g.col[i] as f64));
     }

@@ -201,19 +201,8 @@ fn finish_read(cloud: &mut PointCloud, options: &ReadOptions) -> Result<(), Form
     cloud.check_lengths().map_err(FormatError)
 }
 
-/// Names under which the grid is written as fields: `row`/`column`, or
-/// `grid_row`/`grid_column` when the cloud has fields of those names already
-/// (Ouster files carry their own `column`).
-pub fn grid_field_names(cloud: &PointCloud) -> (&'static str, &'static str) {
-    if cloud.field(names::ROW).is_some() || cloud.field(names::COLUMN).is_some() {
-        (GRID_ROW, GRID_COLUMN)
-    } else {
-        (names::ROW, names::COLUMN)
-    }
-}
-
-const GRID_ROW: &str = "grid_row";
-const GRID_COLUMN: &str = "grid_column";
+pub use crate::cloud::grid_field_names;
+use crate::cloud::names::{GRID_COLUMN, GRID_ROW};
 
 /// Turns integer `grid_row`/`grid_column` (or `row`/`column`) fields into the cloud's grid. `dims`
 /// gives rows × cols when the file recorded them; otherwise max + 1.
