@@ -25,46 +25,11 @@ pub struct RocJob {
     pub plot: Option<PathBuf>,
 }
 
-/// An operating point (the contract's JSON keys).
-#[derive(Debug, Serialize)]
-pub struct OperatingPoint {
-    pub threshold: f64,
-    pub accuracy: f64,
-    pub sensitivity: f64,
-    pub specificity: f64,
-    pub precision: f64,
-    pub f1: f64,
-    pub iou: f64,
-    pub tp: usize,
-    pub fp: usize,
-    pub tn: usize,
-    #[serde(rename = "fn")]
-    pub fn_: usize,
-}
-
-impl From<&Confusion> for OperatingPoint {
-    fn from(c: &Confusion) -> Self {
-        OperatingPoint {
-            threshold: c.threshold,
-            accuracy: c.accuracy,
-            sensitivity: c.sensitivity,
-            specificity: c.specificity,
-            precision: c.precision,
-            f1: c.f1,
-            iou: c.iou,
-            tp: c.tp,
-            fp: c.fp,
-            tn: c.tn,
-            fn_: c.fn_,
-        }
-    }
-}
-
 /// The paper's rule with the curve's figures beside it.
 #[derive(Debug, Serialize)]
 pub struct PaperRule {
     #[serde(flatten)]
-    pub point: OperatingPoint,
+    pub point: Confusion,
     pub auc: f64,
     pub positives: usize,
     pub negatives: usize,
@@ -74,8 +39,9 @@ pub struct PaperRule {
 /// `paper_rule` holding the same keys.
 #[derive(Debug, Serialize)]
 pub struct RocReport {
+    /// The operating point of Youden's J (the contract's keys).
     #[serde(flatten)]
-    pub youden: OperatingPoint,
+    pub youden: Confusion,
     pub auc: f64,
     pub positives: usize,
     pub negatives: usize,
@@ -87,14 +53,14 @@ pub struct RocReport {
 impl From<&Roc> for RocReport {
     fn from(r: &Roc) -> Self {
         RocReport {
-            youden: (&r.youden).into(),
+            youden: r.youden,
             auc: r.auc,
             positives: r.positives,
             negatives: r.negatives,
             unscored: r.unscored,
             direction: r.direction,
             paper_rule: PaperRule {
-                point: (&r.paper_rule).into(),
+                point: r.paper_rule,
                 auc: r.auc,
                 positives: r.positives,
                 negatives: r.negatives,
