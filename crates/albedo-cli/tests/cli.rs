@@ -853,3 +853,36 @@ fn characterize_recovers_setup2_materials() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("bad.toml"), "{}", stderr(&o));
 }
+
+/// Issue 19: outputs get their mode from the umask, like any tool's (the
+/// temporary file they are written to would otherwise leave them 0600).
+#[cfg(unix)]
+#[test]
+fn outputs_are_readable_by_others_under_umask_022() {
+    use std::os::unix::fs::PermissionsExt;
+    let d = tempfile::tempdir().unwrap();
+    let input = d.path().join("in.xyz");
+    std::fs::write(
+        &input,
+        "x y z intensity\n0 0 0 0.5\n1 0 0 0.25\n0 1 0 0.75\n",
+    )
+    .unwrap();
+    for (out, extra) in [
+        ("out.ply", ""),
+        ("out.laz", ""),
+        ("out.e57", ""),
+        ("out.csv", ""),
+    ] {
+        let out = d.path().join(out);
+        let script = format!(
+            "umask 022; exec '{}' convert '{}' '{}' --origin 0,0,1 {extra}",
+            env!("CARGO_BIN_EXE_albedo"),
+            input.display(),
+            out.display()
+        );
+        let o = Command::new("sh").arg("-c").arg(&script).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let mode = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o644, "{}: mode {mode:o}", out.display());
+    }
+}

@@ -405,11 +405,16 @@ fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    tempfile::Builder::new()
-        .prefix(".albedo-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(path, e))
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".albedo-").suffix(".tmp");
+    // Readable like any tool's output: the mode a plain create gives, which
+    // the umask then trims (tempfile's default is 0600).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    builder.tempfile_in(dir).map_err(|e| Error::io(path, e))
 }
 
 /// The extra fields as (name, data) pairs, with the grid and per-scan index

@@ -55,7 +55,7 @@ pub fn write_cloud(
 ) -> Result<Vec<String>> {
     let lost = crate::io::write(path, cloud, options)?;
     for l in &lost {
-        log.warn(format!("{}: the target cannot hold {l}", path.display()));
+        log.warn(format!("{}: not kept as it was: {l}", path.display()));
     }
     Ok(lost)
 }
