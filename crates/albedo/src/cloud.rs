@@ -8,6 +8,8 @@
 use std::fmt;
 
 /// Field names that outside scripts rely on (the public contract).
+mod subset;
+
 pub mod names {
     pub const X: &str = "x";
     pub const Y: &str = "y";

@@ -121,8 +121,12 @@ pub(crate) fn columns(
 pub(crate) fn assemble(
     mut cols: Vec<(String, FieldData)>,
 ) -> Result<PointCloud, crate::FormatError> {
+    // The exact name first, else any case (PDAL writes `X Y Z`, `Red`).
     let mut take = |name: &str| -> Option<FieldData> {
-        let i = cols.iter().position(|(n, _)| n == name)?;
+        let i = cols
+            .iter()
+            .position(|(n, _)| n == name)
+            .or_else(|| cols.iter().position(|(n, _)| n.eq_ignore_ascii_case(name)))?;
         Some(cols.remove(i).1)
     };
     let (Some(x), Some(y), Some(z)) = (take("x"), take("y"), take("z")) else {

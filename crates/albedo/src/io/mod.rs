@@ -187,12 +187,22 @@ fn finish_read(cloud: &mut PointCloud, options: &ReadOptions) -> Result<(), Form
     if let Some(name) = &options.intensity_field {
         cloud.select_intensity(name).map_err(FormatError)?;
     } else if cloud.intensity.is_none() {
-        if let Some(name) = INTENSITY_NAMES
+        // The usual names, exact first, else in any case (`Intensity`).
+        let exact = INTENSITY_NAMES
             .iter()
             .find(|n| cloud.field(n).is_some())
-            .copied()
-        {
-            cloud.select_intensity(name).map_err(FormatError)?;
+            .map(|n| n.to_string());
+        let any_case = || {
+            INTENSITY_NAMES.iter().find_map(|n| {
+                cloud
+                    .fields
+                    .iter()
+                    .find(|f| f.name.eq_ignore_ascii_case(n))
+                    .map(|f| f.name.clone())
+            })
+        };
+        if let Some(name) = exact.or_else(any_case) {
+            cloud.select_intensity(&name).map_err(FormatError)?;
         }
     }
     if let Some(o) = options.origin {

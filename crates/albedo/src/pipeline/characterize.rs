@@ -70,6 +70,11 @@ pub fn run(job: &CharacterizeJob, log: &mut Log) -> Result<CharacterizeReport> {
     let mut materials = Vec::new();
     for (name, files) in groups(job) {
         let (theta, value) = returns_of(job, &files, &attenuation, log)?;
+        if theta.is_empty() {
+            return Err(Error::Usage(format!(
+                "{name}: no point with a range, a normal and an intensity to fit (too few points, or no sensor origin)"
+            )));
+        }
         let span_deg = angle_span_deg(&theta);
         let fitted = fit_every_model(job, &name, &theta, &value, span_deg, log)?;
         let plot = beside(

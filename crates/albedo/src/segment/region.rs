@@ -160,9 +160,9 @@ fn noise_tolerance(graph: &[[u32; MAX_K]], kd: &[f32], factor: f64) -> f64 {
         .enumerate()
         .step_by(7)
         .filter_map(|(j, row)| {
-            let a = kd[j];
-            let b = kd[*row.first()? as usize];
-            (a.is_finite() && b.is_finite() && row[0] != NONE).then(|| relative(a, b))
+            let q = *row.first().filter(|&&q| q != NONE)?;
+            let (a, b) = (*kd.get(j)?, *kd.get(q as usize)?);
+            (a.is_finite() && b.is_finite()).then(|| relative(a, b))
         })
         .collect();
     if d.is_empty() {

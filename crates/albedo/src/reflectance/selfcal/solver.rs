@@ -377,7 +377,12 @@ impl Design {
                 continue;
             }
             v.sort_by(f64::total_cmp);
-            let iqr = v[v.len() * 3 / 4] - v[v.len() / 4];
+            // Mass from both sides, but no point nearest this knot.
+            let (Some(q3), Some(q1)) = (v.get(v.len() * 3 / 4), v.get(v.len() / 4)) else {
+                unpinned_angles.push((aknots[k], "too few points"));
+                continue;
+            };
+            let iqr = q3 - q1;
             // The middle half of the ranges within ±10 %: one range only.
             if iqr < 0.2 {
                 unpinned_angles.push((aknots[k], "seen at about one range only"));
