@@ -126,6 +126,10 @@ pub struct InputArgs {
     /// Sensor origin x,y,z in the cloud's frame, overriding what the file says.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_origin, allow_hyphen_values = true)]
     pub origin: Option<[f64; 3]>,
+    /// Refuse malformed files that can still be read (for example a LAS header that counts
+    /// more points than the file holds) instead of reading what is there with a note.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 impl InputArgs {
@@ -134,6 +138,7 @@ impl InputArgs {
             format: self.format,
             intensity_field: self.intensity_field.clone(),
             origin: self.origin,
+            strict: self.strict,
         }
     }
 }

@@ -78,6 +78,24 @@ impl ScalarType {
         }
     }
 
+    /// The type of a short name (`u16`, `f32`, ...), as [`ScalarType::name`] gives.
+    pub fn from_name(name: &str) -> Option<ScalarType> {
+        ScalarType::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    pub const ALL: [ScalarType; 10] = [
+        ScalarType::U8,
+        ScalarType::I8,
+        ScalarType::U16,
+        ScalarType::I16,
+        ScalarType::U32,
+        ScalarType::I32,
+        ScalarType::U64,
+        ScalarType::I64,
+        ScalarType::F32,
+        ScalarType::F64,
+    ];
+
     /// Short lowercase name, as `albedo info` prints it.
     pub fn name(self) -> &'static str {
         match self {

@@ -201,3 +201,56 @@ fn every_shared_file_through_every_writable_format() {
         }
     }
 }
+
+/// Issue 19: the E57 and KITTI frames through each format and then CSV (a
+/// text file a user opens) keep every point, x y z within 2 mm and
+/// intensity in its source's units (E57 to LAZ to CSV once gave 0–65535).
+#[test]
+fn intensity_keeps_its_source_units_through_every_format_then_csv() {
+    let Some(_) = shared_data() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    for rel in [
+        "e57_pumpA/pumpAVisualReferenceImage.e57",
+        "semantickitti_seq00/velodyne/000000.bin",
+    ] {
+        let original = read(shared_file(rel).unwrap(), &ReadOptions::default())
+            .unwrap()
+            .cloud;
+        let oi = original.intensity.as_ref().unwrap();
+        for (k, target) in TARGETS.iter().enumerate() {
+            let hop = dir.path().join(format!("hop{k}.{}", target.ext));
+            let opts = WriteOptions {
+                format: Some(target.format),
+                encoding: target.encoding,
+            };
+            write(&hop, &original, &opts).unwrap();
+            let back = read(&hop, &ReadOptions::default()).unwrap().cloud;
+            let csv = dir.path().join(format!("hop{k}.csv"));
+            write(&csv, &back, &WriteOptions::default()).unwrap();
+            let text = read(&csv, &ReadOptions::default()).unwrap().cloud;
+            let what = format!("{rel} -> {} -> csv", target.ext);
+            assert_eq!(text.len(), original.len(), "{what}");
+            let ti = text.intensity.as_ref().unwrap();
+            // LAS holds 16 bits of the normalised value.
+            let las = matches!(target.format, Format::Las | Format::Laz);
+            let tol = oi.full_scale * if las { 1.0 / 65535.0 } else { 1e-6 } + 1e-6;
+            for i in 0..original.len() {
+                let (a, b) = (oi.raw(i), ti.raw(i));
+                assert!(
+                    (a.is_nan() && b.is_nan()) || (a - b).abs() <= tol,
+                    "{what}: intensity of point {i}: {a} vs {b}"
+                );
+                for (p, q) in [
+                    (original.x[i], text.x[i]),
+                    (original.y[i], text.y[i]),
+                    (original.z[i], text.z[i]),
+                ] {
+                    assert!(
+                        (p.is_nan() && (q.is_nan() || las)) || (p - q).abs() <= 0.002,
+                        "{what}: point {i}: {p} vs {q}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -463,7 +463,11 @@ pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
     let mut reader = e57::E57Reader::new(io::BufReader::new(file)).map_err(bad)?;
     let scans = reader.pointclouds();
     if scans.is_empty() {
-        return Err(Error::bad_input(path, "no data3D scans in the file"));
+        // A valid file with no scans (images only, say) holds 0 points.
+        return Ok((
+            PointCloud::default(),
+            vec![format!("{}: no data3D scans: 0 points", path.display())],
+        ));
     }
     let total = scans.iter().map(|s| s.records).sum::<u64>() as usize;
     let mut columns = Columns::with_capacity(total);

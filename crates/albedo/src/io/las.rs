@@ -128,9 +128,9 @@ fn bad(path: &Path, e: las::Error) -> Error {
     }
 }
 
-/// For uncompressed LAS, compares the points the header promises with the
-/// bytes present, so the error can give both counts.
-fn check_size(path: &Path, file: &mut std::fs::File, len: u64) -> Result<()> {
+/// For uncompressed LAS, the points the header promises and the records
+/// the file's bytes hold, when the bytes hold fewer.
+fn short_count(path: &Path, file: &mut std::fs::File, len: u64) -> Result<Option<(u64, u64)>> {
     use std::io::Seek;
     let raw = las::raw::Header::read_from(&mut *file).map_err(|e| bad(path, e))?;
     file.rewind().map_err(|e| Error::io(path, e))?;
@@ -144,21 +144,17 @@ fn check_size(path: &Path, file: &mut std::fs::File, len: u64) -> Result<()> {
         });
     let record = raw.point_data_record_length as u64;
     if compressed || record == 0 {
-        return Ok(());
+        return Ok(None);
     }
     let offset = raw.offset_to_point_data as u64;
     let held = len.saturating_sub(offset) / record;
-    if held < promised {
-        return Err(Error::bad_input(
-            path,
-            format!("header says {promised} points, data holds {held}"),
-        ));
-    }
-    Ok(())
+    Ok((held < promised).then_some((promised, held)))
 }
 
-/// Opens a LAS/LAZ file after checking its signature and size.
-fn open_checked(path: &Path) -> Result<std::fs::File> {
+/// Opens a LAS/LAZ file after checking its signature; returns it with
+/// (promised, held) when an uncompressed file holds fewer points than its
+/// header says.
+fn open_checked(path: &Path) -> Result<(std::fs::File, Option<(u64, u64)>)> {
     use std::io::{Read, Seek};
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
@@ -173,8 +169,8 @@ fn open_checked(path: &Path) -> Result<std::fs::File> {
         ));
     }
     file.rewind().map_err(|e| Error::io(path, e))?;
-    check_size(path, &mut file, len)?;
-    Ok(file)
+    let short = short_count(path, &mut file, len)?;
+    Ok((file, short))
 }
 
 /// The point records' attributes as columns.
@@ -383,6 +379,12 @@ fn apply_albedo_vlr(header: &las::Header, cloud: &mut PointCloud) {
                 }
                 continue;
             }
+            if let (["intensity_normalised", name, ty, full, offset], Some(c)) =
+                (words.as_slice(), cloud.intensity.as_mut())
+            {
+                restore_normalised(c, name, ty, full, offset);
+                continue;
+            }
             let w: Vec<f64> = line
                 .split_ascii_whitespace()
                 .skip(1)
@@ -399,17 +401,63 @@ fn apply_albedo_vlr(header: &las::Header, cloud: &mut PointCloud) {
     super::grid_from_fields(cloud, dims);
 }
 
+/// An intensity albedo wrote as normalised value × 65535: the source's
+/// name, type, full scale and offset back, so that its units survive.
+fn restore_normalised(c: &mut Intensity, name: &str, ty: &str, full: &str, offset: &str) {
+    let (Some(ty), Ok(full), Ok(offset)) = (
+        ScalarType::from_name(ty),
+        full.parse::<f64>(),
+        offset.parse::<f64>(),
+    ) else {
+        return;
+    };
+    if !(full > 0.0 && full.is_finite() && offset.is_finite()) {
+        return;
+    }
+    let raw = c.to_raw();
+    c.values = (0..raw.len())
+        .map(|i| (raw.get_f64(i) / 65535.0) as f32)
+        .collect();
+    c.source_name = name.to_string();
+    c.source_type = ty;
+    c.kind = if ty.is_float() {
+        crate::cloud::IntensityKind::Float
+    } else {
+        crate::cloud::IntensityKind::Counts
+    };
+    c.full_scale = full;
+    c.offset = offset;
+}
+
 /// Reads a LAS or LAZ file, with notes on what albedo does not keep
-/// (waveform packets).
-pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
-    let file = open_checked(path)?;
+/// (waveform packets). A file whose header counts more points than it
+/// holds is read as far as it goes, with a note, unless `strict`.
+pub fn read(path: &Path, strict: bool) -> Result<(PointCloud, Vec<String>)> {
+    let (file, short) = open_checked(path)?;
+    let mut notes = Vec::new();
+    if let Some((promised, held)) = short {
+        if strict {
+            return Err(Error::bad_input(
+                path,
+                format!("header says {promised} points, data holds {held}"),
+            ));
+        }
+        notes.push(format!(
+            "{}: the header says {promised} points but the file holds {held}: read the {held} present (--strict refuses such files)",
+            path.display()
+        ));
+    }
     let options = las::ReaderOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
     let mut reader =
         las::Reader::with_options(io::BufReader::new(file), options).map_err(|e| bad(path, e))?;
     let header = reader.header().clone();
-    let expected = header.number_of_points() as usize;
+    let expected = short.map_or(header.number_of_points(), |(_, held)| held) as usize;
     let format = *header.point_format();
-    let data = reader.read_all().map_err(|e| bad(path, e))?;
+    let data = match short {
+        Some((_, held)) => reader.read_points(held),
+        None => reader.read_all(),
+    }
+    .map_err(|e| bad(path, e))?;
     if data.len() != expected {
         return Err(Error::bad_input(
             path,
@@ -430,7 +478,6 @@ pub fn read(path: &Path) -> Result<(PointCloud, Vec<String>)> {
     cloud.coordinate_resolution = Some([t.x.scale, t.y.scale, t.z.scale]);
     cloud.coordinate_offset = Some([t.x.offset, t.y.offset, t.z.offset]);
     apply_albedo_vlr(&header, &mut cloud);
-    let mut notes = Vec::new();
     if format.has_waveform {
         notes.push(
             "waveform packet descriptors (point formats 4, 5, 9, 10) are not kept".to_string(),
@@ -501,6 +548,15 @@ fn albedo_note(cloud: &PointCloud) -> String {
     if let Some(c) = &cloud.intensity {
         if integer_intensity(cloud) && c.full_scale != 65535.0 {
             note += &format!("intensity {} {}\n", c.source_name, c.full_scale);
+        } else if !raw_counts_fit(cloud) {
+            // Written as normalised value × 65535: how to get the source's units back.
+            note += &format!(
+                "intensity_normalised {} {} {} {}\n",
+                c.source_name,
+                c.source_type.name(),
+                c.full_scale,
+                c.offset
+            );
         }
     }
     note

@@ -109,6 +109,10 @@ pub struct ReadOptions {
     pub intensity_field: Option<String>,
     /// The sensor origin, overriding whatever the file says.
     pub origin: Option<[f64; 3]>,
+    /// Refuse a malformed file that can still be read (a LAS header that
+    /// counts more points than the file holds) instead of reading what is
+    /// there with a note.
+    pub strict: bool,
 }
 
 /// A cloud as read, with the format it came from and any notes for the user.
@@ -136,7 +140,7 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<ReadOutput>
     let mut notes = Vec::new();
     let mut cloud = match format {
         Format::Las | Format::Laz => {
-            let (c, n) = las::read(path)?;
+            let (c, n) = las::read(path, options.strict)?;
             notes.extend(n);
             c
         }

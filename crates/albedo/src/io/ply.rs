@@ -56,7 +56,8 @@ fn scalar_type(name: &str) -> Option<ScalarType> {
         "uint" | "uint32" => ScalarType::U32,
         "float" | "float32" => ScalarType::F32,
         "double" | "float64" => ScalarType::F64,
-        // Not in the PLY spec, but written by some tools.
+        // Not in the PLY spec, but written by some tools (bool as one byte).
+        "bool" => ScalarType::U8,
         "int64" => ScalarType::I64,
         "uint64" => ScalarType::U64,
         _ => return None,
@@ -86,7 +87,9 @@ struct Header {
 }
 
 fn parse_header(bytes: &[u8]) -> Result<Header, FormatError> {
-    if !bytes.starts_with(b"ply") || !matches!(bytes.get(3), Some(b'\n') | Some(b'\r')) {
+    // The magic line is `ply`; some writers leave a space after it.
+    let first_line = bytes.split(|&b| b == b'\n').next().unwrap_or(&[]);
+    if first_line.trim_ascii() != b"ply" || first_line.len() == bytes.len() {
         bail_format!("not a PLY file (it does not start with 'ply')");
     }
     let mut pos = 0;
@@ -210,6 +213,19 @@ pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
 /// Like [`parse`], with notes on what was not read (faces, edges).
 pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), FormatError> {
     let header = parse_header(bytes)?;
+    if header.elements.is_empty() {
+        // A header that declares nothing holds no points: an empty cloud.
+        let mut cloud = assemble(vec![
+            ("x".into(), FieldData::F32(Vec::new())),
+            ("y".into(), FieldData::F32(Vec::new())),
+            ("z".into(), FieldData::F32(Vec::new())),
+        ])?;
+        cloud.coordinate_resolution = None;
+        return Ok((
+            cloud,
+            vec!["the PLY header declares no elements: 0 points".into()],
+        ));
+    }
     let Some(vertex_index) = header.elements.iter().position(|e| e.name == "vertex") else {
         bail_format!("no vertex element (a PLY with faces only holds no points)");
     };
