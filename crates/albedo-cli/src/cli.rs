@@ -10,7 +10,13 @@ use clap::{Args, Parser, Subcommand};
     about = "Turn a LiDAR scan into a map of what its surfaces are made of",
     long_about = "albedo removes the range and incidence-angle effects from LiDAR intensity to recover \
 each surface's diffuse reflectance k_d, and segments scans by it.\n\n\
-Formats: LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes .pcd.bin (read), CSV/XYZ."
+Formats: LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes .pcd.bin (read), CSV/XYZ.",
+    after_help = "Examples:\n  albedo demo                                            the whole job on an example; open albedo-demo/index.html\n  \
+albedo info scan.e57                                   what a file holds\n  \
+albedo reflectance frame.bin kd.ply --self-calibrate   k_d without calibration targets\n  \
+albedo render kd.ply kd.png --field kd                 a picture of it\n  \
+albedo segment kd.ply seg.ply --method region          segments by k_d\n\n\
+Every command has its own --help with examples (albedo reflectance --help)."
 )]
 pub struct Cli {
     #[command(subcommand)]

@@ -282,6 +282,15 @@ fn convert_keeps_order_and_fields_and_honours_origin() {
 
 #[test]
 fn help_has_examples() {
+    // The top level too (issue 19).
+    let o = albedo(&["--help"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("Examples:")
+            && text.contains("albedo demo")
+            && text.contains("albedo reflectance "),
+        "{text}"
+    );
     for cmd in [
         "info",
         "convert",
@@ -289,6 +298,11 @@ fn help_has_examples() {
         "simulate",
         "calibrate",
         "characterize",
+        "reflectance",
+        "segment",
+        "roc",
+        "render",
+        "demo",
     ] {
         let o = albedo(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));

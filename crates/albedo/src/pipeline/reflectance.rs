@@ -102,13 +102,7 @@ pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
     let model = model_named(&job.model)?;
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     if cloud.intensity.is_none() {
-        return Err(Error::bad_input(
-            &job.input,
-            format!(
-                "has no intensity channel (fields: {}); name one with --intensity-field",
-                cloud.field_names().join(", ")
-            ),
-        ));
+        return Err(no_intensity(&job.input, &cloud));
     }
     let geometry = ensure_geometry(&mut cloud, &job.input, job.k_normals, log)?;
     let ring = ring_ids(&cloud, &job.input, log);
@@ -184,6 +178,25 @@ impl ReflectanceJob {
             _ => None,
         }
     }
+}
+
+/// Says that the cloud has no intensity, and which of its fields could be
+/// named as one (none beyond x, y, z: nothing to name).
+fn no_intensity(path: &Path, cloud: &PointCloud) -> Error {
+    let others: Vec<String> = cloud
+        .field_names()
+        .into_iter()
+        .filter(|n| !["x", "y", "z"].contains(&n.as_str()))
+        .collect();
+    let message = if others.is_empty() {
+        "has no intensity channel, and no field besides x, y, z to use as one: k_d needs the returned intensity".to_string()
+    } else {
+        format!(
+            "has no intensity channel; name one of its fields with --intensity-field ({})",
+            others.join(", ")
+        )
+    };
+    Error::bad_input(path, message)
 }
 
 /// A model by its name, or an error listing the names.
