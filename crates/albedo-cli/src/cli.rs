@@ -100,7 +100,8 @@ Youden's J and at the paper's rule (the mean score of the positive set). Without
 that is not positive is negative. JSON keys: auc threshold accuracy sensitivity specificity precision f1 iou tp fp \
 tn fn positives negatives, and paper_rule with the same keys.\n\nExamples:\n  \
 albedo roc seg.ply --score kd --truth label --positive 3 --plot roc.png\n  \
-albedo roc frame.ply --score kd --truth label --positive 48 --negative 40 --json"
+albedo roc frame.ply --score kd --truth label --positive 48 --negative 40 --json\n  \
+albedo roc kd.ply --score kd --truth label --positive 60 --negative 40 --control smooth:20"
     )]
     Roc(RocArgs),
     /// Draw the cloud coloured by any field, with a colour bar and a title (PNG).
@@ -451,6 +452,11 @@ pub struct RocArgs {
     /// Draw the ROC curve to this PNG.
     #[arg(long, value_name = "roc.png")]
     pub plot: Option<std::path::PathBuf>,
+    /// Score a control beside it: `smooth` (raw intensity averaged over each point's 20
+    /// nearest neighbours, the k_d map's neighbourhood) or `smooth:K` (K neighbours). Its
+    /// figures print beside the score's (JSON: `control`).
+    #[arg(long, value_name = "smooth[:K]", value_parser = albedo::eval::controls::parse_control)]
+    pub control: Option<usize>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,

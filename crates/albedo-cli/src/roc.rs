@@ -14,6 +14,7 @@ pub fn run(args: RocArgs) -> anyhow::Result<()> {
         positive: args.positive.clone(),
         negative: args.negative.clone(),
         plot: args.plot.clone(),
+        control: args.control,
     };
     let (r, report) = with_terminal(|log| roc::run(&job, log))?;
     if args.json {
@@ -37,5 +38,16 @@ pub fn run(args: RocArgs) -> anyhow::Result<()> {
         if r.unscored > 0 { format!(", {} without a score (predicted negative)", r.unscored) } else { String::new() },
         line("youden", &r.youden),
         line("paper rule", &r.paper_rule),
-    ))
+    ))?;
+    if let Some(c) = &report.control {
+        print_stdout(&format!(
+            "control {}: raw intensity averaged over the same neighbourhood — AUC {:.4} (score {} {:+.4})\n{}\n",
+            c.name,
+            c.roc.auc,
+            args.score,
+            r.auc - c.roc.auc,
+            line("youden", &c.roc.youden),
+        ))?;
+    }
+    Ok(())
 }

@@ -221,6 +221,56 @@ fn reflectance_segment_roc_and_render_chain() {
         "{r}"
     );
     assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+    // The control with no physics, scored the same way beside it.
+    let o = ok(&[
+        "roc",
+        kd.to_str().unwrap(),
+        "--score",
+        "kd",
+        "--truth",
+        "label",
+        "--positive",
+        "3",
+        "--control",
+        "smooth:20",
+        "--json",
+    ]);
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(c["auc"], r["auc"], "the score's figures stay as they were");
+    assert_eq!(c["control"]["name"], "smooth:20", "{c}");
+    has_roc_keys(&c["control"], "roc --control");
+    assert_eq!(c["control"]["positives"], r["positives"]);
+    let o = ok(&[
+        "roc",
+        kd.to_str().unwrap(),
+        "--score",
+        "kd",
+        "--truth",
+        "label",
+        "--positive",
+        "3",
+        "--control",
+        "smooth",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("control smooth:20"), "{text}");
+    assert_eq!(
+        albedo(&[
+            "roc",
+            kd.to_str().unwrap(),
+            "--score",
+            "kd",
+            "--truth",
+            "label",
+            "--positive",
+            "3",
+            "--control",
+            "blur"
+        ])
+        .status
+        .code(),
+        Some(2)
+    );
     // Every view renders.
     for view in ["panorama", "top", "front", "perspective"] {
         let png = d.path().join(format!("{view}.png"));

@@ -23,6 +23,9 @@ pub struct RocJob {
     pub negative: Option<String>,
     /// Draw the ROC curve to this PNG.
     pub plot: Option<PathBuf>,
+    /// Also score raw intensity averaged over this many nearest neighbours
+    /// (the k_d map's neighbourhood is 20): a control with no physics.
+    pub control: Option<usize>,
 }
 
 /// The paper's rule with the curve's figures beside it.
@@ -48,6 +51,17 @@ pub struct RocReport {
     pub unscored: usize,
     pub direction: crate::eval::Direction,
     pub paper_rule: PaperRule,
+    /// The same evaluation of the control, when one was asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub control: Option<Box<ControlReport>>,
+}
+
+/// A control's ROC: its name (`smooth:20`) and the same keys.
+#[derive(Debug, Serialize)]
+pub struct ControlReport {
+    pub name: String,
+    #[serde(flatten)]
+    pub roc: RocReport,
 }
 
 impl From<&Roc> for RocReport {
@@ -65,6 +79,7 @@ impl From<&Roc> for RocReport {
                 positives: r.positives,
                 negatives: r.negatives,
             },
+            control: None,
         }
     }
 }
@@ -135,6 +150,15 @@ pub fn run(job: &RocJob, log: &mut Log) -> Result<(Roc, RocReport)> {
     if let Some(p) = &job.plot {
         plot(p, &r, &format!("{} against {}", job.score, job.truth))?;
     }
-    let report = RocReport::from(&r);
+    let mut report = RocReport::from(&r);
+    if let Some(k) = job.control {
+        let smooth = crate::eval::smoothed_intensity(&cloud, k);
+        if let Some(c) = roc(&smooth, &class) {
+            report.control = Some(Box::new(ControlReport {
+                name: format!("smooth:{k}"),
+                roc: RocReport::from(&c),
+            }));
+        }
+    }
     Ok((r, report))
 }
