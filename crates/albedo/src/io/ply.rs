@@ -237,94 +237,16 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
     {
         bail_format!("vertex list property '{name}' is not supported");
     }
-    let n = vertex.count;
     if vertex.properties.is_empty() {
         bail_format!("the vertex element has no properties");
     }
     let body = &bytes[header.body_start..];
-    let mut cols: Vec<(String, FieldData)> = Vec::new();
-    match header.format {
-        PlyFormat::Ascii => {
-            let text = std::str::from_utf8(body)
-                .map_err(|_| FormatError::new("ascii data is not text"))?;
-            let mut tokens = Tokens::new(text);
-            // Skip the elements before the vertices, line by line.
-            for e in &header.elements[..vertex_index] {
-                for _ in 0..e.count {
-                    if !tokens.skip_line() {
-                        bail_format!("truncated data in element '{}'", e.name);
-                    }
-                }
-            }
-            let types: Vec<ScalarType> = vertex
-                .properties
-                .iter()
-                .map(|p| match p {
-                    Property::Scalar(_, t) | Property::List(_, _, t) => *t,
-                })
-                .collect();
-            let mut data: Vec<FieldData> = types
-                .iter()
-                .map(|&t| {
-                    FieldData::with_capacity(t, n.min(text.len() / (2 * types.len().max(1)) + 1))
-                })
-                .collect();
-            for i in 0..n {
-                for (col, ty) in data.iter_mut().zip(&types) {
-                    let Some(tok) = tokens.next() else {
-                        bail_format!("header says {n} vertices, data holds {i}");
-                    };
-                    parse_value(tok, *ty, col)
-                        .map_err(|e| FormatError::new(format!("vertex {i}: {e}")))?;
-                }
-            }
-            for (p, d) in vertex.properties.iter().zip(data) {
-                if let Property::Scalar(name, _) = p {
-                    cols.push((name.clone(), d));
-                }
-            }
-        }
+    let cols = match header.format {
+        PlyFormat::Ascii => ascii_vertices(&header, vertex_index, body)?,
         PlyFormat::LittleEndian | PlyFormat::BigEndian => {
-            let big = header.format == PlyFormat::BigEndian;
-            let mut at = 0usize;
-            for e in &header.elements[..vertex_index] {
-                let has_lists = e.properties.iter().any(|p| matches!(p, Property::List(..)));
-                if has_lists {
-                    for _ in 0..e.count {
-                        at = at.saturating_add(binary_record_len(e, body, at, big)?);
-                        if at > body.len() {
-                            bail_format!("truncated data in element '{}'", e.name);
-                        }
-                    }
-                } else {
-                    // Fixed-size records: skip them at once (a count of 10^18
-                    // empty records must not take 10^18 steps).
-                    at = at.saturating_add(e.count.saturating_mul(e.scalar_bytes()));
-                    if at > body.len() {
-                        bail_format!("truncated data in element '{}'", e.name);
-                    }
-                }
-            }
-            if at > body.len() {
-                bail_format!("truncated data before the vertex element");
-            }
-            let stride = vertex.scalar_bytes();
-            let available = body.len().saturating_sub(at) / stride.max(1);
-            if available < n {
-                bail_format!("header says {n} vertices, data holds {available}");
-            }
-            let data = &body[at..];
-            let mut offset = 0;
-            let mut layout = Vec::new();
-            for p in &vertex.properties {
-                if let Property::Scalar(name, t) = p {
-                    layout.push((name.clone(), offset, *t));
-                    offset += t.size();
-                }
-            }
-            cols.extend(decode_columns(data, n, stride, &layout, big));
+            binary_vertices(&header, vertex_index, body)?
         }
-    }
+    };
     let mut cloud = assemble(cols)?;
     apply_comments(&mut cloud, &header.comments);
     let notes = header
@@ -334,6 +256,102 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
         .map(|e| format!("{} '{}' records (not points) are not read", e.count, e.name))
         .collect();
     Ok((cloud, notes))
+}
+
+/// The vertex element's columns from ascii data.
+fn ascii_vertices(
+    header: &Header,
+    vertex_index: usize,
+    body: &[u8],
+) -> Result<Vec<(String, FieldData)>, FormatError> {
+    let vertex = &header.elements[vertex_index];
+    let n = vertex.count;
+    let mut cols: Vec<(String, FieldData)> = Vec::new();
+    let text = std::str::from_utf8(body).map_err(|_| FormatError::new("ascii data is not text"))?;
+    let mut tokens = Tokens::new(text);
+    // Skip the elements before the vertices, line by line.
+    for e in &header.elements[..vertex_index] {
+        for _ in 0..e.count {
+            if !tokens.skip_line() {
+                bail_format!("truncated data in element '{}'", e.name);
+            }
+        }
+    }
+    let types: Vec<ScalarType> = vertex
+        .properties
+        .iter()
+        .map(|p| match p {
+            Property::Scalar(_, t) | Property::List(_, _, t) => *t,
+        })
+        .collect();
+    let mut data: Vec<FieldData> = types
+        .iter()
+        .map(|&t| FieldData::with_capacity(t, n.min(text.len() / (2 * types.len().max(1)) + 1)))
+        .collect();
+    for i in 0..n {
+        for (col, ty) in data.iter_mut().zip(&types) {
+            let Some(tok) = tokens.next() else {
+                bail_format!("header says {n} vertices, data holds {i}");
+            };
+            parse_value(tok, *ty, col).map_err(|e| FormatError::new(format!("vertex {i}: {e}")))?;
+        }
+    }
+    for (p, d) in vertex.properties.iter().zip(data) {
+        if let Property::Scalar(name, _) = p {
+            cols.push((name.clone(), d));
+        }
+    }
+    Ok(cols)
+}
+
+/// The vertex element's columns from binary data (either byte order).
+fn binary_vertices(
+    header: &Header,
+    vertex_index: usize,
+    body: &[u8],
+) -> Result<Vec<(String, FieldData)>, FormatError> {
+    let vertex = &header.elements[vertex_index];
+    let n = vertex.count;
+    let mut cols: Vec<(String, FieldData)> = Vec::new();
+    let big = header.format == PlyFormat::BigEndian;
+    let mut at = 0usize;
+    for e in &header.elements[..vertex_index] {
+        let has_lists = e.properties.iter().any(|p| matches!(p, Property::List(..)));
+        if has_lists {
+            for _ in 0..e.count {
+                at = at.saturating_add(binary_record_len(e, body, at, big)?);
+                if at > body.len() {
+                    bail_format!("truncated data in element '{}'", e.name);
+                }
+            }
+        } else {
+            // Fixed-size records: skip them at once (a count of 10^18
+            // empty records must not take 10^18 steps).
+            at = at.saturating_add(e.count.saturating_mul(e.scalar_bytes()));
+            if at > body.len() {
+                bail_format!("truncated data in element '{}'", e.name);
+            }
+        }
+    }
+    if at > body.len() {
+        bail_format!("truncated data before the vertex element");
+    }
+    let stride = vertex.scalar_bytes();
+    let available = body.len().saturating_sub(at) / stride.max(1);
+    if available < n {
+        bail_format!("header says {n} vertices, data holds {available}");
+    }
+    let data = &body[at..];
+    let mut offset = 0;
+    let mut layout = Vec::new();
+    for p in &vertex.properties {
+        if let Property::Scalar(name, t) = p {
+            layout.push((name.clone(), offset, *t));
+            offset += t.size();
+        }
+    }
+    cols.extend(decode_columns(data, n, stride, &layout, big));
+    Ok(cols)
 }
 
 /// A triangle mesh from a PLY: the vertex positions and the faces
