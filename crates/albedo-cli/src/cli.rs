@@ -104,6 +104,21 @@ albedo roc frame.ply --score kd --truth label --positive 48 --negative 40 --json
 albedo roc kd.ply --score kd --truth label --positive 60 --negative 40 --control smooth:20"
     )]
     Roc(RocArgs),
+    /// Do scans of the same surfaces agree? k_d (or any field) against raw intensity, matched point to point.
+    #[command(
+        after_help = "Matches each point of the first cloud to the nearest point of the second within --radius \
+(default: three times the second's median point spacing) whose normal is within 10° (when both have normals), \
+and reports the median and 90th percentile of |ln v_A − ln v_B| for the field and for raw intensity, per pair \
+of inputs (or of --by groups inside each input), and per label or segment of the first. If k_d is a property \
+of the surface, it agrees between scans where raw intensity does not. The clouds must share a frame.\n\n\
+JSON keys: field, control, pairs[] with a, b, matched, radius, normals_checked, field, intensity, control, \
+group_field, groups[] (group, field, intensity); each agreement has pairs, median_abs_log_diff, \
+p90_abs_log_diff, median_log_diff, iqr_log, median_over_iqr.\n\n\
+Examples:\n  albedo compare scan1_kd.ply scan2_kd.ply\n  \
+albedo compare strips_kd.laz --by point_source_id --json\n  \
+albedo compare a.ply b.ply --field kd --radius 0.05 --control smooth:20 --plot agreement.png"
+    )]
+    Compare(CompareArgs),
     /// Draw the cloud coloured by any field, with a colour bar and a title (PNG).
     #[command(
         after_help = "Views: panorama (the scan's azimuth and elevation, or its grid), top, front, perspective. \
@@ -457,6 +472,39 @@ pub struct RocArgs {
     /// figures print beside the score's (JSON: `control`).
     #[arg(long, value_name = "smooth[:K]", value_parser = albedo::eval::controls::parse_control)]
     pub control: Option<usize>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct CompareArgs {
+    /// Clouds of the same scene in one frame (one is enough with --by).
+    #[arg(required = true)]
+    pub inputs: Vec<std::path::PathBuf>,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The field compared.
+    #[arg(long, default_value = "kd")]
+    pub field: String,
+    /// Compare the groups of this field inside each input (flight lines: point_source_id).
+    #[arg(long, value_name = "FIELD")]
+    pub by: Option<String>,
+    /// Break each pair down by this field of the first cloud (default: label, else segment).
+    #[arg(long, value_name = "FIELD")]
+    pub group: Option<String>,
+    /// Largest distance between matched points (default: 3 × the median point spacing).
+    #[arg(long)]
+    pub radius: Option<f64>,
+    /// Largest angle between matched points' normals, in degrees.
+    #[arg(long, default_value_t = 10.0)]
+    pub normal_angle: f64,
+    /// Also compare raw intensity averaged over K neighbours (`smooth` = 20): a control with no physics.
+    #[arg(long, value_name = "smooth[:K]", value_parser = albedo::eval::controls::parse_control)]
+    pub control: Option<usize>,
+    /// A Bland–Altman plot of the matches (difference against mean of ln field).
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<std::path::PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,

@@ -6,6 +6,7 @@
 mod calibrate;
 mod characterize;
 mod cli;
+mod compare;
 mod convert;
 mod demo;
 mod info;
@@ -52,6 +53,7 @@ fn main() -> ExitCode {
         cli::Command::Reflectance(a) => reflectance::run(a),
         cli::Command::Segment(a) => segment::run(a),
         cli::Command::Roc(a) => roc::run(a),
+        cli::Command::Compare(a) => compare::run(a),
         cli::Command::Render(a) => render::run(a),
         cli::Command::Demo(a) => demo::run(a),
     };

@@ -3,6 +3,7 @@
 //! labels, the stripes that uncalibrated beams leave in a spinning frame;
 //! controls without physics (intensity smoothed over the same neighbourhood).
 
+pub mod compare;
 pub mod controls;
 mod roc;
 mod stripes;

@@ -399,6 +399,26 @@ impl KnnIndex {
         self.sorted.is_empty()
     }
 
+    /// The indexed point nearest to `p` (a position in the cloud's frame,
+    /// from this cloud or another): its sorted position and distance.
+    pub fn nearest_to(&self, p: [f64; 3]) -> Option<(usize, f64)> {
+        if self.is_empty() || !p.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let q = [
+            (p[0] - self.centre[0]) as f32,
+            (p[1] - self.centre[1]) as f32,
+            (p[2] - self.centre[2]) as f32,
+        ];
+        let found = self
+            .tree
+            .query(&q)
+            .nearest_n::<SquaredEuclidean<f32>>(NonZeroUsize::MIN)
+            .execute();
+        let nn = found.first()?;
+        Some((nn.item as usize, (nn.distance as f64).sqrt()))
+    }
+
     /// Maps every sorted point j, in parallel, through `f(state, j,
     /// neighbours)` with its `k` nearest points (itself first) as sorted
     /// positions, nearest first; the results come back in sorted order, in

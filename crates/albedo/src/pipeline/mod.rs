@@ -24,6 +24,7 @@
 
 pub mod calibrate;
 pub mod characterize;
+pub mod compare;
 pub mod convert;
 pub mod demo;
 pub mod geometry;
