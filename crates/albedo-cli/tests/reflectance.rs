@@ -73,6 +73,45 @@ fn demo_meets_the_targets_and_writes_the_report() {
     );
     assert!(f(&s["region_iou"]) >= 0.9, "region IoU {}", s["region_iou"]);
     assert_eq!(s["region_material"], "bronze");
+    // The report reads like one (issue 18): every picture it shows exists,
+    // figures are numbered 1, 2, 3, … and no number has more than four decimals.
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let mut numbers = Vec::new();
+    for part in html.split("Figure ").skip(1) {
+        if let Some((n, _)) = part.split_once('.') {
+            numbers.push(n.parse::<usize>().unwrap());
+        }
+    }
+    assert!(!numbers.is_empty());
+    assert_eq!(
+        numbers,
+        (1..=numbers.len()).collect::<Vec<_>>(),
+        "figure numbers"
+    );
+    for src in html
+        .split("src=\"")
+        .skip(1)
+        .filter_map(|p| p.split('"').next())
+    {
+        assert!(out.join(src).is_file(), "missing picture {src}");
+    }
+    let text: String = html
+        .split('<')
+        .filter_map(|p| p.split_once('>').map(|x| x.1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    for w in text.split(|c: char| !(c.is_ascii_digit() || c == '.')) {
+        if let Some((_, dec)) = w.split_once('.') {
+            assert!(
+                dec.trim_end_matches('.').len() <= 4,
+                "a raw number in the report: {w}"
+            );
+        }
+    }
+    // The real scan is self-calibrated when one is at hand, never Z_att = 1.
+    if let Some(r) = m.get("real") {
+        assert_eq!(r["calibrated"], true, "{r}");
+    }
     let e = &m["diffuse_kd_error"];
     assert!(f(&e["median"]) <= 0.02, "median k_d error {}", e["median"]);
     assert!(f(&e["p90"]) <= 0.06, "p90 k_d error {}", e["p90"]);

@@ -100,7 +100,7 @@ pub fn run(job: &DemoJob, log: &mut Log) -> Result<DemoReport> {
         .clone()
         .or_else(|| shared_file(&job.shared_roots, REAL_SCAN));
     match real {
-        Some(path) => scans::relative_kd_of_real_scan(&mut report, &path, log)?,
+        Some(path) => scans::kd_of_real_scan(&mut report, &path, log)?,
         None => log.info("no real scan at hand (../shared/data not found, no --real): the real-scan part is skipped"),
     }
     scans::self_calibrated_frames(&mut report, log)?;

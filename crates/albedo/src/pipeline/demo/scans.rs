@@ -14,25 +14,51 @@ use crate::segment::{region_grow, RegionOptions};
 use serde_json::{json, Value};
 use std::path::Path;
 
-/// A real scan's k_d map without calibration (Z_att = 1), and its segments.
-pub fn relative_kd_of_real_scan(report: &mut Report, path: &Path, log: &mut Log) -> Result<()> {
-    log.step(&format!("a real scan: {}", path.display()));
+/// A real scan's k_d map, self-calibrated (no targets came with it), and
+/// its segments; Z_att = 1 (said so) only when self-calibration finds too
+/// few surface patches.
+pub fn kd_of_real_scan(report: &mut Report, path: &Path, log: &mut Log) -> Result<()> {
+    log.step(&format!("a real scan, self-calibrated: {}", path.display()));
     let read = crate::io::read(path, &crate::io::ReadOptions::default())?;
     let mut rc = read.cloud;
-    let options = NormalOptions {
-        orient: rc.origin.is_known(),
-        ..Default::default()
+    let (map, range, calibrated) = match calibrate_scan(&rc, None, &SelfCalOptions::default()) {
+        Some((cal, g)) => {
+            let options = KdOptions {
+                angle_response: Some((cal.angle_deg.clone(), cal.angle_factor.clone())),
+                ..Default::default()
+            };
+            let map = kd_map(
+                &rc,
+                &g.range,
+                &g.incidence_deg,
+                &cal.attenuation(),
+                &options,
+                &|_| {},
+            );
+            (map, g.range, true)
+        }
+        None => {
+            log.warn(format!(
+                "{}: too few surface patches to self-calibrate: k_d with Z_att = 1",
+                path.display()
+            ));
+            let options = NormalOptions {
+                orient: rc.origin.is_known(),
+                ..Default::default()
+            };
+            let normals = in_file(path, estimate_normals(&rc, &options, &|_| {}))?;
+            let g = range_and_incidence(&rc, &normals);
+            let map = kd_map(
+                &rc,
+                &g.range,
+                &g.incidence_deg,
+                &unit_attenuation(),
+                &KdOptions::default(),
+                &|_| {},
+            );
+            (map, g.range, false)
+        }
     };
-    let normals = in_file(path, estimate_normals(&rc, &options, &|_| {}))?;
-    let g = range_and_incidence(&rc, &normals);
-    let map = kd_map(
-        &rc,
-        &g.range,
-        &g.incidence_deg,
-        &unit_attenuation(),
-        &KdOptions::default(),
-        &|_| {},
-    );
     let regions = region_grow(
         &rc,
         &map.kd,
@@ -50,6 +76,16 @@ pub fn relative_kd_of_real_scan(report: &mut Report, path: &Path, log: &mut Log)
         .file_name()
         .map_or("scan".into(), |s| s.to_string_lossy().into_owned());
     let ri = intensity_of(&rc, |n| vec![f64::NAN; n]);
+    // A label-free check that range was removed: the rank correlation of
+    // each value with range, over the points with a k_d.
+    let with_range = |v: &[f64]| {
+        let (a, b): (Vec<f64>, Vec<f64>) = (0..v.len())
+            .filter(|&i| kdv[i].is_finite())
+            .map(|i| (v[i], range[i] as f64))
+            .unzip();
+        spearman(&a, &b)
+    };
+    let (r_raw, r_kd) = (with_range(&ri), with_range(&kdv));
     let segv: Vec<f64> = regions.segment.iter().map(|&s| s as f64).collect();
     report.picture(
         (
@@ -68,9 +104,14 @@ pub fn relative_kd_of_real_scan(report: &mut Report, path: &Path, log: &mut Log)
             ..Default::default()
         },
     )?;
-    report.picture(("real_kd.png", &format!("The same scan's k_d map: incidence removed, range not (no calibration targets came with it), so k_d is relative; median {p50:.3}.")), &rc, &kdv, RenderOptions {
+    let how = if calibrated {
+        "self-calibrated from the scan itself (no targets came with it): Z(r) and g(θ) removed, k_d relative to one common scale"
+    } else {
+        "incidence removed, range not (too few surface patches to self-calibrate), so k_d still holds Z(r)"
+    };
+    report.picture(("real_kd.png", &format!("The same scan's k_d map, {how}; median {p50:.3}. Rank correlation with range: raw intensity {r_raw:.2}, k_d {r_kd:.2}. Grey: no k_d (grazing beam or no normal).")), &rc, &kdv, RenderOptions {
         range: Some((p05, p95)),
-        title: format!("{name}: relative k_d (no calibration: Z_att = 1)"),
+        title: format!("{name}: k_d ({})", if calibrated { "self-calibrated" } else { "Z_att = 1" }),
         label: "k_d (rel.)".into(),
         ..Default::default()
     })?;
@@ -83,10 +124,15 @@ pub fn relative_kd_of_real_scan(report: &mut Report, path: &Path, log: &mut Log)
     report.metric(
         "real",
         json!({"file": path.display().to_string(), "points": rc.len(), "with_kd": map.with_kd, "grazing": map.grazing,
-               "kd_median": json_number(p50), "segments": regions.count, "calibrated": false}),
+               "kd_median": json_number(p50), "segments": regions.count, "calibrated": calibrated,
+               "spearman_range_raw": json_number(r_raw), "spearman_range_kd": json_number(r_kd)}),
     );
     Ok(())
 }
+
+/// The colour range of before/after panoramas: ln of the value over its
+/// median, a factor e² either way.
+const RELATIVE_RANGE: (f64, f64) = (-2.0, 2.0);
 
 /// Self-calibration of raw-intensity spinning frames, when at hand.
 pub fn self_calibrated_frames(report: &mut Report, log: &mut Log) -> Result<()> {
@@ -213,21 +259,31 @@ fn self_calibrated_panorama(
         "stripes_kd_without_ring_gains": stripes(&plain.kd),
         "stripes_kd": stripes(&c.kd),
     });
+    let num = |key: &str| {
+        m[key]
+            .as_f64()
+            .map_or("–".to_string(), |v| format!("{v:.3}"))
+    };
     let mut caption = format!(
-        "The same frame after self-calibration: Z(r), g(θ) and {} ring gains (5–95 % {g05:.2}–{g95:.2}) from the scene alone. Stripes between neighbouring beams (median |Δ ln| on one surface): raw {}, k_d without ring gains {}, with them {}.",
+        "The same frame after self-calibration: Z(r), g(θ) and {} ring gains (5–95 % {g05:.2}–{g95:.2}) from the scene alone, on the same colour range as the raw frame. Stripes between neighbouring beams (median |Δ ln| on one surface): raw {}, k_d without ring gains {}, with them {}.",
         c.cal.ring_gain.len(),
-        m["stripes_raw"],
-        m["stripes_kd_without_ring_gains"],
-        m["stripes_kd"]
+        num("stripes_raw"),
+        num("stripes_kd_without_ring_gains"),
+        num("stripes_kd")
     );
     if oc.field("reflectivity").is_some() {
         caption += &spearman_with_reflectivity(&oc, &raw, &plain, &c, &mut m);
     }
-    let log_of = |v: &[f64]| v.iter().map(|x| x.ln()).collect::<Vec<f64>>();
-    report.picture((raw_png, &format!("A {name} frame's raw intensity (log), as a panorama of the scan grid: range, angle and beam-to-beam gain all in it.")), &oc, &log_of(&raw), RenderOptions {
+    // Before and after on one colour range: each relative to its own median.
+    let log_of = |v: &[f64]| {
+        let m = percentile(v, 0.5).ln();
+        v.iter().map(|x| x.ln() - m).collect::<Vec<f64>>()
+    };
+    report.picture((raw_png, &format!("A {name} frame's raw intensity (log, relative to its median), as a panorama of the scan grid: range, angle and beam-to-beam gain all in it.")), &oc, &log_of(&raw), RenderOptions {
         colormap: Colormap::Turbo,
         title: format!("{name}: log raw intensity (before)"),
-        label: "ln intensity".into(),
+        label: "ln (I / median)".into(),
+        range: Some(RELATIVE_RANGE),
         width: 1600,
         ..Default::default()
     })?;
@@ -238,7 +294,8 @@ fn self_calibrated_panorama(
         RenderOptions {
             colormap: Colormap::Turbo,
             title: format!("{name}: log k_d, self-calibrated (after)"),
-            label: "ln k_d".into(),
+            label: "ln (k_d / median)".into(),
+            range: Some(RELATIVE_RANGE),
             width: 1600,
             ..Default::default()
         },

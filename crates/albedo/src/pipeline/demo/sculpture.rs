@@ -355,13 +355,13 @@ fn draw_sculpture(
     signatures: &[Signature],
 ) -> Result<()> {
     let intensity = intensity_of(cloud, |_| Vec::new());
-    report.picture(("sculpture_intensity.png", "Fig. 10 — the scene as the scanner reports it: intensity falls with range and angle, so the sculpture does not stand out."), cloud, &intensity, RenderOptions {
+    report.picture(("sculpture_intensity.png", "The scene as the scanner reports it: intensity falls with range and angle, so the sculpture does not stand out (the paper's Fig. 10)."), cloud, &intensity, RenderOptions {
         colormap: Colormap::Gray,
         title: "Sculpture scene: raw intensity (what the scanner reports)".into(),
         label: "intensity".into(),
         ..Default::default()
     })?;
-    report.picture(("sculpture_kd.png", "Fig. 11 — the k_d map: range and angle removed, each point inverted under its segment's material. Grey: grazing incidence (> 80°)."), cloud, kd_values, kd_picture("Sculpture scene: k_d (red 1, blue 0)"))?;
+    report.picture(("sculpture_kd.png", "The k_d map: range and angle removed, each point inverted under its segment's material. Grey: no k_d, the beam grazes the surface (incidence > 80°) (the paper's Fig. 11)."), cloud, kd_values, kd_picture("Sculpture scene: k_d (red 1, blue 0)"))?;
     let seg: Vec<f64> = mapped.segment.iter().map(|&s| s as f64).collect();
     let count = mapped.labels.material.len();
     report.picture(("sculpture_segments.png", "Segments: region growing over the neighbour graph with the tolerance taken from the k_d noise, then touching segments that one material explains as well are merged."), cloud, &seg, RenderOptions {
@@ -399,7 +399,7 @@ fn second_position(
     let mapped = map_scene(&mut cloud, attenuation, signatures)?;
     let kd: Vec<f64> = mapped.kd.kd.iter().map(|v| *v as f64).collect();
     let median = sculpture_median(&cloud, &kd);
-    report.picture(("sculpture_kd_second.png", &format!("Fig. 12 — the k_d map of a second scan from another position: the sculpture's median k_d is {median:.3} here and {bronze_median:.3} in the first scan.")), &cloud, &kd, kd_picture("Sculpture scene from a second position: k_d"))?;
+    report.picture(("sculpture_kd_second.png", &format!("The k_d map of a second scan from another position: the sculpture's median k_d is {median:.3} here and {bronze_median:.3} in the first scan (the paper's Fig. 12).")), &cloud, &kd, kd_picture("Sculpture scene from a second position: k_d"))?;
     report.metric(
         "second_position",
         json!({"points": cloud.len(), "sculpture_kd_median": json_number(median), "first_sculpture_kd_median": json_number(bronze_median)}),

@@ -6,7 +6,7 @@ use crate::error::{Error, Result};
 use crate::pipeline::calibrate::{self, CalibrateJob};
 use crate::pipeline::characterize::{self, CharacterizeJob};
 use crate::pipeline::inputs::{load_signatures, read_calibration};
-use crate::pipeline::{json_number, Log};
+use crate::pipeline::{json_number, Level, Log, Quiet};
 use crate::reflectance::calibrate::CalibrationFile;
 use crate::reflectance::Signature;
 use crate::simulate::presets::preset;
@@ -75,7 +75,7 @@ pub fn calibrate_attenuation(
         job.model = Some(m);
         calibrate::run(&job, log)?;
     }
-    report.figure("calibration_attenuation.png", "Fig. 4 — Z_att against range: the grey target's I / (K cos θ) at six distances, with every fitted attenuation model (calibration.toml keeps the best by AIC).");
+    report.figure("calibration_attenuation.png", "Z_att against range: the grey target's I / (K cos θ) at six distances, with every fitted attenuation model; the demo keeps the one BIC prefers (AIC, which `albedo calibrate` uses alone, prefers the table, exact at its six knots but blind between them) (the paper's Fig. 4).");
     let cal = read_calibration(&calibration)?;
     report.metric(
         "calibration",
@@ -115,6 +115,10 @@ pub fn characterize_materials(
     let mdir = dir.join("materials");
     std::fs::create_dir_all(&mdir).map_err(|e| Error::io(&mdir, e))?;
     let mut per_material = Vec::new();
+    // The fits the data do not pin down are expected here (Oren–Nayar on
+    // smooth metals, a specular term on foliage): said once, listed in
+    // metrics.json.
+    let mut fits_log = Log::new(&Quiet);
     for name in &names {
         let files: Vec<PathBuf> = setup2
             .iter()
@@ -138,10 +142,21 @@ pub fn characterize_materials(
                 k: None,
                 read: Default::default(),
             },
-            log,
+            &mut fits_log,
         )?;
         per_material.push(output);
     }
+    let not_kept: Vec<String> = fits_log
+        .into_messages()
+        .into_iter()
+        .filter(|m| m.level == Level::Warning)
+        .map(|m| m.text)
+        .collect();
+    log.info(format!(
+        "setup II: {} (material, model) fits not kept, as expected: the data do not pin their parameters down (metrics.json: models_not_kept)",
+        not_kept.len()
+    ));
+    report.metric("models_not_kept", json!(not_kept));
     let materials_path = dir.join("materials.toml");
     characterize::run(
         &CharacterizeJob {
@@ -157,11 +172,11 @@ pub fn characterize_materials(
         log,
     )?;
     for (file, caption) in [
-        ("materials/aluminium_aluminium_angle.png", "Fig. 5 — aluminium: I / Z_att against view angle with every model; the Blinn–Phong lobe near 0°."),
-        ("materials/black_foam_black_foam_angle.png", "Fig. 6 — black foam: low and flat, Lambertian."),
-        ("materials/bronze_bronze_angle.png", "Fig. 9 — bronze (the sculpture's material): a weaker, wider lobe."),
-        ("materials_kd.png", "Fig. 7 — k_d of each material (best model), with standard errors."),
-        ("materials_kbp.png", "Fig. 8 — k_BP (Blinn–Phong specular coefficient) of each material."),
+        ("materials/aluminium_aluminium_angle.png", "Aluminium: I / Z_att against view angle with every model; the Blinn–Phong lobe near 0° (the paper's Fig. 5)."),
+        ("materials/black_foam_black_foam_angle.png", "Black foam: low and flat, Lambertian (the paper's Fig. 6)."),
+        ("materials/bronze_bronze_angle.png", "Bronze (the sculpture's material): a weaker, wider lobe (the paper's Fig. 9)."),
+        ("materials_kd.png", "The k_d of each material (best model), with standard errors (the paper's Fig. 7)."),
+        ("materials_kbp.png", "The specular coefficient k_BP (Blinn–Phong) of each material (the paper's Fig. 8)."),
     ] {
         report.figure(file, caption);
     }
