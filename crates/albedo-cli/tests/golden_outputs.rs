@@ -4,8 +4,12 @@
 //! A refactor must not change what a user gets. When a change is meant to
 //! change outputs, regenerate the list with
 //! `ALBEDO_BLESS=1 cargo test -p albedo-cli --test golden_outputs` and say
-//! why in the commit. The demo's run time (`seconds` in metrics.json and
-//! index.html) is the one value left out.
+//! why in the commit. Left out: the demo's run time (`seconds` in
+//! metrics.json, the run-time row of index.html, its first printed line);
+//! and the shared data's folder, which printed reports name, becomes
+//! `$DATA`, so the record holds in any checkout. PNG text is drawn by a
+//! rasterizer that picks SIMD code at run time: a very different CPU may
+//! change a picture's bytes (re-record after looking at it).
 
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -238,11 +242,24 @@ fn commands(data: &Path) -> Vec<(&'static str, Vec<String>)> {
     ]
 }
 
+/// What a rerun elsewhere may change: the run time, and where the shared
+/// data are (paths in printed reports become `$DATA`).
+fn normalised(rel: &str, bytes: Vec<u8>, data: &str) -> Vec<u8> {
+    let textual = [".stdout", ".json", ".html", ".toml", ".csv"]
+        .iter()
+        .any(|ext| rel.ends_with(ext));
+    if !textual {
+        return bytes;
+    }
+    let text = String::from_utf8_lossy(&bytes).replace(data, "$DATA");
+    without_run_time(rel, text.into_bytes())
+}
+
 /// The run time is the one thing a rerun may change.
 fn without_run_time(rel: &str, bytes: Vec<u8>) -> Vec<u8> {
     let keep = |line: &&str| match rel {
         "demo/metrics.json" => !line.trim_start().starts_with("\"seconds\""),
-        "demo/index.html" => !line.contains("<td>seconds</td>"),
+        "demo/index.html" => !line.contains("<td>run time</td>"),
         "demo.stdout" => !line.starts_with("albedo demo:"),
         _ => true,
     };
@@ -257,7 +274,7 @@ fn without_run_time(rel: &str, bytes: Vec<u8>) -> Vec<u8> {
         .into_bytes()
 }
 
-fn hashes(dir: &Path) -> BTreeMap<String, String> {
+fn hashes(dir: &Path, data: &str) -> BTreeMap<String, String> {
     let mut out = BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
@@ -268,7 +285,7 @@ fn hashes(dir: &Path) -> BTreeMap<String, String> {
                 continue;
             }
             let rel = p.strip_prefix(dir).unwrap().display().to_string();
-            let bytes = without_run_time(&rel, std::fs::read(&p).unwrap());
+            let bytes = normalised(&rel, std::fs::read(&p).unwrap(), data);
             let digest = Sha256::digest(&bytes);
             let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
             out.insert(rel, hex);
@@ -291,7 +308,7 @@ fn every_command_writes_what_it_wrote_before() {
     for (name, args) in commands(&data) {
         run(work.path(), name, &args);
     }
-    let got = hashes(work.path());
+    let got = hashes(work.path(), &data.display().to_string());
     let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join(GOLDEN);
     let text: String = got.iter().map(|(f, h)| format!("{h}  {f}\n")).collect();
     if std::env::var_os("ALBEDO_BLESS").is_some() {
