@@ -150,3 +150,28 @@ fn e57_without_scans_holds_zero_points() {
         r.notes
     );
 }
+
+/// Issue 14: Ouster's low-bandwidth frames keep reflectivity but no signal.
+#[test]
+fn reflectivity_is_the_intensity_when_there_is_no_signal() {
+    let d = tempfile::tempdir().unwrap();
+    let path = d.path().join("low_bandwidth.pcd");
+    std::fs::write(
+        &path,
+        "VERSION .7\nFIELDS x y z reflectivity\nSIZE 4 4 4 2\nTYPE F F F U\nCOUNT 1 1 1 1\n\
+WIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3 100\n4 5 6 200\n",
+    )
+    .unwrap();
+    let r = read(&path, &lenient()).unwrap();
+    let i = r
+        .cloud
+        .intensity
+        .as_ref()
+        .expect("reflectivity as intensity");
+    assert_eq!(i.source_name, "reflectivity");
+    assert!(
+        r.notes.iter().any(|n| n.contains("reflectivity")),
+        "{:?}",
+        r.notes
+    );
+}

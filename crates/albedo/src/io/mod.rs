@@ -100,6 +100,9 @@ impl std::fmt::Display for Format {
 /// Intensity channel names, in order of preference.
 pub const INTENSITY_NAMES: [&str; 4] = ["intensity", "signal", "remission", "reflectance"];
 
+/// Taken as the intensity when none of [`INTENSITY_NAMES`] is there, with a note.
+const REFLECTIVITY: &str = "reflectivity";
+
 /// How to read a file.
 #[derive(Clone, Debug, Default)]
 pub struct ReadOptions {
@@ -173,7 +176,7 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<ReadOutput>
             }
         }
     };
-    finish_read(&mut cloud, options).map_err(bad)?;
+    finish_read(&mut cloud, options, &mut notes).map_err(bad)?;
     Ok(ReadOutput {
         cloud,
         format,
@@ -184,7 +187,11 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<ReadOutput>
 /// Steps shared by every reader: rebuild a grid and per-scan origins from
 /// `row`/`column`/`scan_index` fields, pick the intensity channel, apply a
 /// user origin.
-fn finish_read(cloud: &mut PointCloud, options: &ReadOptions) -> Result<(), FormatError> {
+fn finish_read(
+    cloud: &mut PointCloud,
+    options: &ReadOptions,
+    notes: &mut Vec<String>,
+) -> Result<(), FormatError> {
     if cloud.grid.is_none() {
         grid_from_fields(cloud, None);
     }
@@ -207,6 +214,12 @@ fn finish_read(cloud: &mut PointCloud, options: &ReadOptions) -> Result<(), Form
         };
         if let Some(name) = exact.or_else(any_case) {
             cloud.select_intensity(&name).map_err(FormatError)?;
+        } else if cloud.field(REFLECTIVITY).is_some() {
+            // Ouster's low-bandwidth profile keeps reflectivity, not signal.
+            cloud.select_intensity(REFLECTIVITY).map_err(FormatError)?;
+            notes.push(
+                "no intensity or signal channel: reflectivity (already range-corrected by the sensor) is taken as the intensity".into(),
+            );
         }
     }
     if let Some(o) = options.origin {
