@@ -260,3 +260,62 @@ fn one_airborne_strip_self_calibrates_or_says_why() {
         "{code:?}: {err}"
     );
 }
+
+/// An output whose folder does not exist fails before any work, naming
+/// the folder; all-NaN k_d is refused by `segment` with a reason.
+#[test]
+fn missing_output_folders_and_all_nan_kd_fail_at_once() {
+    let d = tempfile::tempdir().unwrap();
+    let pieces = pieces(d.path());
+    let flat = pieces
+        .iter()
+        .find(|p| p.0 == "flat_patch")
+        .unwrap()
+        .1
+        .clone();
+    let nan = pieces.iter().find(|p| p.0 == "all_nan").unwrap().1.clone();
+    let missing = d.path().join("no_such_folder");
+    let out = |f: &str| missing.join(f).display().to_string();
+    let f = flat.to_str().unwrap();
+    for args in [
+        vec!["convert", f, &out("a.ply")],
+        vec!["normals", f, &out("a.ply"), "--origin", "0,0,5"],
+        vec!["reflectance", f, &out("a.ply"), "--origin", "0,0,5"],
+        vec!["segment", f, &out("a.ply"), "--method", "region"],
+        vec!["render", f, &out("a.png"), "--field", "z", "--view", "top"],
+        vec![
+            "calibrate",
+            f,
+            "--reflectance",
+            "0.5",
+            "-o",
+            &out("c.toml"),
+            "--origin",
+            "0,0,5",
+        ],
+    ] {
+        let (code, err) = run(&args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("no_such_folder") && err.contains("does not exist"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!missing.exists());
+    let seg_dir = d.path().join("seg");
+    std::fs::create_dir(&seg_dir).unwrap();
+    let (code, err) = run(&[
+        "segment",
+        nan.to_str().unwrap(),
+        seg_dir.join("s.ply").to_str().unwrap(),
+        "--method",
+        "region",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("all NaN"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(&seg_dir).unwrap().count(),
+        0,
+        "nothing written"
+    );
+}

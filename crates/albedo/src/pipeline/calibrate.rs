@@ -56,6 +56,7 @@ pub fn run(job: &CalibrateJob, log: &mut Log) -> Result<CalibrateReport> {
             job.reflectance
         )));
     }
+    super::check_output(&job.output)?;
     let mut series = Vec::new();
     for path in &job.files {
         series.push(distance_series(job, path, log)?);

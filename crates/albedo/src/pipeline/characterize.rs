@@ -51,6 +51,7 @@ pub struct CharacterizeReport {
 }
 
 pub fn run(job: &CharacterizeJob, log: &mut Log) -> Result<CharacterizeReport> {
+    super::check_output(&job.output)?;
     if !job.merge.is_empty() {
         return merge(job);
     }

@@ -115,6 +115,9 @@ pub fn run(job: &CompareJob, log: &mut Log) -> Result<CompareReport> {
         (Some(_), 0) => return Err(Error::Usage("compare needs a cloud".into())),
         _ => {}
     }
+    if let Some(p) = &job.plot {
+        super::check_output(p)?;
+    }
     let loaded: Vec<Loaded> = job
         .inputs
         .iter()

@@ -26,6 +26,7 @@ pub struct ConvertReport {
 }
 
 pub fn run(job: &ConvertJob, log: &mut Log) -> Result<ConvertReport> {
+    super::check_output(&job.output)?;
     let read = read_cloud(&job.input, &job.read, log)?;
     let cloud = &read.cloud;
     let not_kept = write_cloud(&job.output, cloud, &job.write, log)?;

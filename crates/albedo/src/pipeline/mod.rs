@@ -66,6 +66,26 @@ pub fn json_number(v: f64) -> serde_json::Value {
     serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
+/// Checks, before any work, that `path` can be created: its folder exists.
+/// A typo in an output folder then fails at once, not after minutes of
+/// computing (and nothing is written).
+pub fn check_output(path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if dir.is_dir() {
+        return Ok(());
+    }
+    Err(crate::Error::bad_input(
+        path,
+        format!(
+            "cannot be written: the folder {} does not exist",
+            dir.display()
+        ),
+    ))
+}
+
 /// Writes a text file atomically.
 pub fn write_text(path: &Path, text: &str) -> Result<()> {
     crate::io::atomic_write(path, |w| std::io::Write::write_all(w, text.as_bytes()))

@@ -39,6 +39,7 @@ pub struct NormalsReport {
 
 pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
     crate::timing::mark("start");
+    super::check_output(&job.output)?;
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     crate::timing::mark("read");
     let n = cloud.len();

@@ -100,6 +100,14 @@ pub struct ReflectanceReport {
 
 pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
     let model = model_named(&job.model)?;
+    super::check_output(&job.output)?;
+    if let CalibrationSource::SelfCalibrate(SelfCalibrateOptions {
+        write_calibration: Some(p),
+        ..
+    }) = &job.calibration
+    {
+        super::check_output(p)?;
+    }
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     if cloud.intensity.is_none() {
         return Err(no_intensity(&job.input, &cloud));

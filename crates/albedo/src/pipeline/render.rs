@@ -50,6 +50,7 @@ pub fn run(job: &RenderJob, log: &mut Log) -> Result<RenderStats> {
             job.colormap
         )));
     };
+    super::check_output(&job.output)?;
     let cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     let values = values_of(&cloud, &job.input, &job.field)?;
     if view == View::Panorama && !cloud.origin.is_known() && cloud.grid.is_none() {

@@ -129,6 +129,9 @@ pub fn plot(path: &Path, r: &Roc, title: &str) -> Result<()> {
 
 /// The curve itself and the report.
 pub fn run(job: &RocJob, log: &mut Log) -> Result<(Roc, RocReport)> {
+    if let Some(p) = &job.plot {
+        super::check_output(p)?;
+    }
     let cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     let score = values_of(&cloud, &job.input, &job.score)?;
     let truth = values_of(&cloud, &job.input, &job.truth)?;

@@ -108,8 +108,18 @@ pub struct SegmentReport {
 }
 
 pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
+    super::check_output(&job.output)?;
+    if let Some(p) = &job.segments {
+        super::check_output(p)?;
+    }
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     let kd = kd_of(&cloud, &job.input)?;
+    if !kd.iter().any(|v| v.is_finite()) {
+        return Err(Error::bad_input(
+            &job.input,
+            "no point has a finite kd (all NaN): nothing to segment",
+        ));
+    }
     let mut report = SegmentReport {
         input: job.input.display().to_string(),
         output: job.output.display().to_string(),
