@@ -337,7 +337,9 @@ pub struct ReflectanceArgs {
     /// Neighbours in each point's weighted fit.
     #[arg(long, default_value_t = 20)]
     pub k: usize,
-    /// Fixed neighbourhood size for the normals, when they are computed (default: adaptive).
+    /// Fixed neighbourhood size for the normals, when they are computed. Default: adaptive
+    /// (k in 10…400 per point; the accurate choice, about 160k points/s for the whole stage on
+    /// 2 cores). `--k-normals 16`: about 600k points/s, normals noisier on smooth, far surfaces.
     #[arg(long, value_name = "K")]
     pub k_normals: Option<usize>,
     /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann, oren-nayar.
