@@ -500,6 +500,8 @@ struct PointLayout {
     has_gps: bool,
     /// Bytes of extra fields per point.
     extra_len: usize,
+    /// Intensity written in the source's counts (else normalised × 65535).
+    raw_counts: bool,
 }
 
 impl PointLayout {
@@ -530,6 +532,7 @@ impl PointLayout {
             needs_extended,
             has_gps,
             extra_len: extras.iter().map(|(_, d)| d.scalar_type().size()).sum(),
+            raw_counts: raw_counts_fit(cloud),
         }
     }
 }
@@ -630,7 +633,7 @@ fn point_of(cloud: &PointCloud, i: usize, layout: &PointLayout, extras: &Extras)
         p.is_withheld = true;
     }
     p.intensity = match &cloud.intensity {
-        Some(c) if raw_counts_fit(cloud) => c.raw(i).round().clamp(0.0, 65535.0) as u16,
+        Some(c) if layout.raw_counts => c.raw(i).round().clamp(0.0, 65535.0) as u16,
         Some(c) => (c.values[i] as f64 * 65535.0).round().clamp(0.0, 65535.0) as u16,
         None => 0,
     };
@@ -704,7 +707,7 @@ pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Res
             "{invalid} points with NaN or infinite coordinates (LAS cannot store them: written at the offset and flagged withheld)"
         ));
     }
-    if cloud.intensity.is_some() && !raw_counts_fit(cloud) {
+    if cloud.intensity.is_some() && !layout.raw_counts {
         lost.push("intensity is stored as 16-bit integers (normalised value × 65535)".into());
     }
     Ok(lost)

@@ -215,12 +215,11 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
     let header = parse_header(bytes)?;
     if header.elements.is_empty() {
         // A header that declares nothing holds no points: an empty cloud.
-        let mut cloud = assemble(vec![
+        let cloud = assemble(vec![
             ("x".into(), FieldData::F32(Vec::new())),
             ("y".into(), FieldData::F32(Vec::new())),
             ("z".into(), FieldData::F32(Vec::new())),
         ])?;
-        cloud.coordinate_resolution = None;
         return Ok((
             cloud,
             vec!["the PLY header declares no elements: 0 points".into()],

@@ -57,10 +57,6 @@ impl<'a> Log<'a> {
         }
     }
 
-    pub fn observer(&self) -> &'a dyn Observer {
-        self.observer
-    }
-
     fn say(&mut self, level: Level, text: String) {
         let m = Message { level, text };
         self.observer.message(&m);
