@@ -75,9 +75,16 @@ albedo characterize --merge aluminium.toml foam.toml -o materials.toml"
 (and the geometry fields) to every input field. k_d is fitted by weighted least squares over each point's \
 neighbours, weighted by distance and intensity similarity; k_s only where the neighbours span enough incidence \
 angles (NaN elsewhere). Points above --grazing-limit get NaN. With --materials, each point is inverted under the \
-material whose curve fits it best.\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
+material whose curve fits it best.\n\n\
+Several inputs (--out-dir): with --self-calibrate one Z(r) and one g(θ) are fitted to all of them, with a gain \
+per input; patches of different inputs on the same surface (within three times the point spacing, normals \
+within 10°) share one reflectance, which is what tells range from angle (one scan alone sees a plane with \
+cos θ = d/r). The inputs must share a frame. Inputs that share no surface are calibrated one by one, with a \
+warning.\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --model blinn-phong --shape 20\n  \
-albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json"
+albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json\n  \
+albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   two positions, one calibration\n  \
+albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\""
     )]
     Reflectance(ReflectanceArgs),
     /// Segment by k_d: an interval, region growing over the neighbour graph, or material labels.
@@ -246,7 +253,9 @@ pub struct SimulateArgs {
     /// SCENE.toml OUT, or just OUT with --preset (a folder for setup1, setup2 and setup2-outdoor).
     #[arg(required = true, num_args = 1..=2, value_name = "SCENE.toml OUT")]
     pub paths: Vec<std::path::PathBuf>,
-    /// A built-in scene: setup1, setup2, setup2-outdoor (vegetation, grass, bronze at six angles) or sculpture.
+    /// A built-in scene: setup1, setup2, setup2-outdoor (vegetation, grass, bronze at six angles),
+    /// sculpture, or two-positions (one street corner from two stations, for compare and the
+    /// joint self-calibration).
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
     /// Random seed (default: the scene file's `seed`, else 1).
@@ -317,10 +326,20 @@ pub struct CharacterizeArgs {
 
 #[derive(Args)]
 pub struct ReflectanceArgs {
-    /// The cloud to read.
-    pub input_file: std::path::PathBuf,
-    /// The file to write (every input field plus kd kd_stderr ks).
-    pub output_file: std::path::PathBuf,
+    /// IN OUT: the cloud to read and the file to write (every input field plus kd kd_stderr
+    /// ks). With --out-dir: every path is an input.
+    #[arg(required = true, num_args = 1.., value_name = "IN [IN...] OUT")]
+    pub paths: Vec<std::path::PathBuf>,
+    /// Several inputs of one survey (scans from several positions, strips, tiles): each is
+    /// written to DIR/<input stem>.<ext> (the input's format unless --to); with
+    /// --self-calibrate they are calibrated together into DIR/calibration.toml.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<std::path::PathBuf>,
+    /// With --out-dir: one sensor origin per input, in order, separated by ';'
+    /// ("0,0,1.6;4,-4,1.6"), overriding what the files say.
+    #[arg(long, value_name = "X,Y,Z;...", value_delimiter = ';', value_parser = parse_origin,
+          allow_hyphen_values = true, requires = "out_dir")]
+    pub origins: Vec<[f64; 3]>,
     #[command(flatten)]
     pub input: InputArgs,
     /// Z_att from `albedo calibrate` (without it Z_att = 1 and k_d is relative).
@@ -362,7 +381,8 @@ pub struct ReflectanceArgs {
     /// With --self-calibrate: no ring gains, even where the cloud has a `ring` field.
     #[arg(long, requires = "self_calibrate", conflicts_with = "per_ring")]
     pub no_per_ring: bool,
-    /// With --self-calibrate: where to write the fitted calibration (default: OUT_calibration.toml).
+    /// With --self-calibrate: where to write the fitted calibration (default:
+    /// OUT_calibration.toml; with --out-dir, DIR/calibration.toml).
     #[arg(long, value_name = "FILE", requires = "self_calibrate")]
     pub write_calibration: Option<std::path::PathBuf>,
     /// Weight neighbours by distance only.

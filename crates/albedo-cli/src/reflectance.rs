@@ -2,10 +2,12 @@
 
 use crate::cli::ReflectanceArgs;
 use crate::output::{print_json, with_terminal};
-use albedo::pipeline::reflectance::{self, CalibrationSource, ReflectanceJob};
+use albedo::pipeline::reflectance::{self, CalibrationSource, ReflectanceJob, ReflectanceSummary};
 use albedo::pipeline::selfcal::SelfCalibrateOptions;
+use albedo::pipeline::survey::{self, SurveyJob};
+use std::path::{Path, PathBuf};
 
-fn job_of(args: &ReflectanceArgs) -> ReflectanceJob {
+fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> ReflectanceJob {
     let calibration = match (&args.calibration, args.self_calibrate) {
         (_, true) => CalibrationSource::SelfCalibrate(SelfCalibrateOptions {
             per_ring: args.per_ring,
@@ -16,8 +18,8 @@ fn job_of(args: &ReflectanceArgs) -> ReflectanceJob {
         (None, false) => CalibrationSource::None,
     };
     ReflectanceJob {
-        input: args.input_file.clone(),
-        output: args.output_file.clone(),
+        input,
+        output,
         read: args.input.read_options(),
         write: args.output.write_options(),
         calibration,
@@ -33,12 +35,44 @@ fn job_of(args: &ReflectanceArgs) -> ReflectanceJob {
 }
 
 pub fn run(args: ReflectanceArgs) -> anyhow::Result<()> {
-    let job = job_of(&args);
-    let r = with_terminal(|log| reflectance::run(&job, log))?;
-    let s = &r.summary;
-    if args.json {
-        return print_json(s);
+    if let Some(dir) = &args.out_dir {
+        return run_survey(&args, dir);
     }
+    let [input, output] = &args.paths[..] else {
+        return Err(albedo::Error::Usage(format!(
+            "reflectance takes IN OUT ({} paths given); for several inputs give --out-dir DIR",
+            args.paths.len()
+        ))
+        .into());
+    };
+    let job = job_of(&args, input.clone(), output.clone());
+    let r = with_terminal(|log| reflectance::run(&job, log))?;
+    if args.json {
+        return print_json(&r.summary);
+    }
+    print_summary(&r.summary);
+    Ok(())
+}
+
+/// Several inputs into one folder, calibrated together with --self-calibrate.
+fn run_survey(args: &ReflectanceArgs, dir: &Path) -> anyhow::Result<()> {
+    let job = SurveyJob {
+        inputs: args.paths.clone(),
+        out_dir: dir.to_path_buf(),
+        origins: args.origins.clone(),
+        job: job_of(args, PathBuf::new(), PathBuf::new()),
+    };
+    let r = with_terminal(|log| survey::run(&job, log))?;
+    if args.json {
+        return print_json(&r);
+    }
+    for s in &r.inputs {
+        print_summary(s);
+    }
+    Ok(())
+}
+
+fn print_summary(s: &ReflectanceSummary) {
     eprintln!(
         "{}: kd for {} of {} points (median {:.4}, 5–95 % {:.4}–{:.4}{}), ks for {}; wrote {}",
         s.input,
@@ -55,5 +89,4 @@ pub fn run(args: ReflectanceArgs) -> anyhow::Result<()> {
         s.with_ks,
         s.output
     );
-    Ok(())
 }

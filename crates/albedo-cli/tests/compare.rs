@@ -175,3 +175,200 @@ fn groups_inside_one_file_and_clean_failures() {
         assert!(err.contains(says), "{args:?}: {err}");
     }
 }
+
+/// The `two-positions` preset: one street corner from two stations.
+fn two_stations(dir: &Path) -> (String, String) {
+    let s = |p: &str| dir.join(p).display().to_string();
+    ok(&["simulate", "--preset", "two-positions", &s("tp")]);
+    (s("tp/station1.ply"), s("tp/station2.ply"))
+}
+
+fn compare_json(a: &str, b: &str) -> serde_json::Value {
+    let o = ok(&["compare", a, b, "--json"]);
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+fn median_of(v: &serde_json::Value) -> f64 {
+    v["pairs"][0]["field"]["median_abs_log_diff"]
+        .as_f64()
+        .unwrap()
+}
+
+#[test]
+fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = two_stations(d.path());
+    let s = |p: &str| d.path().join(p).display().to_string();
+    std::fs::create_dir(d.path().join("joint")).unwrap();
+    std::fs::create_dir(d.path().join("alone")).unwrap();
+    let o = ok(&[
+        "reflectance",
+        &a,
+        &b,
+        "--self-calibrate",
+        "--out-dir",
+        &s("joint"),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["joint"], true, "{v}");
+    assert_eq!(v["inputs"].as_array().unwrap().len(), 2);
+    assert!(v["inputs"][0]["with_kd"].as_u64().unwrap() > 50_000, "{v}");
+    let cal = std::fs::read_to_string(d.path().join("joint/calibration.toml")).unwrap();
+    assert!(
+        cal.contains("[scans]") && cal.contains("\"station1\"") && cal.contains("tie_patches"),
+        "{cal}"
+    );
+    for n in ["station1", "station2"] {
+        ok(&[
+            "reflectance",
+            &s(&format!("tp/{n}.ply")),
+            &s(&format!("alone/{n}.ply")),
+            "--self-calibrate",
+        ]);
+    }
+    let joint = compare_json(&s("joint/station1.ply"), &s("joint/station2.ply"));
+    let alone = compare_json(&s("alone/station1.ply"), &s("alone/station2.ply"));
+    let (j, one) = (median_of(&joint), median_of(&alone));
+    eprintln!("two stations: median |Δ ln k_d| joint {j:.3}, one by one {one:.3}");
+    for g in joint["pairs"][0]["groups"].as_array().unwrap() {
+        eprintln!(
+            "  label {}: joint {:.3}",
+            g["group"], g["field"]["median_abs_log_diff"]
+        );
+    }
+    assert!(j <= 0.05, "joint {j}");
+    assert!(one > 4.0 * j, "one by one {one}, joint {j}");
+    // The calibration written is reusable, per input: the same k_d again.
+    std::fs::create_dir(d.path().join("again")).unwrap();
+    ok(&[
+        "reflectance",
+        &a,
+        &b,
+        "--calibration",
+        &s("joint/calibration.toml"),
+        "--out-dir",
+        &s("again"),
+    ]);
+    let again = compare_json(&s("joint/station1.ply"), &s("again/station1.ply"));
+    assert!(median_of(&again) < 1e-6, "{again}");
+}
+
+#[test]
+fn several_inputs_fail_cleanly_and_write_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    // Two small planes far apart (no surface in common), and one with no intensity.
+    let plane = |dx: f64, with_intensity: bool| {
+        let mut text = String::from(if with_intensity {
+            "x,y,z,intensity\n"
+        } else {
+            "x,y,z\n"
+        });
+        for i in 0..60 {
+            for j in 0..60 {
+                let (x, y) = (dx + i as f64 * 0.05, j as f64 * 0.05);
+                let r2 = x * x + y * y + 4.0;
+                if with_intensity {
+                    text += &format!("{x},{y},-2,{}\n", 0.3 * 2.0 / r2.sqrt() / r2 * 10.0);
+                } else {
+                    text += &format!("{x},{y},-2\n");
+                }
+            }
+        }
+        text
+    };
+    std::fs::write(d.path().join("near.csv"), plane(1.0, true)).unwrap();
+    std::fs::write(d.path().join("far.csv"), plane(500.0, true)).unwrap();
+    std::fs::write(d.path().join("dark.csv"), plane(1.0, false)).unwrap();
+    std::fs::create_dir(d.path().join("out")).unwrap();
+    let (near, far, dark, out) = (s("near.csv"), s("far.csv"), s("dark.csv"), s("out"));
+    for (args, says) in [
+        (
+            vec!["reflectance", &near, &far, &dark, "--origin", "0,0,0"],
+            "--out-dir",
+        ),
+        (
+            vec![
+                "reflectance",
+                &near,
+                &far,
+                "--out-dir",
+                &out,
+                "--origins",
+                "0,0,0",
+            ],
+            "2 inputs",
+        ),
+        (
+            vec![
+                "reflectance",
+                &near,
+                &dark,
+                "--out-dir",
+                &out,
+                "--origin",
+                "0,0,0",
+            ],
+            "dark.csv",
+        ),
+        (
+            vec![
+                "reflectance",
+                &near,
+                &near,
+                "--out-dir",
+                &out,
+                "--origin",
+                "0,0,0",
+            ],
+            "two inputs with one file name",
+        ),
+        (
+            vec![
+                "reflectance",
+                &near,
+                "--out-dir",
+                &s("nope"),
+                "--origin",
+                "0,0,0",
+            ],
+            "nope",
+        ),
+        (
+            vec!["reflectance", &near, &far, "--out-dir", &out],
+            "origin",
+        ),
+    ] {
+        let o = albedo(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert_eq!(
+            std::fs::read_dir(d.path().join("out")).unwrap().count(),
+            0,
+            "{args:?} wrote something"
+        );
+    }
+    // No surface in common: a warning, then one calibration each.
+    let o = ok(&[
+        "reflectance",
+        &near,
+        &far,
+        "--out-dir",
+        &out,
+        "--origins",
+        "0,0,0;499,0,0",
+        "--self-calibrate",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no surface is seen by two"), "{err}");
+    for f in [
+        "near.csv",
+        "far.csv",
+        "near_calibration.toml",
+        "far_calibration.toml",
+    ] {
+        assert!(d.path().join("out").join(f).exists(), "no {f}: {err}");
+    }
+}

@@ -138,6 +138,7 @@ fn write_calibration(
         candidates: fits.iter().map(Quality::of).collect(),
         angle: None,
         beams: None,
+        scans: None,
         self_calibration: None,
     };
     write_text(&job.output, &file.to_toml())

@@ -38,6 +38,7 @@ pub mod roc;
 pub mod segment;
 pub mod selfcal;
 pub mod simulate;
+pub mod survey;
 
 pub use log::{Level, Log, Message, Observer, Quiet};
 

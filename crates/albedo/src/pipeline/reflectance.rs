@@ -1,9 +1,9 @@
 //! The reflectance job: the per-point k_d map of one scan, under a stored
 //! calibration, a self-calibration, or none (relative k_d).
 
-use super::geometry::ensure_geometry;
+use super::geometry::{ensure_geometry, Geometry};
 use super::inputs::{load_attenuation, load_signatures, read_cloud};
-use super::selfcal::{self_calibrate_and_write, stored_response, SelfCalibrateOptions};
+use super::selfcal::{self_calibrate_and_write, stored_response, Response, SelfCalibrateOptions};
 use super::{write_cloud, Log};
 use crate::cloud::{names, FieldData, PointCloud};
 use crate::error::{Error, Result};
@@ -99,7 +99,7 @@ pub struct ReflectanceReport {
 }
 
 pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
-    let model = model_named(&job.model)?;
+    model_named(&job.model)?;
     super::check_output(&job.output)?;
     if let CalibrationSource::SelfCalibrate(SelfCalibrateOptions {
         write_calibration: Some(p),
@@ -108,26 +108,68 @@ pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
     {
         super::check_output(p)?;
     }
-    let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
-    if cloud.intensity.is_none() {
-        return Err(no_intensity(&job.input, &cloud));
-    }
-    let geometry = ensure_geometry(&mut cloud, &job.input, job.k_normals, log)?;
-    let ring = ring_ids(&cloud, &job.input, log);
-    let (range, incidence) = (&geometry.range, &geometry.incidence_deg);
+    let mut scan = prepare(job, &job.input, &job.read, log)?;
     let response = match &job.calibration {
         CalibrationSource::SelfCalibrate(o) => Some(self_calibrate_and_write(
-            &cloud,
+            &scan.cloud,
             (&job.input, &job.output),
-            (range, incidence),
-            ring.as_deref(),
+            (&scan.geometry.range, &scan.geometry.incidence_deg),
+            scan.ring.as_deref(),
             o,
             log,
         )?),
-        CalibrationSource::File(p) => stored_response(p, ring.as_deref())?,
+        CalibrationSource::File(p) => stored_response(p, scan.ring.as_deref(), None)?,
         CalibrationSource::None => None,
     };
-    let (attenuation, calibrated) = match &response {
+    let summary = map_kd(job, &mut scan, response.as_ref(), &job.output, log)?;
+    write_cloud(&job.output, &scan.cloud, &job.write, log)?;
+    Ok(ReflectanceReport {
+        summary,
+        calibration_written: response.and_then(|r| r.written),
+    })
+}
+
+/// A scan read and ready for the k_d map: its geometry and ring ids.
+pub struct PreparedScan {
+    pub input: PathBuf,
+    pub cloud: PointCloud,
+    pub geometry: Geometry,
+    pub ring: Option<Vec<u32>>,
+}
+
+/// Reads `input`, checks it has an intensity, and runs the geometry stage
+/// where the file does not carry range and incidence.
+pub fn prepare(
+    job: &ReflectanceJob,
+    input: &Path,
+    read: &ReadOptions,
+    log: &mut Log,
+) -> Result<PreparedScan> {
+    let mut cloud = read_cloud(input, read, log)?.cloud;
+    if cloud.intensity.is_none() {
+        return Err(no_intensity(input, &cloud));
+    }
+    let geometry = ensure_geometry(&mut cloud, input, job.k_normals, log)?;
+    let ring = ring_ids(&cloud, input, log);
+    Ok(PreparedScan {
+        input: input.to_path_buf(),
+        cloud,
+        geometry,
+        ring,
+    })
+}
+
+/// The k_d map of a prepared scan under `response` (else the job's
+/// calibration file, else Z_att = 1), added to its cloud as fields.
+pub fn map_kd(
+    job: &ReflectanceJob,
+    scan: &mut PreparedScan,
+    response: Option<&Response>,
+    output: &Path,
+    log: &mut Log,
+) -> Result<ReflectanceSummary> {
+    let model = model_named(&job.model)?;
+    let (attenuation, calibrated) = match response {
         Some(r) => (r.attenuation.clone(), true),
         None => load_attenuation(job.calibration_file(), log)?,
     };
@@ -136,31 +178,33 @@ pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
         None => Vec::new(),
     };
     let shape = shape_of(job.shape, model, &signatures);
+    let cloud = &scan.cloud;
+    let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
     let options = KdOptions {
-        assigned: assigned_materials(job, &cloud, signatures.len())?,
+        assigned: assigned_materials(job, &scan.input, cloud, signatures.len())?,
         k: job.k,
         grazing_limit_deg: job.grazing_limit_deg,
         basis: Basis::new(model, &shape),
         signatures: signatures.clone(),
         bilateral: job.bilateral,
-        angle_response: response.as_ref().and_then(|r| r.angle.clone()),
-        gain: response.as_ref().and_then(|r| r.gain.clone()),
+        angle_response: response.and_then(|r| r.angle.clone()),
+        gain: response.and_then(|r| r.gain.clone()),
         ..Default::default()
     };
     let map = log.with_progress("k_d", cloud.len(), |p| {
-        kd_map(&cloud, range, incidence, &attenuation, &options, p)
+        kd_map(cloud, range, incidence, &attenuation, &options, p)
     });
-    warn_of_missing_kd(job, &map, log);
+    warn_of_missing_kd(&scan.input, job.grazing_limit_deg, &map, log);
     let (p05, p50, p95) = kd_percentiles(&map.kd);
     let summary = ReflectanceSummary {
-        input: job.input.display().to_string(),
-        output: job.output.display().to_string(),
+        input: scan.input.display().to_string(),
+        output: output.display().to_string(),
         points: cloud.len(),
         with_kd: map.with_kd,
         with_ks: map.with_ks,
         grazing: map.grazing,
         no_geometry: map.no_geometry,
-        geometry_computed: geometry.computed,
+        geometry_computed: scan.geometry.computed,
         calibrated,
         self_calibrated: matches!(job.calibration, CalibrationSource::SelfCalibrate(_)),
         model: model.name().to_string(),
@@ -171,12 +215,8 @@ pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
         kd_median: p50,
         kd_p95: p95,
     };
-    add_kd_fields(&mut cloud, map, signatures.len());
-    write_cloud(&job.output, &cloud, &job.write, log)?;
-    Ok(ReflectanceReport {
-        summary,
-        calibration_written: response.and_then(|r| r.written),
-    })
+    add_kd_fields(&mut scan.cloud, map, signatures.len());
+    Ok(summary)
 }
 
 impl ReflectanceJob {
@@ -250,6 +290,7 @@ fn shape_of(
 /// Each point's material id from `material_field` (u16::MAX: chosen per point).
 fn assigned_materials(
     job: &ReflectanceJob,
+    input: &Path,
     cloud: &PointCloud,
     materials: usize,
 ) -> Result<Option<Vec<u16>>> {
@@ -258,7 +299,7 @@ fn assigned_materials(
     };
     let Some(f) = cloud.field(name) else {
         return Err(Error::bad_input(
-            &job.input,
+            input,
             format!(
                 "no field '{name}' for --material-field (fields: {})",
                 cloud.field_names().join(", ")
@@ -279,19 +320,19 @@ fn assigned_materials(
     ))
 }
 
-fn warn_of_missing_kd(job: &ReflectanceJob, map: &KdMap, log: &mut Log) {
+fn warn_of_missing_kd(input: &Path, grazing_limit_deg: f64, map: &KdMap, log: &mut Log) {
     if map.grazing > 0 {
         log.warn(format!(
             "{}: {} points are seen above {}° incidence (grazing): their kd is NaN",
-            job.input.display(),
+            input.display(),
             map.grazing,
-            job.grazing_limit_deg
+            grazing_limit_deg
         ));
     }
     if map.no_geometry > 0 {
         log.warn(format!(
             "{}: {} points have no range, normal or intensity: their kd is NaN",
-            job.input.display(),
+            input.display(),
             map.no_geometry
         ));
     }

@@ -7,9 +7,11 @@ use super::{beside, write_text, Log};
 use crate::cloud::{names, PointCloud};
 use crate::error::{Error, Result};
 use crate::reflectance::calibrate::{
-    AngleResponse, BeamGains, CalibrationFile, Quality, SelfCalibrationReport,
+    AngleResponse, BeamGains, CalibrationFile, Quality, ScanGains, SelfCalibrationReport,
 };
-use crate::reflectance::selfcal::{self_calibrate, SelfCalOptions, SelfCalibration};
+use crate::reflectance::selfcal::{
+    self_calibrate, self_calibrate_joint, Scan, SelfCalOptions, SelfCalibration,
+};
 use crate::reflectance::Attenuation;
 use std::path::{Path, PathBuf};
 
@@ -32,26 +34,42 @@ pub struct Response {
     pub written: Option<PathBuf>,
 }
 
-/// Per-point gains from per-ring gains.
-fn gains_of(ring: Option<&[u32]>, gain: &[f64]) -> Option<Vec<f32>> {
-    let ring = ring?;
-    (!gain.is_empty()).then(|| {
-        ring.iter()
-            .map(|&r| gain.get(r as usize).copied().unwrap_or(1.0) as f32)
-            .collect()
-    })
+/// Per-point gains from per-ring gains and a gain of the whole scan.
+fn gains_of(
+    ring: Option<&[u32]>,
+    gain: &[f64],
+    scan_gain: Option<f64>,
+    n: usize,
+) -> Option<Vec<f32>> {
+    let scan_gain = scan_gain.unwrap_or(1.0);
+    match ring.filter(|_| !gain.is_empty()) {
+        Some(ring) => Some(
+            ring.iter()
+                .map(|&r| (gain.get(r as usize).copied().unwrap_or(1.0) * scan_gain) as f32)
+                .collect(),
+        ),
+        None => (scan_gain != 1.0).then(|| vec![scan_gain as f32; n]),
+    }
 }
 
-/// `[angle]` and `[beams]` of a calibration.toml, when it has them.
-pub fn stored_response(path: &Path, ring: Option<&[u32]>) -> Result<Option<Response>> {
+/// `[angle]`, `[beams]` and the `[scans]` gain of the input named `scan`
+/// (its file stem) of a calibration.toml, when it has them.
+pub fn stored_response(
+    path: &Path,
+    ring: Option<&[u32]>,
+    scan: Option<(&str, usize)>,
+) -> Result<Option<Response>> {
     let file = read_calibration(path)?;
-    if file.angle.is_none() && file.beams.is_none() {
+    if file.angle.is_none() && file.beams.is_none() && file.scans.is_none() {
         return Ok(None);
     }
+    let scan_gain = scan.and_then(|(name, _)| file.scans.as_ref()?.of(name));
+    let n = scan.map_or(ring.map_or(0, |r| r.len()), |s| s.1);
+    let beams = file.beams.map(|b| b.gain).unwrap_or_default();
     Ok(Some(Response {
         attenuation: file.attenuation,
         angle: file.angle.map(|a| (a.degrees, a.factor)),
-        gain: file.beams.and_then(|b| gains_of(ring, &b.gain)),
+        gain: gains_of(ring, &beams, scan_gain, n),
         written: None,
     }))
 }
@@ -66,22 +84,8 @@ pub fn self_calibrate_and_write(
     options: &SelfCalibrateOptions,
     log: &mut Log,
 ) -> Result<Response> {
-    let normal = |name: &str| field_f32(cloud, name);
-    let (Some(nx), Some(ny), Some(nz)) = (normal(names::NX), normal(names::NY), normal(names::NZ))
-    else {
-        return Err(Error::bad_input(
-            input,
-            "--self-calibrate needs normals (nx ny nz)",
-        ));
-    };
-    // Ring gains where the cloud carries a ring field (the sensor's own
-    // beams); for rings recovered from the point order only when asked.
-    let has_ring_field = cloud.field(names::RING).is_some();
-    let per_ring = !options.no_per_ring && (options.per_ring || has_ring_field);
-    let solve_options = SelfCalOptions {
-        per_ring,
-        ..Default::default()
-    };
+    let [nx, ny, nz] = normals_of(cloud, input)?;
+    let solve_options = solve_options(options, &[cloud]);
     let Some(cal) = self_calibrate(
         cloud,
         [&nx, &ny, &nz],
@@ -100,7 +104,7 @@ pub fn self_calibrate_and_write(
         .write_calibration
         .clone()
         .unwrap_or_else(|| default_calibration_path(output));
-    write_text(&out, &calibration_file(&cal).to_toml())?;
+    write_text(&out, &calibration_file(&cal, None).to_toml())?;
     plot_curves(&out, &cal)?;
     log.info(format!(
         "self-calibration: {} patches, {} points, residual σ {:.3} (log); wrote {} and its plots",
@@ -112,9 +116,168 @@ pub fn self_calibrate_and_write(
     Ok(Response {
         attenuation: cal.attenuation(),
         angle: Some((cal.angle_deg.clone(), cal.angle_factor.clone())),
-        gain: gains_of(ring, &cal.ring_gain),
+        gain: gains_of(ring, &cal.ring_gain, None, cloud.len()),
         written: Some(out),
     })
+}
+
+/// The normals a self-calibration needs, or an error naming the file.
+fn normals_of(cloud: &PointCloud, input: &Path) -> Result<[Vec<f32>; 3]> {
+    let normal = |name: &str| field_f32(cloud, name);
+    match (normal(names::NX), normal(names::NY), normal(names::NZ)) {
+        (Some(nx), Some(ny), Some(nz)) => Ok([nx, ny, nz]),
+        _ => Err(Error::bad_input(
+            input,
+            "--self-calibrate needs normals (nx ny nz)",
+        )),
+    }
+}
+
+/// Ring gains where a cloud carries a ring field (the sensor's own beams);
+/// for rings recovered from the point order only when asked.
+fn solve_options(options: &SelfCalibrateOptions, clouds: &[&PointCloud]) -> SelfCalOptions {
+    let has_ring_field = clouds.iter().any(|c| c.field(names::RING).is_some());
+    SelfCalOptions {
+        per_ring: !options.no_per_ring && (options.per_ring || has_ring_field),
+        ..Default::default()
+    }
+}
+
+/// One input of a joint self-calibration: where it came from and goes,
+/// its points and geometry.
+pub struct JointInput<'a> {
+    pub input: &'a Path,
+    pub output: &'a Path,
+    pub cloud: &'a PointCloud,
+    pub range: &'a [f32],
+    pub incidence: &'a [f32],
+    pub ring: Option<&'a [u32]>,
+}
+
+/// An input's name in `[scans]`: its file stem.
+pub fn scan_name(path: &Path) -> String {
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
+}
+
+/// Self-calibrates several inputs together (one Z, one g, ring gains and a
+/// gain per input), writes `calibration` and its plots, and returns each
+/// input's response. Inputs that share no surface cannot be calibrated
+/// together: each is then calibrated on its own, with a warning.
+pub fn self_calibrate_jointly_and_write(
+    inputs: &[JointInput],
+    calibration: &Path,
+    options: &SelfCalibrateOptions,
+    log: &mut Log,
+) -> Result<Vec<Response>> {
+    let normals: Vec<[Vec<f32>; 3]> = inputs
+        .iter()
+        .map(|j| normals_of(j.cloud, j.input))
+        .collect::<Result<_>>()?;
+    let scans: Vec<Scan> = inputs
+        .iter()
+        .zip(&normals)
+        .map(|(j, [nx, ny, nz])| Scan {
+            cloud: j.cloud,
+            normals: [nx, ny, nz],
+            range: j.range,
+            incidence_deg: j.incidence,
+            ring: j.ring,
+        })
+        .collect();
+    let clouds: Vec<&PointCloud> = inputs.iter().map(|j| j.cloud).collect();
+    log.step("joint self-calibration");
+    let Some(joint) = self_calibrate_joint(&scans, &solve_options(options, &clouds)) else {
+        return Err(Error::Usage(format!(
+            "{}: too few points in surface patches to self-calibrate",
+            list_of(inputs)
+        )));
+    };
+    if joint.tie_patches == 0 {
+        log.warn(format!(
+            "{}: no surface is seen by two of these inputs (different frames, or no overlap): each is self-calibrated on its own",
+            list_of(inputs)
+        ));
+        return calibrate_one_by_one(inputs, options, log);
+    }
+    let cal = &joint.calibration;
+    warn_of_what_was_not_separated(cal, log);
+    for &s in &joint.untied_scans {
+        log.warn(format!(
+            "{}: shares no surface with the other inputs: its gain is not pinned down (held at the others' mean)",
+            inputs[s].input.display()
+        ));
+    }
+    let names: Vec<String> = inputs.iter().map(|j| scan_name(j.input)).collect();
+    write_text(
+        calibration,
+        &calibration_file(cal, Some((&names, joint.tie_patches))).to_toml(),
+    )?;
+    plot_curves(calibration, cal)?;
+    log.info(format!(
+        "joint self-calibration of {} inputs: {} patches ({} tied across inputs, {} points matched), residual σ {:.3} (log), input gains {}; wrote {} and its plots",
+        inputs.len(),
+        cal.patches,
+        joint.tie_patches,
+        joint.tied_points,
+        cal.residual_sigma,
+        cal.scan_gain
+            .iter()
+            .map(|g| format!("{g:.3}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        calibration.display()
+    ));
+    Ok(inputs
+        .iter()
+        .enumerate()
+        .map(|(s, j)| Response {
+            attenuation: cal.attenuation(),
+            angle: Some((cal.angle_deg.clone(), cal.angle_factor.clone())),
+            gain: gains_of(
+                j.ring,
+                &cal.ring_gain,
+                cal.scan_gain.get(s).copied(),
+                j.cloud.len(),
+            ),
+            written: Some(calibration.to_path_buf()),
+        })
+        .collect())
+}
+
+/// Each input self-calibrated alone, its calibration beside its output.
+fn calibrate_one_by_one(
+    inputs: &[JointInput],
+    options: &SelfCalibrateOptions,
+    log: &mut Log,
+) -> Result<Vec<Response>> {
+    let alone = SelfCalibrateOptions {
+        write_calibration: None,
+        ..options.clone()
+    };
+    inputs
+        .iter()
+        .map(|j| {
+            self_calibrate_and_write(
+                j.cloud,
+                (j.input, j.output),
+                (j.range, j.incidence),
+                j.ring,
+                &alone,
+                log,
+            )
+        })
+        .collect()
+}
+
+fn list_of(inputs: &[JointInput]) -> String {
+    inputs
+        .iter()
+        .map(|j| j.input.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// `OUT.ply` → `OUT_calibration.toml`.
@@ -158,7 +321,7 @@ fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Log) {
 
 /// The calibration.toml of a self-calibration: Z as a table, `[angle]`,
 /// `[beams]` and `[self_calibration]`.
-fn calibration_file(cal: &SelfCalibration) -> CalibrationFile {
+fn calibration_file(cal: &SelfCalibration, joint: Option<(&[String], usize)>) -> CalibrationFile {
     CalibrationFile {
         attenuation: cal.attenuation(),
         quality: Quality {
@@ -174,6 +337,10 @@ fn calibration_file(cal: &SelfCalibration) -> CalibrationFile {
         beams: (!cal.ring_gain.is_empty()).then(|| BeamGains {
             gain: cal.ring_gain.clone(),
         }),
+        scans: joint.map(|(names, _)| ScanGains {
+            names: names.to_vec(),
+            gain: cal.scan_gain.clone(),
+        }),
         self_calibration: Some(SelfCalibrationReport {
             patches: cal.patches,
             points: cal.points_used,
@@ -181,6 +348,7 @@ fn calibration_file(cal: &SelfCalibration) -> CalibrationFile {
             residual_sigma: cal.residual_sigma,
             unpinned_ranges: cal.unpinned_ranges.clone(),
             unpinned_angles: cal.unpinned_angles.iter().map(|a| a.0).collect(),
+            tie_patches: joint.map_or(0, |j| j.1),
         }),
     }
 }

@@ -312,6 +312,9 @@ pub struct CalibrationFile {
     /// Per-beam gains from a self-calibration (index = ring id).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beams: Option<BeamGains>,
+    /// Per-scan gains of a joint self-calibration over several inputs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scans: Option<ScanGains>,
     /// How a self-calibration went and what it could not pin down.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub self_calibration: Option<SelfCalibrationReport>,
@@ -330,6 +333,25 @@ pub struct BeamGains {
     pub gain: Vec<f64>,
 }
 
+/// `[scans]`: the gain of the input whose file stem is `names[i]` is
+/// `gain[i]` (geometric mean 1): what differs between the receivers'
+/// settings of scans calibrated together.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ScanGains {
+    pub names: Vec<String>,
+    pub gain: Vec<f64>,
+}
+
+impl ScanGains {
+    /// The gain of the scan named `name`, if it is one of them.
+    pub fn of(&self, name: &str) -> Option<f64> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .and_then(|i| self.gain.get(i).copied())
+    }
+}
+
 /// `[self_calibration]`.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SelfCalibrationReport {
@@ -342,6 +364,13 @@ pub struct SelfCalibrationReport {
     pub unpinned_ranges: Vec<f64>,
     /// Angle knots (degrees) that could not be told from range.
     pub unpinned_angles: Vec<f64>,
+    /// Joint calibration: patches of one input tied to the same surface in another.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub tie_patches: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 /// Fit quality of one attenuation model.

@@ -19,7 +19,13 @@ pub struct PresetScan {
     pub scene: SceneFile,
 }
 
-pub const PRESETS: [&str; 4] = ["setup1", "setup2", "setup2-outdoor", "sculpture"];
+pub const PRESETS: [&str; 5] = [
+    "setup1",
+    "setup2",
+    "setup2-outdoor",
+    "sculpture",
+    "two-positions",
+];
 
 fn lambertian(name: &str, kd: f64, source: &str) -> MaterialSpec {
     MaterialSpec {
@@ -335,6 +341,120 @@ fn sculpture() -> Vec<PresetScan> {
     }]
 }
 
+/// Labels of the `two-positions` scene's surfaces.
+pub const TWO_POSITIONS_LABELS: [(u32, &str); 5] = [
+    (1, "asphalt"),
+    (2, "plaster wall"),
+    (3, "stone block"),
+    (4, "shiny curved object"),
+    (5, "foliage"),
+];
+
+/// The materials of the `two-positions` scene.
+fn street_materials() -> Vec<MaterialSpec> {
+    vec![
+        oren_nayar(
+            "asphalt",
+            0.15,
+            0.35,
+            "road asphalt, ~0.1-0.2 near 905 nm; rough",
+        ),
+        lambertian("plaster", 0.75, "white-painted plaster wall, matte"),
+        oren_nayar(
+            "stone",
+            0.40,
+            0.4,
+            "sandstone block, ~0.4 near 900 nm; rough",
+        ),
+        blinn_phong(
+            "painted metal",
+            0.30,
+            0.35,
+            30.0,
+            1.5,
+            "glossy painted steel: diffuse 0.30 plus a lobe",
+        ),
+        oren_nayar(
+            "foliage",
+            0.45,
+            0.8,
+            "leaves: the near-infrared plateau; very rough",
+        ),
+    ]
+}
+
+/// One street corner scanned from two stations, for `albedo compare` and
+/// the joint self-calibration: asphalt, a plaster wall, a stone block, a
+/// shiny curved object (a glossy column with a dome) and foliage, 4–25 m
+/// from either station. The second station stands 12 m to the side and
+/// looks across, so every surface is seen at two ranges and two angles.
+fn two_positions() -> Vec<PresetScan> {
+    let objects = vec![
+        ObjectSpec {
+            normal: Some([0.0, 0.0, 1.0]),
+            ..object("plane", "asphalt", [0.0, 0.0, 0.0], 1)
+        },
+        ObjectSpec {
+            size: Some(vec![0.3, 24.0, 4.0]),
+            ..object("box", "plaster", [21.0, 0.0, 2.0], 2)
+        },
+        ObjectSpec {
+            size: Some(vec![2.0, 2.0, 1.5]),
+            ..object("box", "stone", [11.0, 3.0, 0.75], 3)
+        },
+        ObjectSpec {
+            radius: Some(0.6),
+            height: Some(2.0),
+            ..object("cylinder", "painted metal", [10.0, -3.0, 1.0], 4)
+        },
+        ObjectSpec {
+            radius: Some(0.6),
+            ..object("sphere", "painted metal", [10.0, -3.0, 2.0], 4)
+        },
+        ObjectSpec {
+            radius: Some(1.6),
+            ..object("sphere", "foliage", [15.0, -7.0, 2.6], 5)
+        },
+        ObjectSpec {
+            radius: Some(0.9),
+            ..object("sphere", "foliage", [7.0, 4.5, 0.7], 5)
+        },
+    ];
+    let station = |position: [f64; 3], yaw: f64| ScannerSpec {
+        kind: "terrestrial".into(),
+        position,
+        rotation_deg: [0.0, 0.0, yaw],
+        azimuth_deg: Some([-40.0, 40.0, 0.15]),
+        elevation_deg: Some([-25.0, 20.0, 0.15]),
+        fan_deg: None,
+        pan_deg: None,
+        range_noise_m: 0.004,
+        quantisation: "16bit".into(),
+        max_range_m: 40.0,
+        beam_divergence_mrad: 0.3,
+        attenuation: Some(Attenuation::InverseSquare {
+            a: 40.0,
+            near: 20.0,
+        }),
+        ..line_scanner([0.0, 0.0, 1.0], [0.0, 0.0, 1.0])
+    };
+    [
+        ("station1", station([0.0, 0.0, 1.6], 0.0)),
+        ("station2", station([6.0, -12.0, 1.6], 63.0)),
+    ]
+    .into_iter()
+    .map(|(name, scanner)| PresetScan {
+        name: name.into(),
+        scene: SceneFile {
+            seed: None,
+            scanner,
+            materials: street_materials(),
+            objects: objects.clone(),
+        },
+    })
+    .collect()
+}
+
 /// The scans of a preset, or None for an unknown name.
 pub fn preset(name: &str) -> Option<Vec<PresetScan>> {
     match name {
@@ -342,6 +462,7 @@ pub fn preset(name: &str) -> Option<Vec<PresetScan>> {
         "setup2" => Some(setup2()),
         "setup2-outdoor" => Some(setup2_outdoor()),
         "sculpture" => Some(sculpture()),
+        "two-positions" => Some(two_positions()),
         _ => None,
     }
 }

@@ -21,11 +21,14 @@ use crate::geometry::neighbours::KnnIndex;
 use crate::PointCloud;
 use rayon::prelude::*;
 
+mod joint;
 mod solver;
 #[cfg(test)]
 mod tests;
 
+pub use joint::{self_calibrate_joint, JointCalibration, Scan};
 use solver::solve_with;
+pub use solver::Samples;
 
 #[derive(Clone, Debug)]
 pub struct SelfCalOptions {
@@ -118,6 +121,9 @@ pub struct SelfCalibration {
     pub angle_factor: Vec<f64>,
     /// Gain per ring id (index = ring), mean 1 in log; empty without rings.
     pub ring_gain: Vec<f64>,
+    /// Gain per scan of a joint calibration (index = scan), mean 1 in log;
+    /// empty for one scan.
+    pub scan_gain: Vec<f64>,
     pub patches: usize,
     pub points_used: usize,
     /// Robust σ of the final log residuals.
@@ -274,19 +280,18 @@ pub fn patches(
     out
 }
 
-/// Fits the response. `range` (m) and `incidence_deg` per point (NaN where
-/// unknown); `ring` per point when the cloud has one.
-pub fn self_calibrate(
+/// Which points the fit can use (valid, with range, angle within
+/// `max_incidence_deg`, normal and a positive intensity), and their log
+/// intensity (NaN elsewhere). None without an intensity channel.
+pub(super) fn usable_and_log(
     cloud: &PointCloud,
-    normals: [&[f32]; 3],
     range: &[f32],
     incidence_deg: &[f32],
-    ring: Option<&[u32]>,
+    normals: [&[f32]; 3],
     options: &SelfCalOptions,
-) -> Option<SelfCalibration> {
-    let n = cloud.len();
+) -> Option<(Vec<bool>, Vec<f64>)> {
     let intensity = cloud.intensity.as_ref()?;
-    let usable: Vec<bool> = (0..n)
+    let usable: Vec<bool> = (0..cloud.len())
         .map(|i| {
             let (r, t, v) = (range[i], incidence_deg[i], intensity.values[i]);
             cloud.is_valid(i)
@@ -299,17 +304,35 @@ pub fn self_calibrate(
                 && normals[0][i].is_finite()
         })
         .collect();
-    let log_i: Vec<f64> = (0..n)
-        .map(|i| {
-            if usable[i] {
-                (intensity.values[i] as f64).ln()
-            } else {
-                f64::NAN
-            }
-        })
+    let log_i: Vec<f64> = usable
+        .iter()
+        .zip(&intensity.values)
+        .map(|(&u, &v)| if u { (v as f64).ln() } else { f64::NAN })
         .collect();
+    Some((usable, log_i))
+}
+
+/// Fits the response. `range` (m) and `incidence_deg` per point (NaN where
+/// unknown); `ring` per point when the cloud has one.
+pub fn self_calibrate(
+    cloud: &PointCloud,
+    normals: [&[f32]; 3],
+    range: &[f32],
+    incidence_deg: &[f32],
+    ring: Option<&[u32]>,
+    options: &SelfCalOptions,
+) -> Option<SelfCalibration> {
+    let (usable, log_i) = usable_and_log(cloud, range, incidence_deg, normals, options)?;
     let patch = patches(cloud, normals, &log_i, &usable, options);
-    solve(cloud, &patch, &log_i, range, incidence_deg, ring, options)
+    let samples = Samples {
+        patch: &patch,
+        log_i: &log_i,
+        range,
+        incidence_deg,
+        ring,
+        scan: None,
+    };
+    solve(&samples, options)
 }
 
 /// The solver alone, for given patches (`u32::MAX`: a point not used).
@@ -317,32 +340,15 @@ pub fn self_calibrate(
 /// best predict held-out patches: patches split in two by id, each half
 /// fitted and scored on the other by the robust σ of its within-patch
 /// residuals.
-pub fn solve(
-    cloud: &PointCloud,
-    patch: &[u32],
-    log_i: &[f64],
-    range: &[f32],
-    incidence_deg: &[f32],
-    ring: Option<&[u32]>,
-    options: &SelfCalOptions,
-) -> Option<SelfCalibration> {
-    let fit = |patch: &[u32], lambda: f64| {
-        solve_with(
-            cloud,
-            patch,
-            log_i,
-            range,
-            incidence_deg,
-            ring,
-            options,
-            lambda,
-        )
-    };
+pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibration> {
+    let fit =
+        |patch: &[u32], lambda: f64| solve_with(&Samples { patch, ..*samples }, options, lambda);
     if let Some(lambda) = options.range_smoothness {
-        return fit(patch, lambda);
+        return fit(samples.patch, lambda);
     }
     let folds: [Vec<u32>; 2] = [0u32, 1].map(|f| {
-        patch
+        samples
+            .patch
             .iter()
             .map(|&p| {
                 if p != u32::MAX && p % 2 == f {
@@ -358,9 +364,11 @@ pub fn solve(
         .map(|&lambda| {
             let mut sigma = 0.0;
             for f in 0..2 {
-                let score = fit(&folds[f], lambda).map(|cal| {
-                    held_out_sigma(&cal, &folds[1 - f], log_i, range, incidence_deg, ring)
-                });
+                let held_out = Samples {
+                    patch: &folds[1 - f],
+                    ..*samples
+                };
+                let score = fit(&folds[f], lambda).map(|cal| held_out_sigma(&cal, &held_out));
                 sigma += score.unwrap_or(f64::INFINITY) / 2.0;
             }
             (lambda, sigma)
@@ -371,7 +379,7 @@ pub fn solve(
         .filter(|s| s.1.is_finite())
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map_or(RANGE_SMOOTHNESS_GRID[3], |s| s.0);
-    let mut cal = fit(patch, best)?;
+    let mut cal = fit(samples.patch, best)?;
     cal.range_smoothness_cv = scores;
     Some(cal)
 }
@@ -381,22 +389,18 @@ pub fn solve(
 /// each 20 % band of range, averaged over the bands with at least 30
 /// points — so that Z must predict every range it spans, not only the few
 /// where most points lie.
-fn held_out_sigma(
-    cal: &SelfCalibration,
-    patch: &[u32],
-    log_i: &[f64],
-    range: &[f32],
-    incidence_deg: &[f32],
-    ring: Option<&[u32]>,
-) -> f64 {
+fn held_out_sigma(cal: &SelfCalibration, s: &Samples) -> f64 {
+    let (patch, log_i, range, incidence_deg) = (s.patch, s.log_i, s.range, s.incidence_deg);
     let att = cal.attenuation();
+    let gain_of = |ids: Option<&[u32]>, gains: &[f64], i: usize| {
+        ids.and_then(|r| gains.get(r[i] as usize))
+            .copied()
+            .unwrap_or(1.0)
+    };
     let mut rows: Vec<(u32, f64, f64)> = (0..patch.len())
         .filter(|&i| patch[i] != u32::MAX && log_i[i].is_finite())
         .map(|i| {
-            let gain = ring
-                .and_then(|r| cal.ring_gain.get(r[i] as usize))
-                .copied()
-                .unwrap_or(1.0);
+            let gain = gain_of(s.ring, &cal.ring_gain, i) * gain_of(s.scan, &cal.scan_gain, i);
             let model =
                 att.evaluate(range[i] as f64) * cal.angle_response(incidence_deg[i] as f64) * gain;
             (patch[i], log_i[i] - model.ln(), (range[i] as f64).ln())

@@ -4,7 +4,6 @@
 //! the patch means taken out, and what the data could not pin down.
 
 use super::{SelfCalOptions, SelfCalibration};
-use crate::PointCloud;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
@@ -49,14 +48,39 @@ pub(super) fn non_increasing(v: &mut [f64], w: &[f64]) {
     }
 }
 
+/// The per-point inputs of the solve, all of one length.
+#[derive(Clone, Copy)]
+pub struct Samples<'a> {
+    /// Each point's patch (`u32::MAX`: not used).
+    pub patch: &'a [u32],
+    pub log_i: &'a [f64],
+    pub range: &'a [f32],
+    pub incidence_deg: &'a [f32],
+    pub ring: Option<&'a [u32]>,
+    /// Which scan each point came from: a joint calibration's per-scan gain.
+    pub scan: Option<&'a [u32]>,
+}
+
+impl Samples<'_> {
+    pub fn len(&self) -> usize {
+        self.patch.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.patch.is_empty()
+    }
+}
+
 /// The design of the solve: for each point used, its log range, incidence,
 /// log intensity and patch; the knots of Z (in log range) and g (in
-/// degrees); columns Z | g | ring gains; the points grouped by patch.
+/// degrees); columns Z | g | ring gains | scan gains; the points grouped by
+/// patch.
 struct Design {
     lr: Vec<f64>,
     th: Vec<f64>,
     y: Vec<f64>,
     rings: Option<Vec<usize>>,
+    scans: Option<Vec<usize>>,
     rknots: Vec<f64>,
     aknots: Vec<f64>,
     kr: usize,
@@ -75,14 +99,9 @@ struct Design {
 }
 
 impl Design {
-    fn new(
-        n: usize,
-        patch: &[u32],
-        log_i: &[f64],
-        (range, incidence_deg): (&[f32], &[f32]),
-        ring: Option<&[u32]>,
-        options: &SelfCalOptions,
-    ) -> Option<Design> {
+    fn new(s: &Samples, options: &SelfCalOptions) -> Option<Design> {
+        let (n, patch, log_i) = (s.len(), s.patch, s.log_i);
+        let (range, incidence_deg) = (s.range, s.incidence_deg);
         let patch_count = patch
             .iter()
             .filter(|&&p| p != u32::MAX)
@@ -100,12 +119,15 @@ impl Design {
         let th: Vec<f64> = used.iter().map(|&i| incidence_deg[i] as f64).collect();
         let y: Vec<f64> = used.iter().map(|&i| log_i[i]).collect();
         let pid: Vec<usize> = used.iter().map(|&i| patch[i] as usize).collect();
-        let rings: Option<Vec<usize>> = ring
-            .filter(|_| options.per_ring)
-            .map(|r| used.iter().map(|&i| r[i] as usize).collect());
-        let nr = rings
-            .as_ref()
-            .map_or(0, |r| r.iter().max().map_or(0, |m| m + 1));
+        let column =
+            |ids: &[u32]| -> Vec<usize> { used.iter().map(|&i| ids[i] as usize).collect() };
+        let count = |c: &Option<Vec<usize>>| {
+            c.as_ref()
+                .map_or(0, |r| r.iter().max().map_or(0, |m| m + 1))
+        };
+        let rings = s.ring.filter(|_| options.per_ring).map(column);
+        let scans = s.scan.map(column);
+        let (nr, ns) = (count(&rings), count(&scans));
         // Knots.
         let mut sorted = lr.clone();
         sorted.sort_by(f64::total_cmp);
@@ -128,12 +150,13 @@ impl Design {
             th,
             y,
             rings,
+            scans,
             rknots,
             aknots,
             kr,
             ka,
             nr,
-            dim: kr + ka + nr,
+            dim: kr + ka + nr + ns,
             knot_step: (hi - lo) / (kr - 1) as f64,
             lref: q(0.5),
             range_held_flat: hi - lo < options.min_range_span,
@@ -147,25 +170,28 @@ impl Design {
         self.y.len()
     }
 
-    /// Nonzeros of one point's design row: (column, value), at most 5.
-    fn row(&self, j: usize, out: &mut [(usize, f64); 5]) -> usize {
+    /// Nonzeros of one point's design row: (column, value), at most 6.
+    fn row(&self, j: usize, out: &mut [(usize, f64); 6]) -> usize {
         let (i, f) = hat(&self.rknots, self.lr[j]);
         out[0] = (i, 1.0 - f);
         out[1] = (i + 1, f);
         let (i, f) = hat(&self.aknots, self.th[j]);
         out[2] = (self.kr + i, 1.0 - f);
         out[3] = (self.kr + i + 1, f);
-        match &self.rings {
-            Some(r) => {
-                out[4] = (self.kr + self.ka + r[j], 1.0);
-                5
-            }
-            None => 4,
+        let mut k = 4;
+        if let Some(r) = &self.rings {
+            out[k] = (self.kr + self.ka + r[j], 1.0);
+            k += 1;
         }
+        if let Some(s) = &self.scans {
+            out[k] = (self.kr + self.ka + self.nr + s[j], 1.0);
+            k += 1;
+        }
+        k
     }
 
     fn predict(&self, c: &[f64], j: usize) -> f64 {
-        let mut buf = [(0usize, 0.0f64); 5];
+        let mut buf = [(0usize, 0.0f64); 6];
         let k = self.row(j, &mut buf);
         buf[..k].iter().map(|&(col, v)| c[col] * v).sum::<f64>()
     }
@@ -177,7 +203,7 @@ impl Design {
         let mut sw = 0.0;
         let mut swy = 0.0;
         let mut swb: Vec<(usize, f64)> = Vec::new();
-        let mut buf = [(0usize, 0.0f64); 5];
+        let mut buf = [(0usize, 0.0f64); 6];
         for &j in members {
             let k = self.row(j, &mut buf);
             let wj = w[j];
@@ -285,7 +311,7 @@ impl Design {
 
     /// Shapes and normalises the coefficients: monotone where asked,
     /// Z(r_ref) = 1, g(0°) = 1, g at or above cos θ where asked, ring gains
-    /// of mean 1 (all in log).
+    /// and scan gains each of mean 1 (all in log).
     fn normalise(&self, coef: &mut [f64], ata: &[f64], options: &SelfCalOptions) {
         let (dim, kr, ka, nr) = (self.dim, self.kr, self.ka, self.nr);
         let mass = |i: usize| ata[i * dim + i].max(1e-9);
@@ -310,9 +336,11 @@ impl Design {
                 *c = c.max(deg.to_radians().cos().max(1e-3).ln());
             }
         }
-        if nr > 0 {
-            let mean = coef[kr + ka..].iter().sum::<f64>() / nr as f64;
-            coef[kr + ka..].iter_mut().for_each(|v| *v -= mean);
+        for gains in [kr + ka..kr + ka + nr, kr + ka + nr..dim] {
+            if !gains.is_empty() {
+                let mean = coef[gains.clone()].iter().sum::<f64>() / gains.len() as f64;
+                coef[gains].iter_mut().for_each(|v| *v -= mean);
+            }
         }
     }
 
@@ -420,25 +448,12 @@ fn grouped_by_patch(pid: &[usize]) -> (Vec<usize>, Vec<usize>) {
 /// with the patch effects eliminated (plain alternation between ρ and the
 /// curves, backfitting, crawls here: with small patches it stalls near
 /// flat curves), all curve coefficients solved together.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn solve_with(
-    cloud: &PointCloud,
-    patch: &[u32],
-    log_i: &[f64],
-    range: &[f32],
-    incidence_deg: &[f32],
-    ring: Option<&[u32]>,
+    samples: &Samples,
     options: &SelfCalOptions,
     range_smoothness: f64,
 ) -> Option<SelfCalibration> {
-    let d = Design::new(
-        cloud.len(),
-        patch,
-        log_i,
-        (range, incidence_deg),
-        ring,
-        options,
-    )?;
+    let d = Design::new(samples, options)?;
     let m = d.points();
     let mut coef = vec![0.0f64; d.dim];
     let mut w = vec![1.0f64; m];
@@ -454,7 +469,7 @@ pub(super) fn solve_with(
         d.normalise(&mut coef, &ata, options);
         sigma = d.reweight(&coef, &mut w, options.huber);
     }
-    let (kr, ka) = (d.kr, d.ka);
+    let (kr, ka, nr) = (d.kr, d.ka, d.nr);
     let gc: Vec<f64> = coef[kr..kr + ka].to_vec();
     let (unpinned_ranges, unpinned_angles) = d.unpinned(&gc, options.lambertian_floor);
     Some(SelfCalibration {
@@ -463,7 +478,11 @@ pub(super) fn solve_with(
         reference_range: d.lref.exp(),
         angle_deg: d.aknots.clone(),
         angle_factor: gc.iter().map(|v| v.exp()).collect(),
-        ring_gain: coef[kr + ka..].iter().map(|v| v.exp()).collect(),
+        ring_gain: coef[kr + ka..kr + ka + nr]
+            .iter()
+            .map(|v| v.exp())
+            .collect(),
+        scan_gain: coef[kr + ka + nr..].iter().map(|v| v.exp()).collect(),
         patches: d.patch_count,
         points_used: m,
         residual_sigma: sigma,

@@ -201,7 +201,15 @@ mod solver {
             range_knots: Some(12),
             ..Default::default()
         };
-        let cal = solve(&c, &patch, &log_i, &range, &inc, None, &o).unwrap();
+        let samples = Samples {
+            patch: &patch,
+            log_i: &log_i,
+            range: &range,
+            incidence_deg: &inc,
+            ring: None,
+            scan: None,
+        };
+        let cal = solve(&samples, &o).unwrap();
         let truth =
             |r: f64| (100.0 / (r * r + 4.0)) / (100.0 / (cal.reference_range.powi(2) + 4.0));
         for (r, z) in cal.range.iter().zip(&cal.range_factor) {

@@ -1,0 +1,200 @@
+//! The reflectance job over several inputs of one survey (scans from
+//! several positions, airborne strips, tiles), each written to
+//! `DIR/<input stem>.<ext>`. With a self-calibration the inputs are
+//! calibrated together: one Z(r), one g(θ), ring gains and a gain per
+//! input, written once as `DIR/calibration.toml`.
+
+use super::reflectance::{map_kd, model_named, prepare, PreparedScan, ReflectanceJob};
+use super::reflectance::{CalibrationSource, ReflectanceSummary};
+use super::selfcal::{scan_name, self_calibrate_jointly_and_write, stored_response, JointInput};
+use super::{check_output, write_cloud, Log};
+use crate::error::{Error, Result};
+use crate::io::{Format, ReadOptions};
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, Default)]
+pub struct SurveyJob {
+    pub inputs: Vec<PathBuf>,
+    pub out_dir: PathBuf,
+    /// One sensor origin per input, overriding what each file says (empty:
+    /// each file's own, or `job.read.origin` for all).
+    pub origins: Vec<[f64; 3]>,
+    /// The settings of each input's reflectance job (its input and output
+    /// are ignored).
+    pub job: ReflectanceJob,
+}
+
+#[derive(Debug, serde::Serialize)]
+pub struct SurveyReport {
+    pub inputs: Vec<ReflectanceSummary>,
+    /// The calibration written by a self-calibration (joint, or one per
+    /// input when they share no surface).
+    pub calibrations: Vec<String>,
+    /// Whether the inputs were self-calibrated together.
+    pub joint: bool,
+}
+
+pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
+    model_named(&job.job.model)?;
+    let outputs = outputs_of(job)?;
+    let calibration = joint_calibration_path(job);
+    if let Some(c) = &calibration {
+        check_output(c)?;
+    }
+    let mut scans = Vec::with_capacity(job.inputs.len());
+    for (k, input) in job.inputs.iter().enumerate() {
+        scans.push(prepare(&job.job, input, &read_options(job, k), log)?);
+    }
+    let responses = match (&job.job.calibration, &calibration) {
+        (CalibrationSource::SelfCalibrate(o), Some(path)) => {
+            let inputs = joint_inputs(&scans, &outputs);
+            Some(self_calibrate_jointly_and_write(&inputs, path, o, log)?)
+        }
+        (CalibrationSource::File(p), _) => Some(
+            scans
+                .iter()
+                .map(|s| {
+                    stored_response(
+                        p,
+                        s.ring.as_deref(),
+                        Some((&scan_name(&s.input), s.cloud.len())),
+                    )
+                })
+                .collect::<Result<Vec<_>>>()?
+                .into_iter()
+                .collect::<Option<Vec<_>>>()
+                .unwrap_or_default(),
+        ),
+        _ => None,
+    };
+    let mut summaries = Vec::with_capacity(scans.len());
+    for (k, scan) in scans.iter_mut().enumerate() {
+        let response = responses.as_ref().and_then(|r| r.get(k));
+        summaries.push(map_kd(&job.job, scan, response, &outputs[k], log)?);
+    }
+    // Written only once every input is mapped: a failure leaves nothing.
+    for (scan, out) in scans.iter().zip(&outputs) {
+        write_cloud(out, &scan.cloud, &job.job.write, log)?;
+    }
+    let mut calibrations: Vec<String> = responses
+        .iter()
+        .flatten()
+        .filter_map(|r| r.written.as_ref().map(|p| p.display().to_string()))
+        .collect();
+    calibrations.dedup();
+    Ok(SurveyReport {
+        inputs: summaries,
+        joint: calibrations.len() == 1 && job.inputs.len() > 1,
+        calibrations,
+    })
+}
+
+/// Each input's read options: its own origin from `origins` when given.
+fn read_options(job: &SurveyJob, k: usize) -> ReadOptions {
+    ReadOptions {
+        origin: job.origins.get(k).copied().or(job.job.read.origin),
+        ..job.job.read.clone()
+    }
+}
+
+/// Where the joint calibration goes: `--write-calibration`, else
+/// `DIR/calibration.toml`; None without a self-calibration.
+fn joint_calibration_path(job: &SurveyJob) -> Option<PathBuf> {
+    match &job.job.calibration {
+        CalibrationSource::SelfCalibrate(o) => Some(
+            o.write_calibration
+                .clone()
+                .unwrap_or_else(|| job.out_dir.join("calibration.toml")),
+        ),
+        _ => None,
+    }
+}
+
+fn joint_inputs<'a>(scans: &'a [PreparedScan], outputs: &'a [PathBuf]) -> Vec<JointInput<'a>> {
+    scans
+        .iter()
+        .zip(outputs)
+        .map(|(s, out)| JointInput {
+            input: &s.input,
+            output: out,
+            cloud: &s.cloud,
+            range: &s.geometry.range,
+            incidence: &s.geometry.incidence_deg,
+            ring: s.ring.as_deref(),
+        })
+        .collect()
+}
+
+/// `DIR/<input stem>.<ext>` for every input: the input's format unless
+/// `--to` (formats that cannot hold the k_d fields, KITTI and nuScenes
+/// `.bin`, become PLY). Checked before any work: the folder exists, the
+/// origins match the inputs, and no two inputs write the same file.
+fn outputs_of(job: &SurveyJob) -> Result<Vec<PathBuf>> {
+    if job.inputs.is_empty() {
+        return Err(Error::Usage("no input files".into()));
+    }
+    if !job.out_dir.is_dir() {
+        return Err(Error::bad_input(
+            &job.out_dir,
+            "is not a folder (--out-dir must exist)",
+        ));
+    }
+    if !job.origins.is_empty() && job.origins.len() != job.inputs.len() {
+        return Err(Error::Usage(format!(
+            "--origins gives {} origins for {} inputs (one per input, in order)",
+            job.origins.len(),
+            job.inputs.len()
+        )));
+    }
+    let mut seen = HashSet::new();
+    job.inputs
+        .iter()
+        .map(|input| {
+            let out = output_of(input, &job.out_dir, job.job.write.format);
+            if !seen.insert(out.clone()) {
+                return Err(Error::bad_input(
+                    input,
+                    format!(
+                        "would be written to {}, as an earlier input is (two inputs with one file name)",
+                        out.display()
+                    ),
+                ));
+            }
+            if same_file(input, &out) {
+                return Err(Error::bad_input(
+                    input,
+                    "--out-dir is the input's own folder: the output would replace the input",
+                ));
+            }
+            Ok(out)
+        })
+        .collect()
+}
+
+fn output_of(input: &Path, dir: &Path, to: Option<Format>) -> PathBuf {
+    let format = to.or_else(|| Format::from_path(input));
+    let ext = match format {
+        Some(Format::Kitti | Format::Nuscenes) | None => "ply",
+        Some(f) => f.name(),
+    };
+    let name = input.file_name().map_or_else(
+        || "albedo".to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let stem = name
+        .strip_suffix(".pcd.bin")
+        .map(str::to_string)
+        .unwrap_or_else(|| scan_name(input));
+    dir.join(format!("{stem}.{ext}"))
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (
+        a.canonicalize(),
+        b.parent().and_then(|d| d.canonicalize().ok()),
+    ) {
+        (Ok(a), Some(dir)) => b.file_name().is_some_and(|n| a == dir.join(n)),
+        _ => false,
+    }
+}
