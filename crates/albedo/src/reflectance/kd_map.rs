@@ -165,7 +165,9 @@ pub struct KdOptions {
     /// k_s is fitted only where the neighbours' incidence angles span this much.
     pub min_ks_spread_deg: f64,
     /// A measured angle response g(θ) (degrees, factor) to use as f_d
-    /// instead of `basis` (a self-calibration's): k_s is then not fitted.
+    /// instead of `basis`'s (a self-calibration's). `basis`'s lobe stays the
+    /// specular term: g is the scene's average response, and a shiny
+    /// surface's highlight on top of it is fitted where the angles allow.
     pub angle_response: Option<(Vec<f64>, Vec<f64>)>,
     /// Per-point gain dividing the intensity (a ring's, from a self-calibration).
     pub gain: Option<Vec<f32>>,
@@ -407,7 +409,7 @@ pub fn kd_map(
         Some((deg, factor)) => Table::from_fn(|theta| {
             (
                 super::attenuation::interpolate(deg, factor, theta.to_degrees()),
-                0.0,
+                options.basis.terms(theta).1,
             )
         }),
         None => Table::new(&options.basis),
@@ -699,7 +701,7 @@ impl Pass<'_> {
         }
         let has_specular = match signature {
             Some(s) => s.basis.has_specular(),
-            None => options.angle_response.is_none() && options.basis.has_specular(),
+            None => options.basis.has_specular(),
         };
         let both = has_specular
             .then(|| sums.solve_both(options.min_ks_spread_deg.to_radians()))
