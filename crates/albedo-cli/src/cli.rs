@@ -14,6 +14,7 @@ Formats: LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes .pcd.bin (read), CSV/XYZ."
     after_help = "Examples:\n  albedo demo                                            the whole job on an example; open albedo-demo/index.html\n  \
 albedo info scan.e57                                   what a file holds\n  \
 albedo reflectance frame.bin kd.ply --self-calibrate   k_d without calibration targets\n  \
+albedo view kd.ply kd.html                             look at it in 3D, in a browser\n  \
 albedo render kd.ply kd.png --field kd                 a picture of it\n  \
 albedo segment kd.ply seg.ply --method region          segments by k_d\n\n\
 Every command has its own --help with examples (albedo reflectance --help)."
@@ -134,6 +135,18 @@ Examples:\n  albedo render kd.ply kd.png --field kd --range 0,1\n  \
 albedo render frame.ply top.png --field intensity --view top --colormap viridis"
     )]
     Render(RenderArgs),
+    /// An interactive 3D view in the browser: one self-contained HTML page (WebGL, three.js).
+    #[command(
+        after_help = "Writes one HTML file that needs nothing from the network: open it in any browser. \
+Orbit with the left button, pan with the right (or shift), zoom with the wheel; choose the colouring field \
+among all the cloud's fields (values on the turbo map over their 2nd–98th percentiles with a colour bar; \
+ids such as segment, material, label in distinct colours with a legend; grey: no value); click a point to \
+see all its fields. Clouds larger than --max-points are thinned by a spatial subsample (one point per \
+cell of the coarsest grid that fits). The page embeds three.js (MIT licence, shown in the page).\n\n\
+Examples:\n  albedo view kd.ply kd.html\n  albedo view seg.ply seg.html --field segment\n  \
+albedo view survey.laz survey.html --field intensity --max-points 500000"
+    )]
+    View(ViewArgs),
     /// The whole job on an embedded example: simulate, calibrate, characterize, k_d map, segment, ROC, report.
     #[command(
         after_help = "Writes DIR/index.html with the figures (the paper's Fig. 4-12), metrics.json and the clouds. \
@@ -562,6 +575,29 @@ pub struct RenderArgs {
     /// material, label, instance and classification).
     #[arg(long)]
     pub categorical: bool,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct ViewArgs {
+    /// The cloud to show.
+    pub input_file: std::path::PathBuf,
+    /// The HTML page to write.
+    pub output_file: std::path::PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The field coloured when the page opens (any other can be chosen in it); default: kd
+    /// where the cloud has it, else intensity.
+    #[arg(long)]
+    pub field: Option<String>,
+    /// At most this many points in the page (a spatial subsample beyond).
+    #[arg(long, default_value_t = 2_000_000)]
+    pub max_points: usize,
+    /// Title (default: file and field).
+    #[arg(long)]
+    pub title: Option<String>,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,

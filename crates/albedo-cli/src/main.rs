@@ -17,6 +17,7 @@ mod render;
 mod roc;
 mod segment;
 mod simulate;
+mod view;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -55,6 +56,7 @@ fn main() -> ExitCode {
         cli::Command::Roc(a) => roc::run(a),
         cli::Command::Compare(a) => compare::run(a),
         cli::Command::Render(a) => render::run(a),
+        cli::Command::View(a) => view::run(a),
         cli::Command::Demo(a) => demo::run(a),
     };
     match result {

@@ -100,7 +100,7 @@ pub struct RenderOptions {
 
 /// Nineteen distinguishable colours (Tableau 10, then Set 1), cycled over
 /// category ids.
-fn category_colour(id: f64) -> Option<[u8; 3]> {
+pub(super) fn category_colour(id: f64) -> Option<[u8; 3]> {
     if !id.is_finite() || id < 0.0 {
         return None;
     }

@@ -7,3 +7,6 @@ pub mod image;
 
 /// The demo's report page (HTML).
 pub mod report;
+
+/// `albedo view`: an interactive WebGL page (three.js).
+pub mod viewer;
