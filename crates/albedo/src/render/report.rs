@@ -133,9 +133,23 @@ fn metric_rows(metrics: &Value) -> String {
 }
 
 /// The report page; `materials` is the number of (material, model) fits.
-pub fn index_html(metrics: &Value, figures: &[Figure], materials: usize) -> String {
+pub fn index_html(
+    metrics: &Value,
+    figures: &[Figure],
+    views: &[Figure],
+    materials: usize,
+) -> String {
     let rows = metric_rows(metrics);
-    let mut figs = String::new();
+    let mut figs: String = views
+        .iter()
+        .map(|v| {
+            format!(
+                "<figure class=\"view\"><iframe src=\"{0}\" title=\"{1}\"></iframe><figcaption>{1} <a href=\"{0}\">Open it on its own page.</a></figcaption></figure>\n",
+                escape(&v.file),
+                escape(&v.caption)
+            )
+        })
+        .collect();
     for (k, f) in figures.iter().enumerate() {
         figs += &format!(
             "<figure id=\"fig{n}\"><a href=\"{0}\"><img src=\"{0}\" alt=\"{1}\"></a><figcaption><b>Figure {n}.</b> {1}</figcaption></figure>\n",
@@ -147,7 +161,7 @@ pub fn index_html(metrics: &Value, figures: &[Figure], materials: usize) -> Stri
     format!(
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>albedo demo</title>\n<style>\
 body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}}\
-figure{{margin:1.5em 0}}img{{max-width:100%;border:1px solid #ccc}}figcaption{{font-size:0.95em;color:#444}}\
+figure{{margin:1.5em 0}}img{{max-width:100%;border:1px solid #ccc}}iframe{{width:100%;height:640px;border:1px solid #ccc}}figcaption{{font-size:0.95em;color:#444}}\
 table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:0.2em 0.6em;text-align:left}}</style></head><body>\n\
 <h1>albedo demo: material reflectance from LiDAR intensity</h1>\n\
 <p>Simulated after Tatoglu &amp; Pochiraju: Z_att calibrated on a grey target at six distances, {materials} (material, model) fits \

@@ -50,6 +50,8 @@ struct Report<'a> {
     shared_roots: &'a [PathBuf],
     figures: Vec<Figure>,
     metrics: serde_json::Map<String, Value>,
+    /// Interactive pages (file, caption) embedded in the report.
+    views: Vec<Figure>,
 }
 
 impl Report<'_> {
@@ -87,6 +89,7 @@ pub fn run(job: &DemoJob, log: &mut Log) -> Result<DemoReport> {
         shared_roots: &job.shared_roots,
         figures: Vec::new(),
         metrics: serde_json::Map::new(),
+        views: Vec::new(),
     };
     let Some(sculpture) = preset("sculpture").and_then(|mut v| v.pop()) else {
         return Err(Error::Usage("the sculpture preset is missing".into()));
@@ -110,7 +113,7 @@ pub fn run(job: &DemoJob, log: &mut Log) -> Result<DemoReport> {
     let metrics = Value::Object(report.metrics);
     let text = serde_json::to_string_pretty(&metrics).unwrap_or_default() + "\n";
     write_text(&dir.join("metrics.json"), &text)?;
-    let html = index_html(&metrics, &report.figures, materials.entries);
+    let html = index_html(&metrics, &report.figures, &report.views, materials.entries);
     write_text(&dir.join("index.html"), &html)?;
     Ok(DemoReport {
         metrics,

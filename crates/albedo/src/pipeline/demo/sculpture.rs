@@ -14,6 +14,8 @@ use crate::pipeline::{json_number, Log};
 use crate::reflectance::calibrate::CalibrationFile;
 use crate::reflectance::{kd_map, returns, Attenuation, KdMap, KdOptions, Signature};
 use crate::render::image::{Colormap, RenderOptions};
+use crate::render::report::Figure;
+use crate::render::viewer::{viewer_html, ViewerOptions};
 use crate::segment::{merge_and_label, region_grow, MaterialLabels, MergeLimits, RegionOptions};
 use crate::simulate::presets::{PresetScan, SCULPTURE_LABEL};
 use serde_json::{json, Value};
@@ -323,6 +325,7 @@ pub fn map_and_evaluate(
         &cloud,
         &WriteOptions::default(),
     )?;
+    embed_viewer(report, &cloud, log)?;
     log.step("pictures of the sculpture scene");
     draw_sculpture(report, &cloud, &kd_values, &mapped, signatures)?;
     report.figure("sculpture_roc.png", &format!("ROC of the bronze margin against the truth: AUC {:.4}; the markers are Youden's J and the paper's rule.", r.auc));
@@ -335,6 +338,32 @@ pub fn map_and_evaluate(
         bronze_median,
         log,
     )
+}
+
+/// The sculpture scene as an interactive 3D page (k_d, segments,
+/// materials and every other field), embedded in the report; left out with
+/// a note where this build has no viewer.
+fn embed_viewer(report: &mut Report, cloud: &PointCloud, log: &mut Log) -> Result<()> {
+    let options = ViewerOptions {
+        title: "The sculpture scene: k_d map, segments and materials".into(),
+        field: crate::cloud::names::KD.into(),
+        id_fields: crate::pipeline::render::ID_FIELDS
+            .iter()
+            .map(|s| s.to_string())
+            .chain(["kd_material".to_string()])
+            .collect(),
+    };
+    match viewer_html(cloud, &options) {
+        Ok(page) => {
+            super::write_text(&report.dir.join("sculpture_view.html"), &page.html)?;
+            report.views.push(Figure {
+                file: "sculpture_view.html".into(),
+                caption: "The sculpture scene in 3D (drag to orbit, wheel to zoom, click a point for its fields): choose kd, segment, material or label above the view.".into(),
+            });
+        }
+        Err(e) => log.note(format!("the 3D view is left out of the report: {e}")),
+    }
+    Ok(())
 }
 
 fn kd_picture(title: &str) -> RenderOptions {
