@@ -145,7 +145,18 @@ pub fn prepare(
     read: &ReadOptions,
     log: &mut Log,
 ) -> Result<PreparedScan> {
-    let mut cloud = read_cloud(input, read, log)?.cloud;
+    let cloud = read_cloud(input, read, log)?.cloud;
+    prepare_cloud(job, cloud, input, log)
+}
+
+/// [`prepare`] for a cloud already read (from `input`, which names it in
+/// messages and tells a KITTI `.bin` by its extension).
+pub fn prepare_cloud(
+    job: &ReflectanceJob,
+    mut cloud: PointCloud,
+    input: &Path,
+    log: &mut Log,
+) -> Result<PreparedScan> {
     if cloud.intensity.is_none() {
         return Err(no_intensity(input, &cloud));
     }

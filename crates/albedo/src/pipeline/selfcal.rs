@@ -84,6 +84,26 @@ pub fn self_calibrate_and_write(
     options: &SelfCalibrateOptions,
     log: &mut Log,
 ) -> Result<Response> {
+    let (cal, mut response) =
+        self_calibrate_scan(cloud, input, (range, incidence), ring, options, log)?;
+    let out = options
+        .write_calibration
+        .clone()
+        .unwrap_or_else(|| default_calibration_path(output));
+    write_self_calibration(&out, &cal, log)?;
+    response.written = Some(out);
+    Ok(response)
+}
+
+/// Self-calibrates one scan (`input` names it in messages); writes nothing.
+pub fn self_calibrate_scan(
+    cloud: &PointCloud,
+    input: &Path,
+    (range, incidence): (&[f32], &[f32]),
+    ring: Option<&[u32]>,
+    options: &SelfCalibrateOptions,
+    log: &mut Log,
+) -> Result<(SelfCalibration, Response)> {
     let [nx, ny, nz] = normals_of(cloud, input)?;
     let solve_options = solve_options(options, &[cloud]);
     let Some(cal) = self_calibrate(
@@ -100,12 +120,19 @@ pub fn self_calibrate_and_write(
         ));
     };
     warn_of_what_was_not_separated(&cal, log);
-    let out = options
-        .write_calibration
-        .clone()
-        .unwrap_or_else(|| default_calibration_path(output));
-    write_text(&out, &calibration_file(&cal, None).to_toml())?;
-    plot_curves(&out, &cal)?;
+    let response = Response {
+        attenuation: cal.attenuation(),
+        angle: Some((cal.angle_deg.clone(), cal.angle_factor.clone())),
+        gain: gains_of(ring, &cal.ring_gain, None, cloud.len()),
+        written: None,
+    };
+    Ok((cal, response))
+}
+
+/// A self-calibration as a calibration.toml at `out`, with its plots.
+pub fn write_self_calibration(out: &Path, cal: &SelfCalibration, log: &mut Log) -> Result<()> {
+    write_text(out, &calibration_file(cal, None).to_toml())?;
+    plot_curves(out, cal)?;
     log.info(format!(
         "self-calibration: {} patches, {} points, residual σ {:.3} (log); wrote {} and its plots",
         cal.patches,
@@ -113,12 +140,7 @@ pub fn self_calibrate_and_write(
         cal.residual_sigma,
         out.display()
     ));
-    Ok(Response {
-        attenuation: cal.attenuation(),
-        angle: Some((cal.angle_deg.clone(), cal.angle_factor.clone())),
-        gain: gains_of(ring, &cal.ring_gain, None, cloud.len()),
-        written: Some(out),
-    })
+    Ok(())
 }
 
 /// The normals a self-calibration needs, or an error naming the file.

@@ -1,0 +1,136 @@
+"""Type stubs of albedo's native module (pyo3)."""
+
+from os import PathLike
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, "PathLike[str]"]
+
+class AlbedoError(Exception):
+    """Base of every error albedo raises."""
+
+class BadInputError(AlbedoError):
+    """A file cannot be read or written as asked: the message names it and the problem."""
+
+class UsageError(AlbedoError):
+    """The request cannot be met (an unknown format, a missing field, a bad option)."""
+
+class Cloud:
+    """A point cloud read by albedo: coordinates, intensity and every field.
+
+    >>> c = albedo.read("scan.e57")
+    >>> len(c), c.intensity_source, c.origin
+    >>> c["kd"] if "kd" in c else None
+    """
+
+    def __len__(self) -> int: ...
+    @property
+    def x(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def z(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def intensity(self) -> Optional[npt.NDArray[np.float32]]:
+        """The intensity normalised to [0, 1], or None."""
+    @property
+    def intensity_source(self) -> Optional[str]: ...
+    @property
+    def origin(self) -> Optional[Tuple[float, float, float]]: ...
+    @property
+    def grid(self) -> Optional[Tuple[int, int]]: ...
+    @property
+    def path(self) -> str: ...
+    def field_names(self) -> List[str]: ...
+    def fields(self) -> Dict[str, npt.NDArray[np.float64]]: ...
+    def __contains__(self, name: str) -> bool: ...
+    def __getitem__(self, name: str) -> npt.NDArray[np.float64]: ...
+
+def read(
+    path: _Path,
+    *,
+    format: Optional[str] = None,
+    intensity_field: Optional[str] = None,
+    origin: Optional[Tuple[float, float, float]] = None,
+    strict: bool = False,
+) -> Cloud:
+    """Reads LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes .pcd.bin or CSV.
+
+    >>> cloud = albedo.read("frame.pcd", origin=(0, 0, 0))
+    """
+
+def write(cloud: Cloud, path: _Path, *, to: Optional[str] = None) -> List[str]:
+    """Writes the cloud atomically; returns the fields the format could not keep."""
+
+def normals(cloud: Cloud, *, k: Optional[int] = None) -> Dict[str, npt.NDArray[np.float64]]:
+    """nx ny nz curvature planarity range incidence_deg (adaptive k unless given).
+
+    >>> g = albedo.normals(cloud, k=16)
+    >>> g["incidence_deg"].max() <= 90
+    """
+
+def reflectance(
+    cloud: Cloud,
+    *,
+    calibration: Optional[_Path] = None,
+    self_calibrate: bool = False,
+    materials: Optional[_Path] = None,
+    k: int = 20,
+    k_normals: Optional[int] = None,
+    model: str = "blinn-phong",
+    shape: Optional[float] = None,
+    grazing_limit: float = 80.0,
+    bilateral: bool = True,
+    per_ring: bool = False,
+    no_per_ring: bool = False,
+) -> Dict[str, npt.NDArray[np.float64]]:
+    """The k_d map, exactly as ``albedo reflectance`` computes it.
+
+    Returns kd, kd_stderr, ks and the geometry fields it computed
+    (nx ny nz curvature planarity range incidence_deg) by name.
+
+    >>> out = albedo.reflectance(albedo.read("000000.bin"), self_calibrate=True)
+    >>> out["kd"]
+    """
+
+def segment(
+    cloud: Cloud,
+    kd: npt.ArrayLike,
+    *,
+    tolerance: Optional[float] = None,
+    k: int = 10,
+    min_size: int = 50,
+) -> npt.NDArray[np.int32]:
+    """Region growing by k_d: a segment id per point, largest first (-1: none)."""
+
+def compare(
+    *paths: _Path,
+    field: str = "kd",
+    by: Optional[str] = None,
+    radius: Optional[float] = None,
+    control: Optional[int] = None,
+) -> Dict[str, Any]:
+    """``albedo compare``'s report: agreement of scans of the same surfaces.
+
+    >>> r = albedo.compare("s1_kd.ply", "s2_kd.ply", control=20)
+    >>> r["pairs"][0]["field"]["median_abs_log_diff"]
+    """
+
+def roc(
+    score: npt.ArrayLike,
+    truth: npt.ArrayLike,
+    positive: Sequence[int],
+    negative: Optional[Sequence[int]] = None,
+) -> Dict[str, Any]:
+    """AUC and the operating points (Youden's J, the paper's rule) of a score."""
+
+def simulate(
+    output: _Path,
+    *,
+    preset: Optional[str] = None,
+    scene: Optional[_Path] = None,
+    seed: Optional[int] = None,
+) -> Dict[str, Any]:
+    """A simulated scan (a scene file or a preset) written to ``output``."""

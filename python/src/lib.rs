@@ -1,0 +1,541 @@
+//! `albedo._albedo`: the albedo library's pipeline for Python. Each function
+//! runs the same library code as the `albedo` program (the typed jobs of
+//! `albedo::pipeline`), with the GIL released while it works; errors become
+//! `AlbedoError`s that name the file, warnings become Python warnings.
+
+use albedo::cloud::{FieldData, PointCloud, SensorOrigin};
+use albedo::pipeline::reflectance::{
+    map_kd, model_named, prepare_cloud, CalibrationSource, ReflectanceJob,
+};
+use albedo::pipeline::selfcal::{self_calibrate_scan, stored_response, SelfCalibrateOptions};
+use albedo::pipeline::{self, Level, Log, Quiet};
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyKeyError, PyUserWarning};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+
+create_exception!(
+    _albedo,
+    AlbedoError,
+    PyException,
+    "Base of every error albedo raises."
+);
+create_exception!(
+    _albedo,
+    BadInputError,
+    AlbedoError,
+    "A file cannot be read or written as asked: the message names it and the problem."
+);
+create_exception!(
+    _albedo,
+    UsageError,
+    AlbedoError,
+    "The request cannot be met (an unknown format, a missing field, a bad option)."
+);
+
+/// The error with its causes, as the CLI prints it (a cause the message
+/// already ends with is not said twice).
+fn message_of(e: &albedo::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = std::error::Error::source(e);
+    while let Some(s) = source {
+        let part = s.to_string();
+        if !text.ends_with(&part) {
+            text = format!("{text}: {part}");
+        }
+        source = s.source();
+    }
+    text
+}
+
+fn to_py(e: albedo::Error) -> PyErr {
+    let mut root = &e;
+    while let albedo::Error::Context { source, .. } = root {
+        root = source;
+    }
+    let message = message_of(&e);
+    match root {
+        albedo::Error::Usage(_) => UsageError::new_err(message),
+        _ => BadInputError::new_err(message),
+    }
+}
+
+/// Runs `work` without the GIL, then raises its error or says its warnings.
+fn run<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce(&mut Log) -> albedo::Result<T> + Send,
+) -> PyResult<T> {
+    let (result, messages) = py.allow_threads(|| {
+        let mut log = Log::new(&Quiet);
+        let r = work(&mut log);
+        (r, log.into_messages())
+    });
+    for m in messages.iter().filter(|m| m.level == Level::Warning) {
+        PyErr::warn(
+            py,
+            &py.get_type::<PyUserWarning>(),
+            &std::ffi::CString::new(m.text.clone()).unwrap_or_default(),
+            1,
+        )?;
+    }
+    result.map_err(to_py)
+}
+
+/// A serialisable report as Python objects (through JSON).
+fn to_python<T: serde::Serialize>(py: Python<'_>, value: &T) -> PyResult<PyObject> {
+    let text = serde_json::to_string(value).map_err(|e| AlbedoError::new_err(e.to_string()))?;
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+}
+
+/// A point cloud read by albedo: coordinates, intensity and every field.
+#[pyclass(module = "albedo._albedo", name = "Cloud", frozen)]
+struct Cloud {
+    inner: PointCloud,
+    path: PathBuf,
+}
+
+fn field_array<'py>(py: Python<'py>, data: &FieldData) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, (0..data.len()).map(|i| data.get_f64(i)).collect())
+}
+
+#[pymethods]
+impl Cloud {
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<albedo.Cloud {} points, fields {} from {}>",
+            self.inner.len(),
+            self.inner.field_names().join(" "),
+            self.path.display()
+        )
+    }
+
+    /// x, y and z (float64 arrays; copies).
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.x)
+    }
+    #[getter]
+    fn y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.y)
+    }
+    #[getter]
+    fn z<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.z)
+    }
+
+    /// The intensity, normalised to [0, 1] (float32), or None.
+    #[getter]
+    fn intensity<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f32>>> {
+        self.inner
+            .intensity
+            .as_ref()
+            .map(|i| PyArray1::from_slice(py, &i.values))
+    }
+
+    /// The file's name of the intensity channel (intensity, signal, ...), or None.
+    #[getter]
+    fn intensity_source(&self) -> Option<String> {
+        self.inner.intensity.as_ref().map(|i| i.source_name.clone())
+    }
+
+    /// The sensor position (x, y, z) when the file or the caller gave one.
+    #[getter]
+    fn origin(&self) -> Option<(f64, f64, f64)> {
+        match &self.inner.origin {
+            SensorOrigin::Single(o) => Some((o[0], o[1], o[2])),
+            _ => None,
+        }
+    }
+
+    /// (rows, columns) of an organized scan, or None.
+    #[getter]
+    fn grid(&self) -> Option<(usize, usize)> {
+        self.inner
+            .grid
+            .as_ref()
+            .map(|g| (g.rows as usize, g.cols as usize))
+    }
+
+    /// The file it was read from.
+    #[getter]
+    fn path(&self) -> String {
+        self.path.display().to_string()
+    }
+
+    /// The names of its fields besides x, y, z and intensity.
+    fn field_names(&self) -> Vec<String> {
+        self.inner.fields.iter().map(|f| f.name.clone()).collect()
+    }
+
+    /// Every field besides x, y, z and intensity, as float64 arrays.
+    fn fields<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        all_fields(py, &self.inner)
+    }
+
+    fn __contains__(&self, name: &str) -> bool {
+        matches!(name, "x" | "y" | "z") && !self.inner.is_empty()
+            || (name == "intensity" && self.inner.intensity.is_some())
+            || self.inner.field(name).is_some()
+    }
+
+    /// A field (or x, y, z, intensity) as a float64 array.
+    fn __getitem__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let coord = |v: &[f64]| PyArray1::from_slice(py, v);
+        match name {
+            "x" => return Ok(coord(&self.inner.x)),
+            "y" => return Ok(coord(&self.inner.y)),
+            "z" => return Ok(coord(&self.inner.z)),
+            _ => {}
+        }
+        if let Some(f) = self.inner.field(name) {
+            return Ok(field_array(py, &f.data));
+        }
+        if let (Some(i), "intensity") = (&self.inner.intensity, name) {
+            return Ok(PyArray1::from_vec(
+                py,
+                i.values.iter().map(|&v| v as f64).collect(),
+            ));
+        }
+        Err(PyKeyError::new_err(format!(
+            "{}: no field '{name}' (fields: {})",
+            self.path.display(),
+            self.inner.field_names().join(", ")
+        )))
+    }
+}
+
+fn read_options(
+    format: Option<&str>,
+    intensity_field: Option<String>,
+    origin: Option<(f64, f64, f64)>,
+    strict: bool,
+) -> PyResult<albedo::io::ReadOptions> {
+    let format = match format {
+        Some(f) => Some(
+            albedo::io::Format::from_name(f)
+                .ok_or_else(|| UsageError::new_err(format!("format {f}: unknown")))?,
+        ),
+        None => None,
+    };
+    Ok(albedo::io::ReadOptions {
+        format,
+        intensity_field,
+        origin: origin.map(|o| [o.0, o.1, o.2]),
+        strict,
+    })
+}
+
+/// Reads a point cloud (LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes, CSV).
+#[pyfunction]
+#[pyo3(signature = (path, *, format=None, intensity_field=None, origin=None, strict=false))]
+fn read(
+    py: Python<'_>,
+    path: PathBuf,
+    format: Option<&str>,
+    intensity_field: Option<String>,
+    origin: Option<(f64, f64, f64)>,
+    strict: bool,
+) -> PyResult<Cloud> {
+    let options = read_options(format, intensity_field, origin, strict)?;
+    let p = path.clone();
+    let inner = run(py, move |log| {
+        Ok(pipeline::inputs::read_cloud(&p, &options, log)?.cloud)
+    })?;
+    Ok(Cloud { inner, path })
+}
+
+/// Writes a cloud (the format from the extension unless `to`), atomically.
+#[pyfunction]
+#[pyo3(signature = (cloud, path, *, to=None))]
+fn write(py: Python<'_>, cloud: &Cloud, path: PathBuf, to: Option<&str>) -> PyResult<Vec<String>> {
+    let format = match to {
+        Some(f) => Some(
+            albedo::io::Format::from_name(f)
+                .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
+        ),
+        None => None,
+    };
+    let options = albedo::io::WriteOptions {
+        format,
+        encoding: None,
+    };
+    let inner = &cloud.inner;
+    run(py, move |log| {
+        pipeline::check_output(&path)?;
+        pipeline::write_cloud(&path, inner, &options, log)
+    })
+}
+
+/// The cloud's fields (not x, y, z, intensity) as a dict of float64 arrays.
+fn all_fields<'py>(py: Python<'py>, cloud: &PointCloud) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    for f in &cloud.fields {
+        out.set_item(&f.name, field_array(py, &f.data))?;
+    }
+    Ok(out)
+}
+
+/// Normals, curvature, range and incidence (the geometry stage).
+#[pyfunction]
+#[pyo3(signature = (cloud, *, k=None))]
+fn normals<'py>(py: Python<'py>, cloud: &Cloud, k: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let (inner, path) = (&cloud.inner, &cloud.path);
+    let out = run(py, move |log| {
+        let mut c = inner.clone();
+        // Recomputed, not taken from the file.
+        c.fields
+            .retain(|f| !["range", "incidence_deg"].contains(&f.name.as_str()));
+        pipeline::geometry::ensure_geometry(&mut c, path, k, log)?;
+        Ok(c)
+    })?;
+    let d = PyDict::new(py);
+    for name in [
+        "nx",
+        "ny",
+        "nz",
+        "curvature",
+        "planarity",
+        "range",
+        "incidence_deg",
+    ] {
+        if let Some(f) = out.field(name) {
+            d.set_item(name, field_array(py, &f.data))?;
+        }
+    }
+    Ok(d)
+}
+
+/// The k_d map: the same computation as `albedo reflectance`.
+#[pyfunction]
+#[pyo3(signature = (cloud, *, calibration=None, self_calibrate=false, materials=None, k=20,
+    k_normals=None, model="blinn-phong", shape=None, grazing_limit=80.0, bilateral=true,
+    per_ring=false, no_per_ring=false))]
+#[allow(clippy::too_many_arguments)]
+fn reflectance<'py>(
+    py: Python<'py>,
+    cloud: &Cloud,
+    calibration: Option<PathBuf>,
+    self_calibrate: bool,
+    materials: Option<PathBuf>,
+    k: usize,
+    k_normals: Option<usize>,
+    model: &str,
+    shape: Option<f64>,
+    grazing_limit: f64,
+    bilateral: bool,
+    per_ring: bool,
+    no_per_ring: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    if self_calibrate && calibration.is_some() {
+        return Err(UsageError::new_err(
+            "give calibration= or self_calibrate=True, not both",
+        ));
+    }
+    let options = SelfCalibrateOptions {
+        per_ring,
+        no_per_ring,
+        write_calibration: None,
+    };
+    let job = ReflectanceJob {
+        calibration: match (&calibration, self_calibrate) {
+            (_, true) => CalibrationSource::SelfCalibrate(options.clone()),
+            (Some(p), false) => CalibrationSource::File(p.clone()),
+            (None, false) => CalibrationSource::None,
+        },
+        materials,
+        k,
+        k_normals,
+        model: model.to_string(),
+        shape,
+        grazing_limit_deg: grazing_limit,
+        bilateral,
+        ..Default::default()
+    };
+    let (inner, path) = (&cloud.inner, &cloud.path);
+    let mapped = run(py, move |log| {
+        model_named(&job.model)?;
+        let mut scan = prepare_cloud(&job, inner.clone(), path, log)?;
+        let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
+        let response = match &job.calibration {
+            CalibrationSource::SelfCalibrate(o) => Some(
+                self_calibrate_scan(
+                    &scan.cloud,
+                    path,
+                    (range, incidence),
+                    scan.ring.as_deref(),
+                    o,
+                    log,
+                )?
+                .1,
+            ),
+            CalibrationSource::File(p) => stored_response(p, scan.ring.as_deref(), None)?,
+            CalibrationSource::None => None,
+        };
+        map_kd(&job, &mut scan, response.as_ref(), path, log)?;
+        Ok(scan.cloud)
+    })?;
+    let original: Vec<&str> = cloud.inner.fields.iter().map(|f| f.name.as_str()).collect();
+    let out = PyDict::new(py);
+    for f in &mapped.fields {
+        if !original.contains(&f.name.as_str())
+            || ["kd", "kd_stderr", "ks"].contains(&f.name.as_str())
+        {
+            out.set_item(&f.name, field_array(py, &f.data))?;
+        }
+    }
+    Ok(out)
+}
+
+/// Region growing by k_d over the neighbour graph: a segment id per point (-1: none).
+#[pyfunction]
+#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50))]
+fn segment<'py>(
+    py: Python<'py>,
+    cloud: &Cloud,
+    kd: PyReadonlyArray1<'py, f64>,
+    tolerance: Option<f64>,
+    k: usize,
+    min_size: usize,
+) -> PyResult<Bound<'py, PyArray1<i32>>> {
+    let kd: Vec<f32> = kd.as_slice()?.iter().map(|&v| v as f32).collect();
+    if kd.len() != cloud.inner.len() {
+        return Err(UsageError::new_err(format!(
+            "kd has {} values for {} points",
+            kd.len(),
+            cloud.inner.len()
+        )));
+    }
+    let inner = &cloud.inner;
+    let options = albedo::segment::RegionOptions {
+        tolerance,
+        k,
+        min_size,
+        ..Default::default()
+    };
+    let regions = run(py, move |_| {
+        Ok(albedo::segment::region_grow(
+            inner, &kd, None, None, &options,
+        ))
+    })?;
+    Ok(PyArray1::from_vec(py, regions.segment))
+}
+
+/// Scans of the same surfaces, matched point to point: `albedo compare`'s report.
+#[pyfunction]
+#[pyo3(signature = (*paths, field="kd", by=None, radius=None, control=None))]
+fn compare(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    field: &str,
+    by: Option<String>,
+    radius: Option<f64>,
+    control: Option<usize>,
+) -> PyResult<PyObject> {
+    let job = pipeline::compare::CompareJob {
+        inputs: paths,
+        read: Default::default(),
+        field: field.to_string(),
+        by,
+        group: None,
+        matching: albedo::eval::compare::MatchOptions {
+            radius,
+            ..Default::default()
+        },
+        control,
+        plot: None,
+    };
+    let report = run(py, move |log| pipeline::compare::run(&job, log))?;
+    to_python(py, &report)
+}
+
+/// ROC of a score against truth ids: AUC and the two operating points.
+#[pyfunction]
+#[pyo3(signature = (score, truth, positive, negative=None))]
+fn roc(
+    py: Python<'_>,
+    score: PyReadonlyArray1<'_, f64>,
+    truth: PyReadonlyArray1<'_, f64>,
+    positive: Vec<i64>,
+    negative: Option<Vec<i64>>,
+) -> PyResult<PyObject> {
+    let (score, truth) = (score.as_slice()?, truth.as_slice()?);
+    if score.len() != truth.len() {
+        return Err(UsageError::new_err(format!(
+            "score has {} values, truth {}",
+            score.len(),
+            truth.len()
+        )));
+    }
+    let class: Vec<Option<bool>> = truth
+        .iter()
+        .map(|&t| {
+            let id = t as i64;
+            if !t.is_finite() {
+                None
+            } else if positive.contains(&id) {
+                Some(true)
+            } else if negative.as_ref().is_none_or(|n| n.contains(&id)) {
+                Some(false)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let r = albedo::eval::roc(score, &class)
+        .ok_or_else(|| UsageError::new_err("no positive or no negative point"))?;
+    to_python(py, &r)
+}
+
+/// A simulated scan: a scene file, or a preset (setup1, setup2, setup2-outdoor, sculpture, two-positions).
+#[pyfunction]
+#[pyo3(signature = (output, *, preset=None, scene=None, seed=None))]
+fn simulate(
+    py: Python<'_>,
+    output: PathBuf,
+    preset: Option<String>,
+    scene: Option<PathBuf>,
+    seed: Option<u64>,
+) -> PyResult<PyObject> {
+    let scene = match (preset, scene) {
+        (Some(p), None) => pipeline::simulate::SceneSource::Preset(p),
+        (None, Some(s)) => pipeline::simulate::SceneSource::File(s),
+        _ => return Err(UsageError::new_err("give preset= or scene=, one of them")),
+    };
+    let job = pipeline::simulate::SimulateJob {
+        scene,
+        output,
+        seed,
+        write_scene: None,
+        write: Default::default(),
+    };
+    let report = run(py, move |log| pipeline::simulate::run(&job, log))?;
+    to_python(py, &report)
+}
+
+#[pymodule]
+fn _albedo(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("AlbedoError", py.get_type::<AlbedoError>())?;
+    m.add("BadInputError", py.get_type::<BadInputError>())?;
+    m.add("UsageError", py.get_type::<UsageError>())?;
+    m.add_class::<Cloud>()?;
+    for f in [
+        wrap_pyfunction!(read, m)?,
+        wrap_pyfunction!(write, m)?,
+        wrap_pyfunction!(normals, m)?,
+        wrap_pyfunction!(reflectance, m)?,
+        wrap_pyfunction!(segment, m)?,
+        wrap_pyfunction!(compare, m)?,
+        wrap_pyfunction!(roc, m)?,
+        wrap_pyfunction!(simulate, m)?,
+    ] {
+        m.add_function(f)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,170 @@
+"""albedo from Python: the same library as the CLI, on real files.
+
+The shared scans live in ../shared/data beside the repository
+(ALBEDO_SHARED_DATA elsewhere); tests that need them are skipped loudly
+when the folder is absent. The CLI comparison runs the `albedo` binary the
+Rust tests build (ALBEDO_BIN, else target/release or target/debug).
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import albedo
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = Path(os.environ.get("ALBEDO_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+def shared(rel):
+    if not (DATA / "README.md").is_file():
+        pytest.skip(f"!!!!!!!!!! SKIPPED: shared LiDAR data not found at {DATA} !!!!!!!!!!")
+    return DATA / rel
+
+
+def cli():
+    given = os.environ.get("ALBEDO_BIN")
+    if given:
+        return given
+    for profile in ("release", "debug"):
+        p = REPO / "target" / profile / "albedo"
+        if p.is_file():
+            return str(p)
+    found = shutil.which("albedo")
+    if found:
+        return found
+    pytest.fail("no albedo binary: build it (cargo build -p albedo-cli) or set ALBEDO_BIN")
+
+
+def test_import_is_quick():
+    code = "import time; t = time.perf_counter(); import albedo; print(time.perf_counter() - t)"
+    seconds = float(subprocess.check_output([sys.executable, "-c", code], text=True))
+    assert seconds <= 0.2, f"import albedo took {seconds:.3f} s"
+
+
+def test_read_gives_arrays_and_what_the_file_says():
+    cloud = albedo.read(shared("e57_pumpA/pumpAVisualReferenceImage.e57"))
+    assert len(cloud) == 155201
+    assert cloud.x.dtype == np.float64 and cloud.x.shape == (len(cloud),)
+    assert cloud.intensity.dtype == np.float32
+    assert 0.0 <= float(np.nanmin(cloud.intensity)) and float(np.nanmax(cloud.intensity)) <= 1.0
+    assert cloud.origin is not None
+    assert cloud.intensity_source == "intensity"
+    assert "x" in cloud and "intensity" in cloud and "kd" not in cloud
+    with pytest.raises(KeyError, match="no field 'kd'"):
+        cloud["kd"]
+    assert "Cloud 155201 points" in repr(cloud)
+
+
+def test_kd_equals_the_clis_exactly(tmp_path):
+    frame = shared("semantickitti_seq00/velodyne/000000.bin")
+    out = albedo.reflectance(albedo.read(frame), self_calibrate=True)
+    kd = out["kd"]
+    for name in ("kd", "kd_stderr", "ks", "range", "incidence_deg", "nx"):
+        assert out[name].shape == kd.shape, name
+    subprocess.run(
+        [cli(), "reflectance", str(frame), str(tmp_path / "kd.ply"), "--self-calibrate"],
+        check=True,
+        capture_output=True,
+    )
+    from_cli = albedo.read(tmp_path / "kd.ply")["kd"]
+    assert np.array_equal(kd, from_cli, equal_nan=True)
+    assert np.isfinite(kd).sum() > 90_000
+
+
+def test_normals_segment_roc_and_write(tmp_path):
+    scan = tmp_path / "scan.ply"
+    report = albedo.simulate(scan, preset="sculpture")
+    assert report["points"] > 90_000
+    cloud = albedo.read(scan)
+    g = albedo.normals(cloud, k=16)
+    assert set(g) >= {"nx", "ny", "nz", "range", "incidence_deg"}
+    assert np.nanmax(g["incidence_deg"]) <= 90.0
+    cal = tmp_path / "cal.toml"
+    cal.write_text('[attenuation]\nmodel = "inverse-square"\na = 40.0\nnear = 20.0\n')
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        out = albedo.reflectance(cloud, calibration=cal, k_normals=20)
+    assert any("grazing" in str(w.message) for w in said), [str(w.message) for w in said]
+    segments = albedo.segment(cloud, out["kd"])
+    assert segments.dtype == np.int32 and segments.max() >= 1
+    r = albedo.roc(out["kd"], cloud["label"], positive=[3])
+    assert 0.5 < r["auc"] <= 1.0
+    assert set(r["youden"]) >= {"accuracy", "sensitivity", "specificity", "iou"}
+    lost = albedo.write(cloud, tmp_path / "copy.laz")
+    assert isinstance(lost, list)
+    assert len(albedo.read(tmp_path / "copy.laz")) == len(cloud)
+
+
+def test_compare_two_stations_calibrated_together(tmp_path):
+    albedo.simulate(tmp_path / "tp", preset="two-positions")
+    (tmp_path / "joint").mkdir()
+    subprocess.run(
+        [
+            cli(),
+            "reflectance",
+            str(tmp_path / "tp/station1.ply"),
+            str(tmp_path / "tp/station2.ply"),
+            "--self-calibrate",
+            "--out-dir",
+            str(tmp_path / "joint"),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    r = albedo.compare(tmp_path / "joint/station1.ply", tmp_path / "joint/station2.ply", control=20)
+    pair = r["pairs"][0]
+    assert pair["field"]["median_abs_log_diff"] <= 0.05, json.dumps(pair["field"])
+    assert pair["intensity"]["median_abs_log_diff"] > 0.5
+
+
+def test_bad_input_raises_an_albedo_error_naming_the_file(tmp_path):
+    bad = tmp_path / "broken.las"
+    bad.write_bytes(b"LASF" + b"\0" * 50)
+    with pytest.raises(albedo.BadInputError, match="broken.las"):
+        albedo.read(bad)
+    with pytest.raises(albedo.AlbedoError, match="missing.ply"):
+        albedo.read(tmp_path / "missing.ply")
+    xyz = tmp_path / "plain.csv"
+    xyz.write_text("x,y,z\n0,0,0\n1,0,0\n0,1,0\n")
+    with pytest.raises(albedo.BadInputError, match="no intensity"):
+        albedo.reflectance(albedo.read(xyz, origin=(0, 0, 5)))
+    with pytest.raises(albedo.UsageError, match="model"):
+        albedo.reflectance(albedo.read(xyz, origin=(0, 0, 5)), model="nope")
+    with pytest.raises(albedo.UsageError):
+        albedo.simulate(tmp_path / "x.ply")
+    with pytest.raises(albedo.BadInputError, match="does not exist"):
+        albedo.write(albedo.read(xyz), tmp_path / "no" / "such.ply")
+
+
+def test_the_gil_is_released_while_albedo_works():
+    import threading
+
+    frame = shared("semantickitti_seq00/velodyne/000001.bin")
+    cloud = albedo.read(frame)
+    ticks = []
+    done = threading.Event()
+
+    def tick():
+        while not done.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.005)
+
+    t = threading.Thread(target=tick)
+    t.start()
+    start = time.perf_counter()
+    albedo.reflectance(cloud, self_calibrate=True)
+    seconds = time.perf_counter() - start
+    done.set()
+    t.join()
+    during = [x for x in ticks if start <= x <= start + seconds]
+    # A held GIL would stop the ticker for the whole call.
+    assert len(during) >= 0.3 * seconds / 0.005, (len(during), seconds)
