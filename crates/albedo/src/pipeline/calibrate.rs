@@ -76,7 +76,7 @@ pub fn run(job: &CalibrateJob, log: &mut Log) -> Result<CalibrateReport> {
     };
     write_calibration(job, &chosen, &fits)?;
     let plot = beside(&job.output, "attenuation");
-    plot_attenuation(&plot, &series, &fits)?;
+    plot_attenuation(&plot, &series, &fits, chosen.attenuation.name())?;
     Ok(CalibrateReport {
         output: job.output.display().to_string(),
         model: chosen.attenuation.name().to_string(),
@@ -144,8 +144,14 @@ fn write_calibration(
     write_text(&job.output, &file.to_toml())
 }
 
-/// Fig. 4: Z against distance with every fitted model.
-fn plot_attenuation(plot: &Path, series: &[DistanceSeries], fits: &[AttenuationFit]) -> Result<()> {
+/// Fig. 4: Z against distance with every fitted model, the kept one
+/// (`chosen`, a model name) marked.
+fn plot_attenuation(
+    plot: &Path,
+    series: &[DistanceSeries],
+    fits: &[AttenuationFit],
+    chosen: &str,
+) -> Result<()> {
     let (r, z): (Vec<f64>, Vec<f64>) = series
         .iter()
         .flat_map(|s| s.range.iter().copied().zip(s.z.iter().copied()))
@@ -160,7 +166,12 @@ fn plot_attenuation(plot: &Path, series: &[DistanceSeries], fits: &[AttenuationF
                 .map(|i| lo * 0.9 + (hi * 1.05 - lo * 0.9) * i as f64 / 200.0)
                 .map(|x| (x, f.attenuation.evaluate(x)))
                 .collect();
-            (f.attenuation.name().to_string(), pts)
+            let name = f.attenuation.name();
+            if name == chosen {
+                (format!("{name} (kept)"), pts)
+            } else {
+                (name.to_string(), pts)
+            }
         })
         .collect();
     crate::render::plots::scatter_with_curves(

@@ -454,8 +454,9 @@ fn draw_err<E: std::error::Error + Send + Sync>(err: DrawingAreaErrorKind<E>) ->
     PlotError(err.to_string())
 }
 
-/// The legend of a categorical picture: a swatch and a name per id.
-fn draw_legend(root: &Area, w: u32, legend: &[(i64, String)]) -> Result<(), PlotError> {
+/// The legend of a categorical picture: a swatch and a name per id;
+/// returns the y below it.
+fn draw_legend(root: &Area, w: u32, legend: &[(i64, String)]) -> Result<i32, PlotError> {
     let bx = (w + 2 * MARGIN + 10) as i32;
     for (k, (id, name)) in legend.iter().enumerate() {
         let y = (TITLE + MARGIN + 10) as i32 + 24 * k as i32;
@@ -472,20 +473,43 @@ fn draw_legend(root: &Area, w: u32, legend: &[(i64, String)]) -> Result<(), Plot
         ))
         .map_err(draw_err)?;
     }
+    Ok((TITLE + MARGIN + 10) as i32 + 24 * legend.len() as i32 + 8)
+}
+
+/// The grey of points without a value, explained under the bar or legend.
+fn draw_no_value(root: &Area, (w, y): (u32, i32), count: usize) -> Result<(), PlotError> {
+    let bx = (w + 2 * MARGIN + 10) as i32;
+    root.draw(&Rectangle::new(
+        [(bx, y), (bx + 16, y + 16)],
+        RGBColor(170, 170, 170).filled(),
+    ))
+    .map_err(draw_err)?;
+    for (k, line) in ["no value".to_string(), format!("({count} points)")]
+        .into_iter()
+        .enumerate()
+    {
+        root.draw(&Text::new(
+            line,
+            (bx + 22, y + 18 * k as i32),
+            ("sans-serif", 14).into_font().color(&BLACK),
+        ))
+        .map_err(draw_err)?;
+    }
     Ok(())
 }
 
-/// The colour bar with five ticks and the field's name.
+/// The colour bar with five ticks and the field's name; returns the y
+/// below it (room is left there for the no-value swatch).
 fn draw_colour_bar(
     root: &Area,
     (w, h): (u32, u32),
     (vlo, vhi): (f64, f64),
     options: &RenderOptions,
-) -> Result<(), PlotError> {
+) -> Result<i32, PlotError> {
     let (bx, by0, by1) = (
         (w + 2 * MARGIN + 16) as i32,
         (TITLE + MARGIN + 20) as i32,
-        (TITLE + MARGIN + h) as i32 - 20,
+        (TITLE + MARGIN + h) as i32 - 64,
     );
     let by1 = by1.max(by0 + 20);
     for y in by0..=by1 {
@@ -518,7 +542,8 @@ fn draw_colour_bar(
         (bx - 4, by0 - 20),
         ("sans-serif", 16).into_font().color(&BLACK),
     ))
-    .map_err(draw_err)
+    .map_err(draw_err)?;
+    Ok(by1 + 16)
 }
 
 /// The picture with its title above and its colour bar (or legend) to the
@@ -526,7 +551,7 @@ fn draw_colour_bar(
 fn compose(
     image: &[u8],
     (w, h): (u32, u32),
-    range: (f64, f64),
+    (range, grey): ((f64, f64), usize),
     options: &RenderOptions,
 ) -> Result<(Vec<u8>, u32, u32), PlotError> {
     let (cw, ch) = (w + BAR + 2 * MARGIN, h + TITLE + 2 * MARGIN);
@@ -544,10 +569,13 @@ fn compose(
             ("sans-serif", 24).into_font().color(&BLACK),
         ))
         .map_err(draw_err)?;
-        if options.categorical {
-            draw_legend(&root, w, &options.legend)?;
+        let below = if options.categorical {
+            draw_legend(&root, w, &options.legend)?
         } else {
-            draw_colour_bar(&root, (w, h), range, options)?;
+            draw_colour_bar(&root, (w, h), range, options)?
+        };
+        if grey > 0 {
+            draw_no_value(&root, (w, below), grey)?;
         }
         root.present().map_err(draw_err)?;
     }
@@ -569,7 +597,12 @@ pub fn render_rgb(
         ..Default::default()
     };
     let image = splat(&uv, values, &frame, options, &mut stats);
-    let (canvas, cw, ch) = compose(&image, (frame.w, frame.h), stats.range, options)?;
+    let (canvas, cw, ch) = compose(
+        &image,
+        (frame.w, frame.h),
+        (stats.range, stats.grey),
+        options,
+    )?;
     stats.width = cw;
     stats.height = ch;
     Ok((canvas, cw, ch, stats))

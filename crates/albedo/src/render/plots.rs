@@ -99,22 +99,30 @@ pub fn scatter_with_curves(
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(e)?;
-    chart
-        .draw_series(
-            thin(x, y, 20_000)
-                .map(|p| Circle::new(p, 1, RGBColor(120, 120, 120).mix(0.35).filled())),
-        )
-        .map_err(e)?
-        .label("measured")
-        .legend(|(x, y)| Circle::new((x + 10, y), 3, RGBColor(120, 120, 120).filled()));
+    // Curves first, measured points on top of them; a curve named
+    // "... (kept)" is drawn heavier than the candidates beside it.
     for (k, (name, pts)) in curves.iter().enumerate() {
         let c = PALETTE[k % PALETTE.len()];
+        let width = if name.ends_with("(kept)") { 4 } else { 2 };
         chart
-            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(3)))
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(width)))
             .map_err(e)?
             .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
+            });
     }
+    let few = x.len() <= 2_000;
+    let (radius, ink) = if few {
+        (3, RGBColor(30, 30, 30).mix(0.9))
+    } else {
+        (1, RGBColor(120, 120, 120).mix(0.35))
+    };
+    chart
+        .draw_series(thin(x, y, 20_000).map(move |p| Circle::new(p, radius, ink.filled())))
+        .map_err(e)?
+        .label("measured")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, ink.filled()));
     chart
         .configure_series_labels()
         .label_font(("sans-serif", 16))
@@ -150,7 +158,8 @@ pub fn bars(
         .margin(16)
         .x_label_area_size(64)
         .y_label_area_size(64)
-        .build_cartesian_2d((0..n).into_segmented(), 0.0..top)
+        // n segments (a segmented 0..k has k + 1, the last one empty).
+        .build_cartesian_2d((0..n - 1).into_segmented(), 0.0..top)
         .map_err(e)?;
     let labels: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
     chart
@@ -167,8 +176,9 @@ pub fn bars(
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(e)?;
+    // One colour: the bars differ by height, not by kind.
     for (i, (_, v, _)) in bars.iter().enumerate() {
-        let c = PALETTE[i % PALETTE.len()];
+        let c = PALETTE[0];
         let mut bar = Rectangle::new(
             [
                 (SegmentValue::Exact(i), 0.0),
@@ -239,14 +249,22 @@ pub fn roc_curve(
         .map_err(e)?
         .label("ROC")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    // Rings of decreasing size, each inside the one before: operating
+    // points that coincide (Youden's J and the paper's rule often do) stay
+    // visible.
     for (k, (name, fpr, tpr)) in points.iter().enumerate() {
         let c = PALETTE[(k + 1) % PALETTE.len()];
+        let r = (12 - 4 * k as i32).max(3);
         if fpr.is_finite() && tpr.is_finite() {
             chart
-                .draw_series(std::iter::once(Circle::new((*fpr, *tpr), 7, c.filled())))
+                .draw_series(std::iter::once(Circle::new(
+                    (*fpr, *tpr),
+                    r,
+                    c.stroke_width(3),
+                )))
                 .map_err(e)?
                 .label(name.as_str())
-                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(3)));
         }
     }
     chart

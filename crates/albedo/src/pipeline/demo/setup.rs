@@ -75,7 +75,7 @@ pub fn calibrate_attenuation(
         job.model = Some(m);
         calibrate::run(&job, log)?;
     }
-    report.figure("calibration_attenuation.png", "Z_att against range: the grey target's I / (K cos θ) at six distances, with every fitted attenuation model; the demo keeps the one BIC prefers (AIC, which `albedo calibrate` uses alone, prefers the table, exact at its six knots but blind between them) (the paper's Fig. 4).");
+    report.figure("calibration_attenuation.png", "Z_att against range: the grey target's I / (K cos θ) at six distances (dark points, drawn over the curves), with every fitted attenuation model; the one kept is drawn heavier and marked (kept): the demo keeps the one BIC prefers (AIC, which `albedo calibrate` uses alone, prefers the table, exact at its six knots but blind between them) (the paper's Fig. 4).");
     let cal = read_calibration(&calibration)?;
     report.metric(
         "calibration",
