@@ -409,6 +409,13 @@ fn splat(
     let radius = (((w as f64 * h as f64) / drawn.max(1) as f64).sqrt() / 2.0)
         .ceil()
         .clamp(0.0, 4.0) as i64;
+    // A spinning scanner's beams are rows of the panorama with empty rows
+    // between them: splats as tall as half the beam spacing close the gaps.
+    let band_radius = if options.view == View::Panorama {
+        beam_gap_radius(uv, frame).map(|r| r.max(radius))
+    } else {
+        [radius; GAP_BANDS]
+    };
     let mut depth = vec![f32::INFINITY; (w * h) as usize];
     let mut image = vec![255u8; (w * h * 3) as usize];
     for (p, &v) in uv.iter().zip(values) {
@@ -429,7 +436,8 @@ fn splat(
                 [170, 170, 170]
             }
         };
-        for dy in -radius..=radius {
+        let radius_y = band_radius[band_of(py, h)];
+        for dy in -radius_y..=radius_y {
             for dx in -radius..=radius {
                 let (x, y) = (px + dx, py + dy);
                 if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
@@ -446,6 +454,36 @@ fn splat(
         }
     }
     image
+}
+
+/// Bands of rows over which the beam spacing is measured apart (a
+/// spinning scanner's lower beams are often spaced wider than its upper).
+const GAP_BANDS: usize = 8;
+
+/// Per band of rows, half the typical vertical spacing of points within
+/// one pixel column: on a panorama, the spacing of the beams (which wobble
+/// across rows, so the rows themselves do not show it); 0 where points are
+/// dense.
+fn beam_gap_radius(uv: &[Option<[f64; 3]>], frame: &Frame) -> [i64; GAP_BANDS] {
+    let mut pixels: Vec<(i64, i64)> = uv.iter().flatten().map(|p| frame.pixel(p)).collect();
+    pixels.sort_unstable();
+    pixels.dedup();
+    let mut gaps: Vec<Vec<i64>> = vec![Vec::new(); GAP_BANDS];
+    for w in pixels.windows(2).filter(|w| w[0].0 == w[1].0) {
+        gaps[band_of(w[0].1, frame.h)].push(w[1].1 - w[0].1);
+    }
+    let mut out = [0i64; GAP_BANDS];
+    for (o, g) in out.iter_mut().zip(gaps.iter_mut()) {
+        if !g.is_empty() {
+            let mid = g.len() / 2;
+            *o = (*g.select_nth_unstable(mid).1 / 2).clamp(0, 8);
+        }
+    }
+    out
+}
+
+fn band_of(py: i64, h: u32) -> usize {
+    ((py.max(0) as usize * GAP_BANDS) / h.max(1) as usize).min(GAP_BANDS - 1)
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
