@@ -84,9 +84,10 @@ fn browse(page: &Path, hash: &str, what: &str, profile: &Path) -> Output {
         .expect("run chromium")
 }
 
-/// What the screenshot shows: the share of pixels not background, and how
-/// many of twelve 30° hue bins hold at least 0.5 % of the coloured ones.
-fn look(png_path: &Path) -> (f64, usize) {
+/// What the screenshot shows: the share of pixels not background, how
+/// many of twelve 30° hue bins hold at least 0.5 % of the coloured ones,
+/// and the drawn pixel nearest the middle.
+fn look(png_path: &Path) -> (f64, usize, (usize, usize)) {
     let decoder = png::Decoder::new(std::fs::File::open(png_path).unwrap());
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size()];
@@ -97,12 +98,20 @@ fn look(png_path: &Path) -> (f64, usize) {
     let background = [0x1b, 0x1d, 0x22];
     let mut drawn = 0usize;
     let mut bins = [0usize; 12];
-    for p in buf[..w * h * channels].chunks(channels) {
+    let mut middle = (0, 0);
+    let mut best = usize::MAX;
+    for (k, p) in buf[..w * h * channels].chunks(channels).enumerate() {
         let rgb = [p[0] as i32, p[1] as i32, p[2] as i32];
         if (0..3).all(|k| (rgb[k] - background[k]).abs() <= 12) {
             continue;
         }
         drawn += 1;
+        let (x, y) = (k % w, k / w);
+        let d = x.abs_diff(w / 2).pow(2) + y.abs_diff(h / 2).pow(2);
+        if d < best {
+            best = d;
+            middle = (x, y);
+        }
         let (max, min) = (*rgb.iter().max().unwrap(), *rgb.iter().min().unwrap());
         if max - min < 40 {
             continue; // grey: no hue
@@ -123,7 +132,7 @@ fn look(png_path: &Path) -> (f64, usize) {
         .iter()
         .filter(|&&c| c as f64 >= 0.005 * coloured as f64 && c > 0)
         .count();
-    (drawn as f64 / (w * h) as f64, hues)
+    (drawn as f64 / (w * h) as f64, hues, middle)
 }
 
 /// The page draws in Chromium, raises no error, names no network address,
@@ -163,7 +172,26 @@ fn check_in_browser(page: &Path, dir: &Path) -> (f64, usize) {
         "no screenshot: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    look(&shot)
+    let (drawn, hues, (x, y)) = look(&shot);
+    // A click on a drawn pixel shows that point's fields.
+    let dom = browse(
+        page,
+        &format!("#pick={x},{y}"),
+        "--dump-dom",
+        &dir.join("profile-pick"),
+    );
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    let picked = dom
+        .split("data-picked=\"")
+        .nth(1)
+        .and_then(|s| s.split('"').next())
+        .unwrap_or("no pick");
+    assert!(picked.starts_with("point "), "click at {x},{y}: {picked}");
+    for f in ["x", "intensity"] {
+        assert!(picked.contains(f), "click at {x},{y}: {picked}");
+    }
+    eprintln!("click at {x},{y}: {}", &picked[..picked.len().min(120)]);
+    (drawn, hues)
 }
 
 #[test]

@@ -151,20 +151,25 @@ const raycaster = new THREE.Raycaster();
 const picked = document.getElementById('picked');
 let down = null;
 renderer.domElement.addEventListener('pointerdown', (e) => { down = [e.clientX, e.clientY]; });
-renderer.domElement.addEventListener('pointerup', (e) => {
-  if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4) return;
-  const ndc = new THREE.Vector2((e.clientX / window.innerWidth) * 2 - 1, -(e.clientY / window.innerHeight) * 2 + 1);
+// The point under a pixel, its fields shown in the panel; false where none.
+const pickAt = (clientX, clientY) => {
+  const ndc = new THREE.Vector2((clientX / window.innerWidth) * 2 - 1, -(clientY / window.innerHeight) * 2 + 1);
   raycaster.setFromCamera(ndc, camera);
   const distance = camera.position.distanceTo(controls.target);
   raycaster.params.Points.threshold = distance * 0.004 * material.size;
   const hit = raycaster.intersectObject(cloud)[0];
-  if (!hit) { picked.style.display = 'none'; return; }
+  if (!hit) { picked.style.display = 'none'; return false; }
   const i = hit.index;
   const xyz = [0, 1, 2].map((k) => positions[3 * i + k] + meta.centre[k]);
   let rows = ['x', 'y', 'z'].map((n, k) => `<tr><td>${n}</td><td class="v">${xyz[k].toFixed(3)}</td></tr>`).join('');
   rows += meta.fields.map((m, f) => `<tr><td>${m.name}</td><td class="v">${format(valueOf(f, i))}${m.exact ? '' : ' ≈'}</td></tr>`).join('');
   picked.innerHTML = `<b>point ${i}</b><table>${rows}</table>`;
   picked.style.display = 'block';
+  return true;
+};
+renderer.domElement.addEventListener('pointerup', (e) => {
+  if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4) return;
+  pickAt(e.clientX, e.clientY);
 });
 
 document.getElementById('title').textContent = meta.title;
@@ -185,3 +190,9 @@ document.getElementById('size').addEventListener('input', (e) => {
 });
 if (meta.fields.length > 0) colourBy(first); else draw();
 root.dataset.albedo = `drawn ${meta.points}`;
+// #pick=X,Y: a click at that pixel, for tests; the panel's text goes to
+// <html data-picked>.
+const pick = /pick=(\d+),(\d+)/.exec(location.hash);
+if (pick) {
+  root.dataset.picked = pickAt(Number(pick[1]), Number(pick[2])) ? picked.textContent : 'nothing';
+}
