@@ -24,6 +24,78 @@ pub struct Scan<'a> {
     pub ring: Option<&'a [u32]>,
 }
 
+/// One scan's share of a joint calibration, computed where the scan is
+/// (on a worker of a cluster, or in one process): its points that lie in a
+/// surface patch, with what the tie search and the solver need of them.
+#[derive(Clone, Debug, Default)]
+pub struct ScanSamples {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub normals: [Vec<f32>; 3],
+    pub range: Vec<f32>,
+    pub incidence_deg: Vec<f32>,
+    pub log_i: Vec<f64>,
+    pub ring: Option<Vec<u32>>,
+    /// The patch of each point, numbered within this scan.
+    pub patch: Vec<u32>,
+}
+
+impl ScanSamples {
+    pub fn len(&self) -> usize {
+        self.patch.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.patch.is_empty()
+    }
+
+    /// The points as a cloud (coordinates only), for the tie search.
+    fn cloud(&self) -> PointCloud {
+        PointCloud {
+            x: self.x.clone(),
+            y: self.y.clone(),
+            z: self.z.clone(),
+            ..Default::default()
+        }
+    }
+
+    fn normals(&self) -> [&[f32]; 3] {
+        [&self.normals[0], &self.normals[1], &self.normals[2]]
+    }
+}
+
+/// A scan's patches and the samples of its patched points. None without an
+/// intensity.
+pub fn scan_samples(scan: &Scan, options: &SelfCalOptions) -> Option<ScanSamples> {
+    let (usable, log_i) = usable_and_log(
+        scan.cloud,
+        scan.range,
+        scan.incidence_deg,
+        scan.normals,
+        options,
+    )?;
+    let patch = patches(scan.cloud, scan.normals, &log_i, &usable, options);
+    let keep: Vec<usize> = (0..patch.len()).filter(|&i| patch[i] != u32::MAX).collect();
+    let pick = |v: &[f32]| -> Vec<f32> { keep.iter().map(|&i| v[i]).collect() };
+    let c = scan.cloud;
+    Some(ScanSamples {
+        x: keep.iter().map(|&i| c.x[i]).collect(),
+        y: keep.iter().map(|&i| c.y[i]).collect(),
+        z: keep.iter().map(|&i| c.z[i]).collect(),
+        normals: [
+            pick(scan.normals[0]),
+            pick(scan.normals[1]),
+            pick(scan.normals[2]),
+        ],
+        range: pick(scan.range),
+        incidence_deg: pick(scan.incidence_deg),
+        log_i: keep.iter().map(|&i| log_i[i]).collect(),
+        ring: scan.ring.map(|r| keep.iter().map(|&i| r[i]).collect()),
+        patch: keep.iter().map(|&i| patch[i]).collect(),
+    })
+}
+
 /// Tie patches must agree in normal within this angle.
 const TIE_NORMAL_DEG: f64 = 10.0;
 
@@ -74,19 +146,18 @@ fn boxes_overlap(a: &PointCloud, b: &PointCloud, margin: f64) -> bool {
 /// the patch most of its matched points fall in (at least half of them,
 /// and at least five).
 fn ties_between(
-    (earlier, patch_e): (&Scan, &[u32]),
-    (later, patch_l): (&Scan, &[u32]),
+    (earlier, cloud_e): (&ScanSamples, &PointCloud),
+    (later, cloud_l): (&ScanSamples, &PointCloud),
 ) -> (Vec<(u32, u32)>, usize) {
-    let keep_l = |i: usize| patch_l[i] != u32::MAX;
-    let keep_e = |i: usize| patch_e[i] != u32::MAX;
+    let (patch_l, patch_e) = (&later.patch, &earlier.patch);
     let options = MatchOptions {
         radius: None,
         max_normal_deg: TIE_NORMAL_DEG,
     };
     let m = match_surfaces(
-        (later.cloud, &keep_l),
-        (earlier.cloud, &keep_e),
-        Some((later.normals, earlier.normals)),
+        (cloud_l, &|_| true),
+        (cloud_e, &|_| true),
+        Some((later.normals(), earlier.normals())),
         &options,
     );
     let mut votes: Vec<(u32, u32)> =
@@ -108,9 +179,11 @@ fn ties_between(
     (ties, votes.len())
 }
 
-/// Each scan's patches, then ties between every pair of scans whose boxes
-/// overlap; tied patches take one id.
-fn tied_patches(scans: &[Scan], local: Vec<Vec<u32>>, options: &SelfCalOptions) -> TiedPatches {
+/// Ties between every pair of scans whose boxes overlap; tied patches
+/// take one id.
+fn tied_patches(scans: &[ScanSamples], options: &SelfCalOptions) -> TiedPatches {
+    let local: Vec<&[u32]> = scans.iter().map(|s| &s.patch[..]).collect();
+    let clouds: Vec<PointCloud> = scans.iter().map(ScanSamples::cloud).collect();
     let count = |p: &[u32]| {
         p.iter()
             .filter(|&&v| v != u32::MAX)
@@ -127,10 +200,10 @@ fn tied_patches(scans: &[Scan], local: Vec<Vec<u32>>, options: &SelfCalOptions) 
     let mut tied = vec![false; scans.len()];
     for l in 1..scans.len() {
         for e in 0..l {
-            if !boxes_overlap(scans[e].cloud, scans[l].cloud, options.patch_voxel_m) {
+            if !boxes_overlap(&clouds[e], &clouds[l], options.patch_voxel_m) {
                 continue;
             }
-            let (pairs, matched) = ties_between((&scans[e], &local[e]), (&scans[l], &local[l]));
+            let (pairs, matched) = ties_between((&scans[e], &clouds[e]), (&scans[l], &clouds[l]));
             tied_points += matched;
             if !pairs.is_empty() {
                 tied[e] = true;
@@ -187,19 +260,18 @@ struct Joined {
     scan: Vec<u32>,
 }
 
-fn joined(scans: &[Scan], tied: &TiedPatches, log_i: &[Vec<f64>]) -> Joined {
+fn joined(scans: &[ScanSamples], tied: &TiedPatches) -> Joined {
     let mut j = Joined::default();
     for (s, scan) in scans.iter().enumerate() {
         j.patch.extend_from_slice(&tied.patch[s]);
-        j.log_i.extend_from_slice(&log_i[s]);
-        j.range.extend_from_slice(scan.range);
-        j.incidence_deg.extend_from_slice(scan.incidence_deg);
-        match scan.ring {
+        j.log_i.extend_from_slice(&scan.log_i);
+        j.range.extend_from_slice(&scan.range);
+        j.incidence_deg.extend_from_slice(&scan.incidence_deg);
+        match &scan.ring {
             Some(r) => j.ring.extend_from_slice(r),
-            None => j.ring.extend(std::iter::repeat_n(0, scan.cloud.len())),
+            None => j.ring.extend(std::iter::repeat_n(0, scan.len())),
         }
-        j.scan
-            .extend(std::iter::repeat_n(s as u32, scan.cloud.len()));
+        j.scan.extend(std::iter::repeat_n(s as u32, scan.len()));
     }
     j
 }
@@ -209,18 +281,18 @@ fn joined(scans: &[Scan], tied: &TiedPatches, log_i: &[Vec<f64>]) -> Joined {
 /// separable: the caller should calibrate them one by one
 /// (`tie_patches == 0`).
 pub fn self_calibrate_joint(scans: &[Scan], options: &SelfCalOptions) -> Option<JointCalibration> {
-    let prepared: Vec<(Vec<bool>, Vec<f64>)> = scans
+    let samples: Vec<ScanSamples> = scans
         .iter()
-        .map(|s| usable_and_log(s.cloud, s.range, s.incidence_deg, s.normals, options))
+        .map(|s| scan_samples(s, options))
         .collect::<Option<_>>()?;
-    let local: Vec<Vec<u32>> = scans
-        .iter()
-        .zip(&prepared)
-        .map(|(s, (usable, log_i))| patches(s.cloud, s.normals, log_i, usable, options))
-        .collect();
-    let tied = tied_patches(scans, local, options);
-    let log_i: Vec<Vec<f64>> = prepared.into_iter().map(|p| p.1).collect();
-    let j = joined(scans, &tied, &log_i);
+    solve_joint(&samples, options)
+}
+
+/// The joint solve from each scan's samples (however they were made: in
+/// this process, or on the workers of a cluster).
+pub fn solve_joint(scans: &[ScanSamples], options: &SelfCalOptions) -> Option<JointCalibration> {
+    let tied = tied_patches(scans, options);
+    let j = joined(scans, &tied);
     let any_ring = scans.iter().any(|s| s.ring.is_some());
     let samples = Samples {
         patch: &j.patch,

@@ -26,7 +26,9 @@ mod solver;
 #[cfg(test)]
 mod tests;
 
-pub use joint::{self_calibrate_joint, JointCalibration, Scan};
+pub use joint::{
+    scan_samples, self_calibrate_joint, solve_joint, JointCalibration, Scan, ScanSamples,
+};
 use solver::solve_with;
 pub use solver::Samples;
 
