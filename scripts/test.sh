@@ -2,7 +2,8 @@
 # Every test of albedo on a bare machine. Installs what the tests need that
 # cargo does not bring: Debian's Chromium for the browser tests of
 # `albedo view`, and a virtual environment (.venv) with maturin, pytest and
-# numpy into which the Python package is built (`pip install ./python`).
+# numpy (and dask[distributed] for the cluster tests, which start a real
+# LocalCluster) into which the Python package is built (`pip install ./python`).
 # Then runs the Rust tests (unit, integration, the CLI's end-to-end and
 # browser tests: `cargo test --workspace`) and the Python tests (pytest).
 set -euo pipefail
@@ -22,7 +23,7 @@ if [ ! -x .venv/bin/python ]; then
   echo "test.sh: creating .venv for the Python tests"
   python3 -m venv .venv
 fi
-.venv/bin/pip install -q --disable-pip-version-check maturin pytest numpy
+.venv/bin/pip install -q --disable-pip-version-check maturin pytest numpy "dask[distributed]"
 echo "test.sh: building the Python package (pip install ./python)"
 .venv/bin/pip install -q --disable-pip-version-check ./python
 

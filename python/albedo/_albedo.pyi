@@ -44,6 +44,8 @@ class Cloud:
     @property
     def path(self) -> str: ...
     def field_names(self) -> List[str]: ...
+    def select(self, indices: npt.ArrayLike) -> "Cloud":
+        """The points at ``indices`` (int64), in that order, with every field."""
     def fields(self) -> Dict[str, npt.NDArray[np.float64]]: ...
     def __contains__(self, name: str) -> bool: ...
     def __getitem__(self, name: str) -> npt.NDArray[np.float64]: ...
@@ -134,3 +136,37 @@ def simulate(
     seed: Optional[int] = None,
 ) -> Dict[str, Any]:
     """A simulated scan (a scene file or a preset) written to ``output``."""
+
+def survey_samples(
+    path: _Path,
+    *,
+    format: Optional[str] = None,
+    intensity_field: Optional[str] = None,
+    origin: Optional[Tuple[float, float, float]] = None,
+    k_normals: Optional[int] = None,
+) -> Dict[str, Any]:
+    """A cluster's map step: one input's patched points for a joint self-calibration."""
+
+def survey_solve(
+    samples: Sequence[Dict[str, Any]],
+    calibration: _Path,
+    *,
+    per_ring: bool = False,
+    no_per_ring: bool = False,
+) -> Dict[str, Any]:
+    """A cluster's reduce step: ties and one solve, written to ``calibration``."""
+
+def survey_apply(
+    path: _Path,
+    out_dir: _Path,
+    *,
+    calibration: Optional[_Path] = None,
+    origin: Optional[Tuple[float, float, float]] = None,
+    k_normals: Optional[int] = None,
+    k: int = 20,
+    model: str = "blinn-phong",
+    shape: Optional[float] = None,
+    grazing_limit: float = 80.0,
+    to: Optional[str] = None,
+) -> List[Dict[str, Any]]:
+    """A cluster's last map step: one input's k_d map written to ``out_dir/<stem>.<ext>``."""

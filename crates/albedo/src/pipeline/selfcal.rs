@@ -10,7 +10,7 @@ use crate::reflectance::calibrate::{
     AngleResponse, BeamGains, CalibrationFile, Quality, ScanGains, SelfCalibrationReport,
 };
 use crate::reflectance::selfcal::{
-    self_calibrate, self_calibrate_joint, Scan, SelfCalOptions, SelfCalibration,
+    self_calibrate, self_calibrate_joint, JointCalibration, Scan, SelfCalOptions, SelfCalibration,
 };
 use crate::reflectance::Attenuation;
 use std::path::{Path, PathBuf};
@@ -144,7 +144,7 @@ pub fn write_self_calibration(out: &Path, cal: &SelfCalibration, log: &mut Log) 
 }
 
 /// The normals a self-calibration needs, or an error naming the file.
-fn normals_of(cloud: &PointCloud, input: &Path) -> Result<[Vec<f32>; 3]> {
+pub fn normals_of(cloud: &PointCloud, input: &Path) -> Result<[Vec<f32>; 3]> {
     let normal = |name: &str| field_f32(cloud, name);
     match (normal(names::NX), normal(names::NY), normal(names::NZ)) {
         (Some(nx), Some(ny), Some(nz)) => Ok([nx, ny, nz]),
@@ -157,7 +157,7 @@ fn normals_of(cloud: &PointCloud, input: &Path) -> Result<[Vec<f32>; 3]> {
 
 /// Ring gains where a cloud carries a ring field (the sensor's own beams);
 /// for rings recovered from the point order only when asked.
-fn solve_options(options: &SelfCalibrateOptions, clouds: &[&PointCloud]) -> SelfCalOptions {
+pub fn solve_options(options: &SelfCalibrateOptions, clouds: &[&PointCloud]) -> SelfCalOptions {
     let has_ring_field = clouds.iter().any(|c| c.field(names::RING).is_some());
     SelfCalOptions {
         per_ring: !options.no_per_ring && (options.per_ring || has_ring_field),
@@ -224,34 +224,9 @@ pub fn self_calibrate_jointly_and_write(
         ));
         return calibrate_one_by_one(inputs, options, log);
     }
-    let cal = &joint.calibration;
-    warn_of_what_was_not_separated(cal, log);
-    for &s in &joint.untied_scans {
-        log.warn(format!(
-            "{}: shares no surface with the other inputs: its gain is not pinned down (held at the others' mean)",
-            inputs[s].input.display()
-        ));
-    }
     let names: Vec<String> = inputs.iter().map(|j| scan_name(j.input)).collect();
-    write_text(
-        calibration,
-        &calibration_file(cal, Some((&names, joint.tie_patches))).to_toml(),
-    )?;
-    plot_curves(calibration, cal)?;
-    log.info(format!(
-        "joint self-calibration of {} inputs: {} patches ({} tied across inputs, {} points matched), residual σ {:.3} (log), input gains {}; wrote {} and its plots",
-        inputs.len(),
-        cal.patches,
-        joint.tie_patches,
-        joint.tied_points,
-        cal.residual_sigma,
-        cal.scan_gain
-            .iter()
-            .map(|g| format!("{g:.3}"))
-            .collect::<Vec<_>>()
-            .join(" "),
-        calibration.display()
-    ));
+    write_joint_calibration(calibration, &joint, &names, log)?;
+    let cal = &joint.calibration;
     Ok(inputs
         .iter()
         .enumerate()
@@ -267,6 +242,44 @@ pub fn self_calibrate_jointly_and_write(
             written: Some(calibration.to_path_buf()),
         })
         .collect())
+}
+
+/// A joint calibration as calibration.toml (with `[scans]`: `names` are
+/// the inputs' stems) and its plots, saying what it could not separate.
+pub fn write_joint_calibration(
+    calibration: &Path,
+    joint: &JointCalibration,
+    names: &[String],
+    log: &mut Log,
+) -> Result<()> {
+    let cal = &joint.calibration;
+    warn_of_what_was_not_separated(cal, log);
+    for &s in &joint.untied_scans {
+        log.warn(format!(
+            "{}: shares no surface with the other inputs: its gain is not pinned down (held at the others' mean)",
+            names.get(s).map_or("?", |n| n.as_str())
+        ));
+    }
+    write_text(
+        calibration,
+        &calibration_file(cal, Some((names, joint.tie_patches))).to_toml(),
+    )?;
+    plot_curves(calibration, cal)?;
+    log.info(format!(
+        "joint self-calibration of {} inputs: {} patches ({} tied across inputs, {} points matched), residual σ {:.3} (log), input gains {}; wrote {} and its plots",
+        names.len(),
+        cal.patches,
+        joint.tie_patches,
+        joint.tied_points,
+        cal.residual_sigma,
+        cal.scan_gain
+            .iter()
+            .map(|g| format!("{g:.3}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        calibration.display()
+    ));
+    Ok(())
 }
 
 /// Each input self-calibrated alone, its calibration beside its output.

@@ -6,10 +6,17 @@
 
 use super::reflectance::{map_kd, model_named, prepare, PreparedScan, ReflectanceJob};
 use super::reflectance::{CalibrationSource, ReflectanceSummary};
-use super::selfcal::{scan_name, self_calibrate_jointly_and_write, stored_response, JointInput};
+use super::selfcal::{
+    normals_of, scan_name, self_calibrate_jointly_and_write, stored_response,
+    write_joint_calibration, JointInput, SelfCalibrateOptions,
+};
 use super::{check_output, write_cloud, Log};
+use crate::cloud::names;
 use crate::error::{Error, Result};
 use crate::io::{Format, ReadOptions};
+use crate::reflectance::selfcal::{
+    scan_samples, solve_joint, JointCalibration, Scan, ScanSamples, SelfCalOptions,
+};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -197,4 +204,60 @@ fn same_file(a: &Path, b: &Path) -> bool {
         (Ok(a), Some(dir)) => b.file_name().is_some_and(|n| a == dir.join(n)),
         _ => false,
     }
+}
+
+/// A cluster's map step: one input read and prepared where it lies, and
+/// its share of the joint self-calibration (its patched points); also
+/// whether it has a `ring` field (ring gains are fitted if any input has).
+pub fn input_samples(
+    job: &ReflectanceJob,
+    input: &Path,
+    read: &ReadOptions,
+    log: &mut Log,
+) -> Result<(ScanSamples, bool)> {
+    let scan = prepare(job, input, read, log)?;
+    let [nx, ny, nz] = normals_of(&scan.cloud, input)?;
+    let samples = scan_samples(
+        &Scan {
+            cloud: &scan.cloud,
+            normals: [&nx, &ny, &nz],
+            range: &scan.geometry.range,
+            incidence_deg: &scan.geometry.incidence_deg,
+            ring: scan.ring.as_deref(),
+        },
+        &SelfCalOptions::default(),
+    )
+    .ok_or_else(|| Error::bad_input(input, "has no intensity to self-calibrate"))?;
+    Ok((samples, scan.cloud.field(names::RING).is_some()))
+}
+
+/// A cluster's reduce step: ties and one solve over every input's samples
+/// (`names`: the inputs' stems, in order), written as `calibration` with
+/// its plots. The same solve as [`run`]'s, so the same calibration.
+pub fn solve_samples(
+    samples: &[ScanSamples],
+    (names, any_ring_field): (&[String], bool),
+    calibration: &Path,
+    options: &SelfCalibrateOptions,
+    log: &mut Log,
+) -> Result<JointCalibration> {
+    check_output(calibration)?;
+    let solve = SelfCalOptions {
+        per_ring: !options.no_per_ring && (options.per_ring || any_ring_field),
+        ..Default::default()
+    };
+    let Some(joint) = solve_joint(samples, &solve) else {
+        return Err(Error::Usage(format!(
+            "{}: too few points in surface patches to self-calibrate",
+            names.join(", ")
+        )));
+    };
+    if joint.tie_patches == 0 && samples.len() > 1 {
+        return Err(Error::Usage(format!(
+            "{}: no surface is seen by two of these inputs (different frames, or no overlap): they cannot be calibrated together",
+            names.join(", ")
+        )));
+    }
+    write_joint_calibration(calibration, &joint, names, log)?;
+    Ok(joint)
 }
