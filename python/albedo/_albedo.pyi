@@ -63,6 +63,24 @@ def read(
     >>> cloud = albedo.read("frame.pcd", origin=(0, 0, 0))
     """
 
+def from_arrays(
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    z: npt.ArrayLike,
+    *,
+    intensity: Optional[npt.ArrayLike] = None,
+    fields: Optional[Dict[str, npt.ArrayLike]] = None,
+    origin: Optional[Tuple[float, float, float]] = None,
+    name: str = "arrays",
+) -> Cloud:
+    """A cloud from arrays (laspy's ``las.x``, ``las.intensity``; Open3D's
+    ``np.asarray(pcd.points)[:, 0]`` ...). Intensity is raw, in its own units.
+
+    >>> las = laspy.read("survey.las")
+    >>> c = albedo.from_arrays(las.x, las.y, las.z, intensity=np.asarray(las.intensity),
+    ...                        fields={"classification": np.asarray(las.classification)})
+    """
+
 def write(cloud: Cloud, path: _Path, *, to: Optional[str] = None) -> List[str]:
     """Writes the cloud atomically; returns the fields the format could not keep."""
 

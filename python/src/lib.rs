@@ -271,6 +271,82 @@ fn read(
     Ok(Cloud { inner, path })
 }
 
+/// A cloud from arrays (laspy's, Open3D's `np.asarray(pcd.points)`, ...):
+/// x, y, z; intensity raw in its own units (normalised as a reader would:
+/// by the type's full scale for 8- and 16-bit integers, else by the data);
+/// other fields by name.
+#[pyfunction]
+#[pyo3(signature = (x, y, z, *, intensity=None, fields=None, origin=None, name="arrays"))]
+fn from_arrays(
+    x: PyReadonlyArray1<'_, f64>,
+    y: PyReadonlyArray1<'_, f64>,
+    z: PyReadonlyArray1<'_, f64>,
+    intensity: Option<Bound<'_, PyAny>>,
+    fields: Option<Bound<'_, PyDict>>,
+    origin: Option<(f64, f64, f64)>,
+    name: &str,
+) -> PyResult<Cloud> {
+    let (x, y, z) = (x.as_slice()?, y.as_slice()?, z.as_slice()?);
+    let n = x.len();
+    if y.len() != n || z.len() != n {
+        return Err(UsageError::new_err(format!(
+            "x, y, z have {}, {}, {} values",
+            n,
+            y.len(),
+            z.len()
+        )));
+    }
+    let mut cloud = PointCloud {
+        x: x.to_vec(),
+        y: y.to_vec(),
+        z: z.to_vec(),
+        origin: origin.map_or(SensorOrigin::Unknown, |o| {
+            SensorOrigin::Single([o.0, o.1, o.2])
+        }),
+        ..Default::default()
+    };
+    if let Some(i) = intensity {
+        let raw = column_of(&i, n, "intensity")?;
+        cloud.intensity = Some(albedo::cloud::Intensity::from_raw("intensity", &raw));
+    }
+    for (k, v) in fields.iter().flat_map(|d| d.iter()) {
+        let key: String = k.extract()?;
+        let data = column_of(&v, n, &key)?;
+        cloud.set_field(&key, data);
+    }
+    Ok(Cloud {
+        inner: cloud,
+        path: PathBuf::from(name),
+    })
+}
+
+/// A numpy column as a field of its own type (u8, u16, u32, i32, f32; any
+/// other as f64), checked against the point count.
+fn column_of(v: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<FieldData> {
+    let data = if let Ok(a) = v.extract::<PyReadonlyArray1<u8>>() {
+        FieldData::U8(a.as_slice()?.to_vec())
+    } else if let Ok(a) = v.extract::<PyReadonlyArray1<u16>>() {
+        FieldData::U16(a.as_slice()?.to_vec())
+    } else if let Ok(a) = v.extract::<PyReadonlyArray1<u32>>() {
+        FieldData::U32(a.as_slice()?.to_vec())
+    } else if let Ok(a) = v.extract::<PyReadonlyArray1<i32>>() {
+        FieldData::I32(a.as_slice()?.to_vec())
+    } else if let Ok(a) = v.extract::<PyReadonlyArray1<f32>>() {
+        FieldData::F32(a.as_slice()?.to_vec())
+    } else {
+        let np = v.py().import("numpy")?;
+        let a = np.call_method1("ascontiguousarray", (v, "float64"))?;
+        FieldData::F64(a.extract::<PyReadonlyArray1<f64>>()?.as_slice()?.to_vec())
+    };
+    if data.len() != n {
+        return Err(UsageError::new_err(format!(
+            "{name} has {} values for {n} points",
+            data.len()
+        )));
+    }
+    Ok(data)
+}
+
 /// Writes a cloud (the format from the extension unless `to`), atomically.
 #[pyfunction]
 #[pyo3(signature = (cloud, path, *, to=None))]
@@ -726,6 +802,7 @@ fn _albedo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Cloud>()?;
     for f in [
         wrap_pyfunction!(read, m)?,
+        wrap_pyfunction!(from_arrays, m)?,
         wrap_pyfunction!(write, m)?,
         wrap_pyfunction!(normals, m)?,
         wrap_pyfunction!(reflectance, m)?,

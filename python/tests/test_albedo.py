@@ -168,3 +168,21 @@ def test_the_gil_is_released_while_albedo_works():
     during = [x for x in ticks if start <= x <= start + seconds]
     # A held GIL would stop the ticker for the whole call.
     assert len(during) >= 0.3 * seconds / 0.005, (len(during), seconds)
+
+
+def test_arrays_in_from_other_libraries():
+    # As laspy gives them: float64 coordinates, uint16 intensity, uint8 classes.
+    g = np.mgrid[0:60, 0:60].reshape(2, -1) * 0.05
+    x, y = g[0].astype(np.float64), g[1].astype(np.float64)
+    z = np.zeros_like(x)
+    r2 = x**2 + y**2 + 4.0
+    intensity = (30000.0 * 2.0 / np.sqrt(r2) / r2 * 4.0).astype(np.uint16)
+    cls = np.where(x > 1.5, 6, 2).astype(np.uint8)
+    c = albedo.from_arrays(x, y, z + 0.0, intensity=intensity, fields={"classification": cls},
+                           origin=(0.0, 0.0, 2.0), name="laspy")
+    assert len(c) == 3600 and c.intensity_source == "intensity"
+    assert np.array_equal(c["classification"], cls.astype(np.float64))
+    out = albedo.reflectance(c, k_normals=16)
+    assert np.isfinite(out["kd"]).sum() > 3000
+    with pytest.raises(albedo.UsageError, match="values for 3600 points"):
+        albedo.from_arrays(x, y, z, fields={"bad": np.zeros(3)})
