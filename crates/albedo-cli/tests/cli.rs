@@ -405,17 +405,24 @@ fn normals_need_an_origin_unless_unoriented() {
     };
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("w.las");
-    let o = albedo(&["normals", path.to_str().unwrap(), out.to_str().unwrap()]);
+    // A cloud with no origin, no GPS time, no scan angle: nothing to go on.
+    let bare = d.path().join("bare.csv");
+    let mut text = String::from("x,y,z,intensity\n");
+    for i in 0..400 {
+        text += &format!("{},{},0,0.5\n", i % 20, i / 20);
+    }
+    std::fs::write(&bare, text).unwrap();
+    let o = albedo(&["normals", bare.to_str().unwrap(), out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("warsaw_small.las") && stderr(&o).contains("--origin"),
+        stderr(&o).contains("bare.csv") && stderr(&o).contains("--origin"),
         "{}",
         stderr(&o)
     );
     assert!(!out.exists());
     let o = albedo(&[
         "normals",
-        path.to_str().unwrap(),
+        bare.to_str().unwrap(),
         out.to_str().unwrap(),
         "--unoriented",
         "--k",
@@ -428,7 +435,7 @@ fn normals_need_an_origin_unless_unoriented() {
         stderr(&o)
     );
     let info = json_of(&albedo(&["info", out.to_str().unwrap(), "--json"]));
-    assert_eq!(info["points"], 3000);
+    assert_eq!(info["points"], 400);
     let range = info["fields"]
         .as_array()
         .unwrap()
@@ -436,7 +443,7 @@ fn normals_need_an_origin_unless_unoriented() {
         .find(|f| f["name"] == "range")
         .unwrap()
         .clone();
-    assert_eq!(range["nan"], 3000);
+    assert_eq!(range["nan"], 400);
     // With an origin above the survey, every normal faces it.
     let o = albedo(&[
         "normals",
@@ -898,5 +905,55 @@ fn outputs_are_readable_by_others_under_umask_022() {
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         let mode = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode, 0o644, "{}: mode {mode:o}", out.display());
+    }
+}
+
+/// Airborne LAS stores no trajectory: albedo reconstructs each flight
+/// line's from the points (multi-return pulses, else scan angles), and on
+/// the ground the incidence it derives matches the pulse's angle from nadir.
+#[test]
+fn airborne_incidence_matches_the_scan_angle_without_an_origin() {
+    let Some(dir) = shared("las_als") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    for (file, how) in [
+        ("autzen_trim.laz", "multi-return pulses"),
+        ("warsaw_small.las", "from scan angles"),
+        ("mvk-thin.las", "from scan angles"),
+    ] {
+        let out = d.path().join(format!("{file}.ply"));
+        let o = albedo(&[
+            "normals",
+            dir.join(file).to_str().unwrap(),
+            out.to_str().unwrap(),
+            "--k",
+            "16",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{file}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("trajectory was reconstructed") && stderr(&o).contains(how),
+            "{file}: {}",
+            stderr(&o)
+        );
+        let cloud = albedo::io::read(&out, &Default::default()).unwrap().cloud;
+        let f = |n: &str| {
+            let f = cloud.field(n).unwrap();
+            (0..f.data.len())
+                .map(|i| f.data.get_f64(i))
+                .collect::<Vec<f64>>()
+        };
+        let (inc, angle, class) = (f("incidence_deg"), f("scan_angle"), f("classification"));
+        let mut d: Vec<f64> = (0..inc.len())
+            .filter(|&i| class[i] == 2.0 && inc[i].is_finite())
+            .map(|i| (inc[i] - angle[i].abs()).abs())
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len() / 2];
+        eprintln!(
+            "{file}: ground incidence vs |scan angle|: median {median:.2}° over {} points",
+            d.len()
+        );
+        assert!(median <= 3.0, "{file}: {median}");
     }
 }

@@ -546,7 +546,9 @@ impl SensorOrigin {
         match self {
             SensorOrigin::Unknown => None,
             SensorOrigin::Single(o) => Some(*o),
-            SensorOrigin::PerScan { origins, scan } => origins.get(scan[i] as usize).copied(),
+            SensorOrigin::PerScan { origins, scan } => {
+                scan.get(i).and_then(|&s| origins.get(s as usize)).copied()
+            }
         }
     }
 

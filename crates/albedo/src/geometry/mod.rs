@@ -8,6 +8,7 @@ pub mod incidence;
 pub mod neighbours;
 pub mod normals;
 pub mod rings;
+pub mod trajectory;
 
 pub use incidence::{range_and_incidence, RangeIncidence};
 pub use normals::{estimate_normals, NeighbourMode, NormalMethod, NormalOptions, Normals};

@@ -42,6 +42,7 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
     super::check_output(&job.output)?;
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     crate::timing::mark("read");
+    super::geometry::ensure_origin(&mut cloud, &job.input, log);
     let n = cloud.len();
     let normals = log.with_progress("normals", n, |p| {
         in_file(&job.input, estimate_normals(&cloud, &job.normals, p))
