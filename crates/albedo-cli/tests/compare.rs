@@ -3,25 +3,9 @@
 //! intensity; the JSON keys; groups inside one file; clean failures.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn albedo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_albedo"))
-        .args(args)
-        .output()
-        .expect("run albedo")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = albedo(args);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
+mod common;
+use common::{albedo, ok};
 
 /// The sculpture preset from its own position and from a second one, each
 /// mapped with the simulator's attenuation; returns the two k_d clouds.

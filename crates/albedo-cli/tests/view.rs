@@ -10,37 +10,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn albedo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_albedo"))
-        .args(args)
-        .output()
-        .expect("run albedo")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = albedo(args);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn shared(rel: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("ALBEDO_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if !dir.join("README.md").is_file() {
-        eprintln!(
-            "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
-            dir.display()
-        );
-        return None;
-    }
-    Some(dir.join(rel))
-}
+mod common;
+use common::{albedo, ok, shared};
 
 fn chromium() -> PathBuf {
     if let Some(p) = std::env::var_os("ALBEDO_CHROMIUM") {
@@ -135,6 +106,14 @@ fn look(png_path: &Path) -> (f64, usize, (usize, usize)) {
     (drawn as f64 / (w * h) as f64, hues, middle)
 }
 
+/// The value of `<html data-NAME="...">` in a dumped DOM.
+fn attribute<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
+    dom.split(&format!("data-{name}=\""))
+        .nth(1)?
+        .split('"')
+        .next()
+}
+
 /// The page draws in Chromium, raises no error, names no network address,
 /// and the screenshot is the cloud in at least four hues over ≥ 5 % of it.
 fn check_in_browser(page: &Path, dir: &Path) -> (f64, usize) {
@@ -154,11 +133,7 @@ fn check_in_browser(page: &Path, dir: &Path) -> (f64, usize) {
     }
     let dom = browse(page, "", "--dump-dom", &dir.join("profile-dom"));
     let dom = String::from_utf8_lossy(&dom.stdout);
-    let state = dom
-        .split("data-albedo=\"")
-        .nth(1)
-        .and_then(|s| s.split('"').next())
-        .unwrap_or("no state: the page's script did not run");
+    let state = attribute(&dom, "albedo").unwrap_or("no state: the page's script did not run");
     assert!(state.starts_with("drawn "), "page state: {state}");
     let shot = dir.join("shot.png");
     let o = browse(
@@ -181,11 +156,7 @@ fn check_in_browser(page: &Path, dir: &Path) -> (f64, usize) {
         &dir.join("profile-pick"),
     );
     let dom = String::from_utf8_lossy(&dom.stdout);
-    let picked = dom
-        .split("data-picked=\"")
-        .nth(1)
-        .and_then(|s| s.split('"').next())
-        .unwrap_or("no pick");
+    let picked = attribute(&dom, "picked").unwrap_or("no pick");
     assert!(picked.starts_with("point "), "click at {x},{y}: {picked}");
     for f in ["x", "intensity"] {
         assert!(picked.contains(f), "click at {x},{y}: {picked}");

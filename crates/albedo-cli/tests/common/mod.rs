@@ -1,0 +1,41 @@
+//! What the CLI tests share: running the real binary, and finding the
+//! shared scans (skipped loudly where they are absent).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+pub fn albedo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_albedo"))
+        .args(args)
+        .output()
+        .expect("run albedo")
+}
+
+/// Runs albedo and asserts it succeeded, showing its stderr if not.
+pub fn ok(args: &[&str]) -> Output {
+    let o = albedo(args);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// A file under the shared data folder (ALBEDO_SHARED_DATA, else
+/// ../shared/data beside the repository), or None with a loud SKIPPED.
+#[allow(dead_code)] // not every test file reads shared scans
+pub fn shared(rel: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("ALBEDO_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    if !dir.join("README.md").is_file() {
+        eprintln!(
+            "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
+            dir.display()
+        );
+        return None;
+    }
+    Some(dir.join(rel))
+}
