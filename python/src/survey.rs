@@ -184,6 +184,7 @@ pub(crate) fn survey_apply(
             grazing_limit_deg: grazing_limit,
             ..Default::default()
         },
+        ..Default::default()
     };
     let report = run(py, move |log| pipeline::survey::run(&job, log))?;
     to_python(py, &report.inputs)

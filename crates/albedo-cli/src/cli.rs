@@ -353,6 +353,12 @@ pub struct ReflectanceArgs {
     #[arg(long, value_name = "X,Y,Z;...", value_delimiter = ';', value_parser = parse_origin,
           allow_hyphen_values = true, requires = "out_dir")]
     pub origins: Vec<[f64; 3]>,
+    /// Treat each value of this field as a scan of its own (`--by point_source_id`: the flight
+    /// lines of an airborne file): with --self-calibrate each gets its own gain in one joint
+    /// calibration ([scans] names it `<stem>:point_source_id=54`), and each group's k_d comes
+    /// from its own points only. The output keeps every point, in order.
+    #[arg(long, value_name = "FIELD")]
+    pub by: Option<String>,
     #[command(flatten)]
     pub input: InputArgs,
     /// Z_att from `albedo calibrate` (without it Z_att = 1 and k_d is relative).

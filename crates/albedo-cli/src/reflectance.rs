@@ -36,7 +36,7 @@ fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> Reflectanc
 
 pub fn run(args: ReflectanceArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.out_dir {
-        return run_survey(&args, dir);
+        return run_survey(&args, dir, None);
     }
     let [input, output] = &args.paths[..] else {
         return Err(albedo::Error::Usage(format!(
@@ -45,6 +45,9 @@ pub fn run(args: ReflectanceArgs) -> anyhow::Result<()> {
         ))
         .into());
     };
+    if args.by.is_some() {
+        return run_survey(&args, Path::new(""), Some(output));
+    }
     let job = job_of(&args, input.clone(), output.clone());
     let r = with_terminal(|log| reflectance::run(&job, log))?;
     if args.json {
@@ -54,13 +57,20 @@ pub fn run(args: ReflectanceArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Several inputs into one folder, calibrated together with --self-calibrate.
-fn run_survey(args: &ReflectanceArgs, dir: &Path) -> anyhow::Result<()> {
+/// Several inputs into one folder (or one input split `--by` a field into
+/// `output`), calibrated together with --self-calibrate.
+fn run_survey(args: &ReflectanceArgs, dir: &Path, output: Option<&PathBuf>) -> anyhow::Result<()> {
+    let inputs = match output {
+        Some(_) => args.paths.iter().take(1).cloned().collect(),
+        None => args.paths.clone(),
+    };
     let job = SurveyJob {
-        inputs: args.paths.clone(),
+        inputs,
         out_dir: dir.to_path_buf(),
         origins: args.origins.clone(),
         job: job_of(args, PathBuf::new(), PathBuf::new()),
+        by: args.by.clone(),
+        output: output.cloned(),
     };
     let r = with_terminal(|log| survey::run(&job, log))?;
     if args.json {

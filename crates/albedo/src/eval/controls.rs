@@ -37,6 +37,28 @@ pub fn smoothed_intensity(cloud: &PointCloud, k: usize) -> Vec<f64> {
     out
 }
 
+/// [`smoothed_intensity`] within each group of `ids` (one flight line's
+/// neighbours only: the neighbourhood a k_d map split `--by` that field
+/// fits over); points whose id is not finite get NaN.
+pub fn smoothed_intensity_within(cloud: &PointCloud, k: usize, ids: &[f32]) -> Vec<f64> {
+    let mut groups: std::collections::BTreeMap<i64, Vec<usize>> = Default::default();
+    for (i, v) in ids.iter().enumerate().take(cloud.len()) {
+        if v.is_finite() {
+            groups.entry(*v as i64).or_default().push(i);
+        }
+    }
+    let mut out = vec![f64::NAN; cloud.len()];
+    for idx in groups.values() {
+        let smooth = smoothed_intensity(&cloud.select(idx), k);
+        for (&i, v) in idx.iter().zip(smooth) {
+            if let Some(slot) = out.get_mut(i) {
+                *slot = v;
+            }
+        }
+    }
+    out
+}
+
 /// A control named on the command line: `smooth` or `smooth:K`.
 pub fn parse_control(s: &str) -> Result<usize, String> {
     match s.split_once(':') {
@@ -75,5 +97,25 @@ mod tests {
         assert_eq!(parse_control("smooth"), Ok(20));
         assert_eq!(parse_control("smooth:7"), Ok(7));
         assert!(parse_control("smooth:0").is_err() && parse_control("blur").is_err());
+    }
+
+    #[test]
+    fn within_groups_a_point_averages_its_own_group_only() {
+        let mut c = PointCloud {
+            x: vec![0.0, 0.1, 0.2, 0.3],
+            y: vec![0.0; 4],
+            z: vec![0.0; 4],
+            ..Default::default()
+        };
+        c.intensity = Some(Intensity::from_raw(
+            "intensity",
+            &FieldData::F32(vec![0.2, 0.9, 0.4, 0.7]),
+        ));
+        let s = smoothed_intensity_within(&c, 2, &[1.0, 2.0, 1.0, f32::NAN]);
+        assert!(
+            (s[0] - 0.3).abs() < 1e-6 && (s[2] - 0.3).abs() < 1e-6,
+            "{s:?}"
+        );
+        assert!((s[1] - 0.9).abs() < 1e-6 && s[3].is_nan(), "{s:?}");
     }
 }

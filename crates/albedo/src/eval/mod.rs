@@ -8,6 +8,6 @@ pub mod controls;
 mod roc;
 mod stripes;
 
-pub use controls::smoothed_intensity;
+pub use controls::{smoothed_intensity, smoothed_intensity_within};
 pub use roc::{roc, Confusion, Direction, Roc};
 pub use stripes::stripe_contrast;

@@ -94,9 +94,14 @@ fn load(job: &CompareJob, path: &std::path::Path, log: &mut Log) -> Result<Loade
         ));
     };
     let intensity = i.values.iter().map(|&v| v as f64).collect();
-    let control = job
-        .control
-        .map(|k| crate::eval::smoothed_intensity(&cloud, k));
+    // Split by a field, each group is smoothed over its own points, as a
+    // k_d map split the same way is fitted.
+    let control = job.control.map(
+        |k| match job.by.as_deref().and_then(|f| field_f32(&cloud, f)) {
+            Some(ids) => crate::eval::smoothed_intensity_within(&cloud, k, &ids),
+            None => crate::eval::smoothed_intensity(&cloud, k),
+        },
+    );
     Ok(Loaded {
         cloud,
         field,

@@ -28,6 +28,7 @@ pub mod compare;
 pub mod convert;
 pub mod demo;
 pub mod geometry;
+pub mod groups;
 pub mod info;
 pub mod inputs;
 mod log;

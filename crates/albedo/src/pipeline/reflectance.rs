@@ -132,9 +132,31 @@ pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
 /// A scan read and ready for the k_d map: its geometry and ring ids.
 pub struct PreparedScan {
     pub input: PathBuf,
+    /// The group of the input this scan is (`point_source_id=54`), when
+    /// the input was split by a field (`--by`).
+    pub group: Option<String>,
     pub cloud: PointCloud,
     pub geometry: Geometry,
     pub ring: Option<Vec<u32>>,
+}
+
+impl PreparedScan {
+    /// Its name in `[scans]`: the input's stem, with the group after a colon.
+    pub fn name(&self) -> String {
+        let stem = super::selfcal::scan_name(&self.input);
+        match &self.group {
+            Some(g) => format!("{stem}:{g}"),
+            None => stem,
+        }
+    }
+
+    /// How messages name it: the input, with the group in parentheses.
+    pub fn label(&self) -> String {
+        match &self.group {
+            Some(g) => format!("{} ({g})", self.input.display()),
+            None => self.input.display().to_string(),
+        }
+    }
 }
 
 /// Reads `input`, checks it has an intensity, and runs the geometry stage
@@ -164,6 +186,7 @@ pub fn prepare_cloud(
     let ring = ring_ids(&cloud, input, log);
     Ok(PreparedScan {
         input: input.to_path_buf(),
+        group: None,
         cloud,
         geometry,
         ring,
@@ -205,10 +228,10 @@ pub fn map_kd(
     let map = log.with_progress("k_d", cloud.len(), |p| {
         kd_map(cloud, range, incidence, &attenuation, &options, p)
     });
-    warn_of_missing_kd(&scan.input, job.grazing_limit_deg, &map, log);
+    warn_of_missing_kd(&scan.label(), job.grazing_limit_deg, &map, log);
     let (p05, p50, p95) = kd_percentiles(&map.kd);
     let summary = ReflectanceSummary {
-        input: scan.input.display().to_string(),
+        input: scan.label(),
         output: output.display().to_string(),
         points: cloud.len(),
         with_kd: map.with_kd,
@@ -331,20 +354,17 @@ fn assigned_materials(
     ))
 }
 
-fn warn_of_missing_kd(input: &Path, grazing_limit_deg: f64, map: &KdMap, log: &mut Log) {
+fn warn_of_missing_kd(input: &str, grazing_limit_deg: f64, map: &KdMap, log: &mut Log) {
     if map.grazing > 0 {
         log.warn(format!(
             "{}: {} points are seen above {}° incidence (grazing): their kd is NaN",
-            input.display(),
-            map.grazing,
-            grazing_limit_deg
+            input, map.grazing, grazing_limit_deg
         ));
     }
     if map.no_geometry > 0 {
         log.warn(format!(
             "{}: {} points have no range, normal or intensity: their kd is NaN",
-            input.display(),
-            map.no_geometry
+            input, map.no_geometry
         ));
     }
 }

@@ -169,6 +169,11 @@ pub fn solve_options(options: &SelfCalibrateOptions, clouds: &[&PointCloud]) -> 
 /// its points and geometry.
 pub struct JointInput<'a> {
     pub input: &'a Path,
+    /// Its name in `[scans]` (the input's stem, with `:group` for a group
+    /// of an input split by a field).
+    pub name: String,
+    /// How messages name it.
+    pub label: String,
     pub output: &'a Path,
     pub cloud: &'a PointCloud,
     pub range: &'a [f32],
@@ -224,7 +229,7 @@ pub fn self_calibrate_jointly_and_write(
         ));
         return calibrate_one_by_one(inputs, options, log);
     }
-    let names: Vec<String> = inputs.iter().map(|j| scan_name(j.input)).collect();
+    let names: Vec<String> = inputs.iter().map(|j| j.name.clone()).collect();
     write_joint_calibration(calibration, &joint, &names, log)?;
     let cal = &joint.calibration;
     Ok(inputs
@@ -282,19 +287,25 @@ pub fn write_joint_calibration(
     Ok(())
 }
 
-/// Each input self-calibrated alone, its calibration beside its output.
+/// Each input self-calibrated alone, its calibration beside its output
+/// (a group's as `OUT_<field>_<value>_calibration.toml`).
 fn calibrate_one_by_one(
     inputs: &[JointInput],
     options: &SelfCalibrateOptions,
     log: &mut Log,
 ) -> Result<Vec<Response>> {
-    let alone = SelfCalibrateOptions {
-        write_calibration: None,
-        ..options.clone()
-    };
     inputs
         .iter()
         .map(|j| {
+            let alone = SelfCalibrateOptions {
+                write_calibration: j.name.split_once(':').map(|(_, group)| {
+                    let stem = scan_name(j.output);
+                    let group = group.replace(['=', ':', '/'], "_");
+                    j.output
+                        .with_file_name(format!("{stem}_{group}_calibration.toml"))
+                }),
+                ..options.clone()
+            };
             self_calibrate_and_write(
                 j.cloud,
                 (j.input, j.output),
@@ -310,13 +321,13 @@ fn calibrate_one_by_one(
 fn list_of(inputs: &[JointInput]) -> String {
     inputs
         .iter()
-        .map(|j| j.input.display().to_string())
+        .map(|j| j.label.clone())
         .collect::<Vec<_>>()
         .join(", ")
 }
 
 /// `OUT.ply` → `OUT_calibration.toml`.
-fn default_calibration_path(output: &Path) -> PathBuf {
+pub fn default_calibration_path(output: &Path) -> PathBuf {
     let stem = output
         .file_stem()
         .map_or("albedo".into(), |s| s.to_string_lossy().into_owned());

@@ -4,11 +4,12 @@
 //! calibrated together: one Z(r), one g(θ), ring gains and a gain per
 //! input, written once as `DIR/calibration.toml`.
 
+use super::groups::{scatter_kd_fields, split_by};
 use super::reflectance::{map_kd, model_named, prepare, PreparedScan, ReflectanceJob};
 use super::reflectance::{CalibrationSource, ReflectanceSummary};
 use super::selfcal::{
-    normals_of, scan_name, self_calibrate_jointly_and_write, stored_response,
-    write_joint_calibration, JointInput, SelfCalibrateOptions,
+    default_calibration_path, normals_of, scan_name, self_calibrate_jointly_and_write,
+    stored_response, write_joint_calibration, JointInput, SelfCalibrateOptions,
 };
 use super::{check_output, write_cloud, Log};
 use crate::cloud::names;
@@ -30,6 +31,14 @@ pub struct SurveyJob {
     /// The settings of each input's reflectance job (its input and output
     /// are ignored).
     pub job: ReflectanceJob,
+    /// Split each input by this field (`point_source_id`: airborne flight
+    /// lines): each group is calibrated as an input of its own (its own
+    /// gain) and mapped from its own points; each input is still written
+    /// whole, in its order.
+    pub by: Option<String>,
+    /// With one input: the file to write (instead of `out_dir`), with the
+    /// calibration beside it as `OUT_calibration.toml`.
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -53,21 +62,49 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
     for (k, input) in job.inputs.iter().enumerate() {
         scans.push(prepare(&job.job, input, &read_options(job, k), log)?);
     }
-    let responses = match (&job.job.calibration, &calibration) {
+    let (inputs, calibrations) = match &job.by {
+        None => calibrate_and_map(job, &mut scans, &outputs, calibration.as_deref(), log)?,
+        Some(field) => {
+            let (mut parts, members) = split_by(&scans, field)?;
+            let part_outputs: Vec<PathBuf> = members
+                .iter()
+                .map(|m| outputs.get(m.scan).cloned().unwrap_or_default())
+                .collect();
+            let mapped =
+                calibrate_and_map(job, &mut parts, &part_outputs, calibration.as_deref(), log)?;
+            scatter_kd_fields(&parts, &members, &mut scans);
+            mapped
+        }
+    };
+    // Written only once every input is mapped: a failure leaves nothing.
+    for (scan, out) in scans.iter().zip(&outputs) {
+        write_cloud(out, &scan.cloud, &job.job.write, log)?;
+    }
+    Ok(SurveyReport {
+        joint: calibrations.len() == 1 && inputs.len() > 1,
+        inputs,
+        calibrations,
+    })
+}
+
+/// Calibrates the scans (together, when self-calibrated) and maps their
+/// k_d: each scan's summary, and the calibrations written.
+fn calibrate_and_map(
+    job: &SurveyJob,
+    scans: &mut [PreparedScan],
+    outputs: &[PathBuf],
+    calibration: Option<&Path>,
+    log: &mut Log,
+) -> Result<(Vec<ReflectanceSummary>, Vec<String>)> {
+    let responses = match (&job.job.calibration, calibration) {
         (CalibrationSource::SelfCalibrate(o), Some(path)) => {
-            let inputs = joint_inputs(&scans, &outputs);
+            let inputs = joint_inputs(scans, outputs);
             Some(self_calibrate_jointly_and_write(&inputs, path, o, log)?)
         }
         (CalibrationSource::File(p), _) => Some(
             scans
                 .iter()
-                .map(|s| {
-                    stored_response(
-                        p,
-                        s.ring.as_deref(),
-                        Some((&scan_name(&s.input), s.cloud.len())),
-                    )
-                })
+                .map(|s| stored_response(p, s.ring.as_deref(), Some((&s.name(), s.cloud.len()))))
                 .collect::<Result<Vec<_>>>()?
                 .into_iter()
                 .collect::<Option<Vec<_>>>()
@@ -78,11 +115,8 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
     let mut summaries = Vec::with_capacity(scans.len());
     for (k, scan) in scans.iter_mut().enumerate() {
         let response = responses.as_ref().and_then(|r| r.get(k));
-        summaries.push(map_kd(&job.job, scan, response, &outputs[k], log)?);
-    }
-    // Written only once every input is mapped: a failure leaves nothing.
-    for (scan, out) in scans.iter().zip(&outputs) {
-        write_cloud(out, &scan.cloud, &job.job.write, log)?;
+        let out = outputs.get(k).map_or(Path::new(""), |p| p.as_path());
+        summaries.push(map_kd(&job.job, scan, response, out, log)?);
     }
     let mut calibrations: Vec<String> = responses
         .iter()
@@ -90,11 +124,7 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
         .filter_map(|r| r.written.as_ref().map(|p| p.display().to_string()))
         .collect();
     calibrations.dedup();
-    Ok(SurveyReport {
-        inputs: summaries,
-        joint: calibrations.len() == 1 && job.inputs.len() > 1,
-        calibrations,
-    })
+    Ok((summaries, calibrations))
 }
 
 /// Each input's read options: its own origin from `origins` when given.
@@ -109,11 +139,12 @@ fn read_options(job: &SurveyJob, k: usize) -> ReadOptions {
 /// `DIR/calibration.toml`; None without a self-calibration.
 fn joint_calibration_path(job: &SurveyJob) -> Option<PathBuf> {
     match &job.job.calibration {
-        CalibrationSource::SelfCalibrate(o) => Some(
-            o.write_calibration
-                .clone()
-                .unwrap_or_else(|| job.out_dir.join("calibration.toml")),
-        ),
+        CalibrationSource::SelfCalibrate(o) => Some(o.write_calibration.clone().unwrap_or_else(
+            || match &job.output {
+                Some(out) => default_calibration_path(out),
+                None => job.out_dir.join("calibration.toml"),
+            },
+        )),
         _ => None,
     }
 }
@@ -124,6 +155,8 @@ fn joint_inputs<'a>(scans: &'a [PreparedScan], outputs: &'a [PathBuf]) -> Vec<Jo
         .zip(outputs)
         .map(|(s, out)| JointInput {
             input: &s.input,
+            name: s.name(),
+            label: s.label(),
             output: out,
             cloud: &s.cloud,
             range: &s.geometry.range,
@@ -140,6 +173,16 @@ fn joint_inputs<'a>(scans: &'a [PreparedScan], outputs: &'a [PathBuf]) -> Vec<Jo
 fn outputs_of(job: &SurveyJob) -> Result<Vec<PathBuf>> {
     if job.inputs.is_empty() {
         return Err(Error::Usage("no input files".into()));
+    }
+    if let Some(out) = &job.output {
+        if job.inputs.len() != 1 {
+            return Err(Error::Usage(format!(
+                "{} inputs and one output file: several inputs need --out-dir DIR",
+                job.inputs.len()
+            )));
+        }
+        check_output(out)?;
+        return Ok(vec![out.clone()]);
     }
     if !job.out_dir.is_dir() {
         return Err(Error::bad_input(
