@@ -57,8 +57,12 @@ def read(
     intensity_field: Optional[str] = None,
     origin: Optional[Tuple[float, float, float]] = None,
     strict: bool = False,
+    trajectory: Optional[_Path] = None,
 ) -> Cloud:
     """Reads LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes .pcd.bin or CSV.
+
+    ``trajectory``: a CSV ``time,x,y,z[,line]`` (the CLI's ``--trajectory``)
+    giving the sensor's position at each point's gps_time.
 
     >>> cloud = albedo.read("frame.pcd", origin=(0, 0, 0))
     """

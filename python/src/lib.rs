@@ -250,12 +250,14 @@ pub(crate) fn read_options(
         intensity_field,
         origin: origin.map(|o| [o.0, o.1, o.2]),
         strict,
+        ..Default::default()
     })
 }
 
 /// Reads a point cloud (LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes, CSV).
 #[pyfunction]
-#[pyo3(signature = (path, *, format=None, intensity_field=None, origin=None, strict=false))]
+#[pyo3(signature = (path, *, format=None, intensity_field=None, origin=None, strict=false,
+    trajectory=None))]
 fn read(
     py: Python<'_>,
     path: PathBuf,
@@ -263,8 +265,15 @@ fn read(
     intensity_field: Option<String>,
     origin: Option<(f64, f64, f64)>,
     strict: bool,
+    trajectory: Option<PathBuf>,
 ) -> PyResult<Cloud> {
-    let options = read_options(format, intensity_field, origin, strict)?;
+    if origin.is_some() && trajectory.is_some() {
+        return Err(UsageError::new_err("give origin or trajectory, not both"));
+    }
+    let options = albedo::io::ReadOptions {
+        trajectory,
+        ..read_options(format, intensity_field, origin, strict)?
+    };
     let p = path.clone();
     let inner = run(py, move |log| {
         Ok(pipeline::inputs::read_cloud(&p, &options, log)?.cloud)
@@ -389,7 +398,7 @@ fn normals<'py>(py: Python<'py>, cloud: &Cloud, k: Option<usize>) -> PyResult<Bo
         // Recomputed, not taken from the file.
         c.fields
             .retain(|f| !["range", "incidence_deg"].contains(&f.name.as_str()));
-        pipeline::geometry::ensure_geometry(&mut c, path, k, log)?;
+        pipeline::geometry::ensure_geometry(&mut c, path, (k, None), log)?;
         Ok(c)
     })?;
     let d = PyDict::new(py);

@@ -186,3 +186,18 @@ def test_arrays_in_from_other_libraries():
     assert np.isfinite(out["kd"]).sum() > 3000
     with pytest.raises(albedo.UsageError, match="values for 3600 points"):
         albedo.from_arrays(x, y, z, fields={"bad": np.zeros(3)})
+
+
+def test_a_trajectory_from_the_cli_gives_the_same_ranges_in_python(tmp_path):
+    laz = shared("las_als/autzen_trim.laz")
+    csv, out = tmp_path / "t.csv", tmp_path / "a.ply"
+    subprocess.run([cli(), "normals", str(laz), str(out), "--k", "16",
+                    "--write-trajectory", str(csv)], check=True, capture_output=True)
+    cloud = albedo.read(laz, trajectory=csv)
+    g = albedo.normals(cloud, k=16)
+    cli_range = albedo.read(out)["range"]
+    assert np.allclose(g["range"], cli_range, rtol=1e-6, equal_nan=True)
+    with pytest.raises(albedo.BadInputError, match="time,x,y,z"):
+        (tmp_path / "bad.csv").write_text("x,y,z\n0,0,1\n")
+        albedo.read(laz, trajectory=tmp_path / "bad.csv")
+

@@ -172,6 +172,12 @@ pub struct InputArgs {
     /// more points than the file holds) instead of reading what is there with a note.
     #[arg(long)]
     pub strict: bool,
+    /// The sensor's trajectory as CSV with a header: time,x,y,z and optionally line (matched
+    /// against point_source_id), in the cloud's frame and gps_time base (a converted SBET, or
+    /// what --write-trajectory wrote). Each point's ray starts at the position at its
+    /// gps_time, interpolated linearly.
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "origin")]
+    pub trajectory: Option<std::path::PathBuf>,
 }
 
 impl InputArgs {
@@ -181,8 +187,20 @@ impl InputArgs {
             intensity_field: self.intensity_field.clone(),
             origin: self.origin,
             strict: self.strict,
+            trajectory: self.trajectory.clone(),
+            write_trajectory: None,
         }
     }
+}
+
+/// Keeping what the geometry stage reconstructs.
+#[derive(Args)]
+pub struct TrajectoryOut {
+    /// Where the file stores no sensor position (airborne LAS): write the flight lines'
+    /// reconstructed trajectory as CSV (time,x,y,z,line; 0.02 s samples), for reuse with
+    /// --trajectory or a look in any tool.
+    #[arg(long, value_name = "FILE.csv")]
+    pub write_trajectory: Option<std::path::PathBuf>,
 }
 
 #[derive(Args)]
@@ -239,6 +257,8 @@ pub struct NormalsArgs {
     pub output_file: std::path::PathBuf,
     #[command(flatten)]
     pub input: InputArgs,
+    #[command(flatten)]
+    pub trajectory: TrajectoryOut,
     /// Fixed neighbourhood size. Default: PCA picks k per point in 10…400
     /// (least predicted normal variance); robust uses 200.
     #[arg(long)]
@@ -361,6 +381,8 @@ pub struct ReflectanceArgs {
     pub by: Option<String>,
     #[command(flatten)]
     pub input: InputArgs,
+    #[command(flatten)]
+    pub trajectory: TrajectoryOut,
     /// Z_att from `albedo calibrate` (without it Z_att = 1 and k_d is relative).
     #[arg(long, value_name = "calibration.toml")]
     pub calibration: Option<std::path::PathBuf>,

@@ -3,13 +3,17 @@
 use crate::cli::{MethodArg, NeighboursArg, NormalsArgs};
 use crate::output::{print_json, with_terminal};
 use albedo::geometry::{NeighbourMode, NormalMethod, NormalOptions};
+use albedo::io::ReadOptions;
 use albedo::pipeline::normals::{self, NormalsJob};
 
 pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
     let job = NormalsJob {
         input: args.input_file.clone(),
         output: args.output_file.clone(),
-        read: args.input.read_options(),
+        read: ReadOptions {
+            write_trajectory: args.trajectory.write_trajectory.clone(),
+            ..args.input.read_options()
+        },
         write: args.output.write_options(),
         normals: NormalOptions {
             k: args.k,

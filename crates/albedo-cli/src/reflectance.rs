@@ -2,6 +2,7 @@
 
 use crate::cli::ReflectanceArgs;
 use crate::output::{print_json, with_terminal};
+use albedo::io::ReadOptions;
 use albedo::pipeline::reflectance::{self, CalibrationSource, ReflectanceJob, ReflectanceSummary};
 use albedo::pipeline::selfcal::SelfCalibrateOptions;
 use albedo::pipeline::survey::{self, SurveyJob};
@@ -20,7 +21,10 @@ fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> Reflectanc
     ReflectanceJob {
         input,
         output,
-        read: args.input.read_options(),
+        read: ReadOptions {
+            write_trajectory: args.trajectory.write_trajectory.clone(),
+            ..args.input.read_options()
+        },
         write: args.output.write_options(),
         calibration,
         materials: args.materials.clone(),

@@ -174,3 +174,161 @@ fn by_a_field_that_is_missing_or_not_an_id_fails_cleanly() {
         );
     }
 }
+
+fn field(path: &str, name: &str) -> Vec<f64> {
+    let c = albedo::io::read(path, &Default::default()).unwrap().cloud;
+    let f = c.field(name).unwrap();
+    (0..f.data.len()).map(|i| f.data.get_f64(i)).collect()
+}
+
+#[test]
+fn a_written_trajectory_reads_back_to_the_same_geometry() {
+    let Some(data) = shared("las_als") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let laz = data.join("autzen_trim.laz");
+    let laz = laz.to_str().unwrap();
+    ok(&[
+        "normals",
+        laz,
+        &s("a.ply"),
+        "--k",
+        "16",
+        "--write-trajectory",
+        &s("t.csv"),
+    ]);
+    let csv = std::fs::read_to_string(s("t.csv")).unwrap();
+    assert!(
+        csv.starts_with("time,x,y,z,line\n") && csv.lines().count() > 100,
+        "{csv:.200}"
+    );
+    let o = ok(&[
+        "normals",
+        laz,
+        &s("b.ply"),
+        "--k",
+        "16",
+        "--trajectory",
+        &s("t.csv"),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("sensor positions from"));
+    assert_eq!(field(&s("a.ply"), "range"), field(&s("b.ply"), "range"));
+    // Five samples a second, no line column: positions interpolated between
+    // them give the same ranges within a few centimetres in 1000 m.
+    let sparse: String = std::iter::once("gps_time,x,y,z".to_string())
+        .chain(csv.lines().skip(1).step_by(10).map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            v[..4].join(",")
+        }))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(s("sparse.csv"), sparse).unwrap();
+    ok(&[
+        "normals",
+        laz,
+        &s("c.ply"),
+        "--k",
+        "16",
+        "--trajectory",
+        &s("sparse.csv"),
+    ]);
+    let (a, c) = (field(&s("a.ply"), "range"), field(&s("c.ply"), "range"));
+    let mut diff: Vec<f64> = a.iter().zip(&c).map(|(x, y)| (x - y).abs() / x).collect();
+    diff.sort_by(f64::total_cmp);
+    eprintln!(
+        "5 Hz trajectory: median relative range difference {:.2e}",
+        diff[diff.len() / 2]
+    );
+    assert!(diff[diff.len() / 2] < 1e-3, "{:?}", &diff[diff.len() / 2]);
+    // Another time base, or no time column: exit 2, nothing written.
+    let shifted: String = std::iter::once("time,x,y,z".to_string())
+        .chain(csv.lines().skip(1).map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            let t: f64 = v[0].parse().unwrap();
+            format!("{},{},{},{}", t + 1.0e9, v[1], v[2], v[3])
+        }))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(s("shifted.csv"), shifted).unwrap();
+    std::fs::write(s("notime.csv"), "x,y,z\n0,0,1000\n").unwrap();
+    for (t, says) in [
+        ("shifted.csv", "another time base"),
+        ("notime.csv", "time,x,y,z"),
+    ] {
+        let o = albedo(&["normals", laz, &s("x.ply"), "--trajectory", &s(t)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(says), "{err}");
+        assert!(!d.path().join("x.ply").exists());
+    }
+}
+
+/// Pieces of a real airborne file that stress the trajectory and the
+/// calibration: each either works or says why (exit 2), never panics.
+#[test]
+fn no_piece_of_an_airborne_file_makes_albedo_panic() {
+    use albedo::cloud::FieldData;
+    let Some(data) = shared("las_als") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let full = albedo::io::read(data.join("sample_c.las"), &Default::default())
+        .unwrap()
+        .cloud;
+    let ids = field(
+        data.join("sample_c.las").to_str().unwrap(),
+        "point_source_id",
+    );
+    let strip: Vec<usize> = (0..full.len()).filter(|&i| ids[i] == 55.0).collect();
+    let mut pieces = vec![
+        ("one_strip", full.select(&strip)),
+        ("five_points", full.select(&[0, 1, 2, 3, 4])),
+        ("one_point", full.select(&[7])),
+        ("identical", full.select(&vec![11; 50])),
+    ];
+    let mut single = full.clone();
+    let n = single.len();
+    single.set_field("number_of_returns", FieldData::U8(vec![1; n]));
+    single.set_field("return_number", FieldData::U8(vec![1; n]));
+    pieces.push(("no_multiple_returns", single.clone()));
+    single.set_field("scan_angle", FieldData::F32(vec![12.0; n]));
+    pieces.push(("one_scan_angle", single));
+    let mut no_time = full.clone();
+    no_time.fields.retain(|f| f.name != "gps_time");
+    pieces.push(("no_gps_time", no_time));
+    for (name, cloud) in pieces {
+        let input = d.path().join(format!("{name}.las"));
+        albedo::io::write(&input, &cloud, &Default::default()).unwrap();
+        for args in [
+            vec!["normals", "--k", "8"],
+            vec!["reflectance", "--self-calibrate"],
+            vec!["reflectance", "--self-calibrate", "--by", "point_source_id"],
+        ] {
+            let out = d.path().join(format!("{name}_out.las"));
+            let mut a = vec![args[0], input.to_str().unwrap(), out.to_str().unwrap()];
+            a.extend(&args[1..]);
+            let o = albedo(&a);
+            let err = String::from_utf8_lossy(&o.stderr);
+            eprintln!(
+                "{name} {args:?}: exit {:?}: {}",
+                o.status.code(),
+                err.lines().last().unwrap_or("")
+            );
+            assert!(!err.contains("panicked"), "{name} {args:?}: {err}");
+            match o.status.code() {
+                Some(0) => assert!(out.exists(), "{name} {args:?}"),
+                Some(2) => {
+                    assert!(
+                        err.contains(&format!("{name}.las")),
+                        "{name} {args:?}: {err}"
+                    );
+                    assert!(!out.exists(), "{name} {args:?}: nothing written");
+                }
+                c => panic!("{name} {args:?}: exit {c:?}: {err}"),
+            }
+            let _ = std::fs::remove_file(&out);
+        }
+    }
+}

@@ -4,6 +4,7 @@
 //! heart of the reflectance model (eq. 1 of Tatoglu & Pochiraju); the paper's
 //! conclusion names robust normals as what would cut the scatter of its fits.
 
+pub mod given_trajectory;
 pub mod incidence;
 pub mod neighbours;
 pub mod normals;
@@ -32,7 +33,7 @@ pub fn tangent_basis(
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum GeometryError {
-    #[error("the sensor origin is unknown: give --origin x,y,z (or ask for unoriented normals)")]
+    #[error("the sensor origin is unknown: give --origin x,y,z, or for airborne data --trajectory FILE.csv (or ask for unoriented normals)")]
     UnknownOrigin,
     #[error("grid neighbours need an organized scan (an E57 with row/column indices or an organized PCD)")]
     NoGrid,

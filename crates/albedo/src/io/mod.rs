@@ -116,6 +116,13 @@ pub struct ReadOptions {
     /// counts more points than the file holds) instead of reading what is
     /// there with a note.
     pub strict: bool,
+    /// A trajectory CSV (`time,x,y,z[,line]`) giving the sensor's
+    /// position at each point's gps_time, overriding what the file says.
+    /// The readers ignore it; the pipeline applies it after reading.
+    pub trajectory: Option<std::path::PathBuf>,
+    /// Where the geometry stage writes a trajectory it reconstructs from
+    /// the points (CSV `time,x,y,z,line`). The readers ignore it.
+    pub write_trajectory: Option<std::path::PathBuf>,
 }
 
 /// A cloud as read, with the format it came from and any notes for the user.

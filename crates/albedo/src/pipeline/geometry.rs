@@ -5,7 +5,6 @@ use super::inputs::{field_f32, in_file};
 use super::Log;
 use crate::cloud::{names, FieldData, PointCloud};
 use crate::error::Result;
-use crate::geometry::trajectory::{reconstruct, TrajectoryOptions};
 use crate::geometry::{estimate_normals, range_and_incidence, NormalOptions, Normals};
 use std::path::Path;
 
@@ -23,7 +22,7 @@ pub struct Geometry {
 pub fn ensure_geometry(
     cloud: &mut PointCloud,
     path: &Path,
-    k: Option<usize>,
+    (k, write_trajectory): (Option<usize>, Option<&Path>),
     log: &mut Log,
 ) -> Result<Geometry> {
     if let (Some(range), Some(incidence_deg)) = (
@@ -36,7 +35,7 @@ pub fn ensure_geometry(
             computed: false,
         });
     }
-    ensure_origin(cloud, path, log);
+    super::trajectory::ensure_origin(cloud, path, write_trajectory, log)?;
     let options = NormalOptions {
         k,
         ..Default::default()
@@ -58,46 +57,6 @@ pub fn ensure_geometry(
         incidence_deg: g.incidence_deg,
         computed: true,
     })
-}
-
-/// Where the file and the caller gave no sensor origin, an airborne
-/// scan's trajectory is reconstructed from its multi-return pulses (each
-/// point's ray then starts at the sensor's position at its GPS time), and
-/// the log says so with the fit's residual; otherwise nothing changes.
-pub fn ensure_origin(cloud: &mut PointCloud, path: &Path, log: &mut Log) {
-    if cloud.origin.is_known() || cloud.field("gps_time").is_none() {
-        return;
-    }
-    match reconstruct(cloud, &TrajectoryOptions::default()) {
-        Ok((tracks, origin)) => {
-            let lines: Vec<String> = tracks
-                .iter()
-                .map(|t| {
-                    if t.pulses > 0 {
-                        format!(
-                            "line {}: {} multi-return pulses, residual {:.2}",
-                            t.line, t.pulses, t.residual_m
-                        )
-                    } else {
-                        format!(
-                            "line {}: from scan angles, residual {:.2}",
-                            t.line, t.residual_m
-                        )
-                    }
-                })
-                .collect();
-            log.note(format!(
-                "{}: no sensor origin stored: each flight line's trajectory was reconstructed from the points ({})",
-                path.display(),
-                lines.join("; ")
-            ));
-            cloud.origin = origin;
-        }
-        Err(e) => log.note(format!(
-            "{}: no sensor origin stored, and no trajectory could be reconstructed: {e}",
-            path.display()
-        )),
-    }
 }
 
 /// Adds the geometry stage's fields: `nx ny nz curvature planarity range incidence_deg`.

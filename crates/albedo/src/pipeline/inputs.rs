@@ -26,6 +26,10 @@ pub fn read_cloud(path: &Path, options: &ReadOptions, log: &mut Log) -> Result<R
     for n in &read.notes {
         log.note(n.clone());
     }
+    let mut read = read;
+    if let Some(t) = &options.trajectory {
+        super::trajectory::apply_given(&mut read.cloud, path, t, log)?;
+    }
     Ok(read)
 }
 

@@ -40,6 +40,7 @@ pub mod segment;
 pub mod selfcal;
 pub mod simulate;
 pub mod survey;
+pub mod trajectory;
 pub mod view;
 
 pub use log::{Level, Log, Message, Observer, Quiet};

@@ -42,7 +42,12 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
     super::check_output(&job.output)?;
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     crate::timing::mark("read");
-    super::geometry::ensure_origin(&mut cloud, &job.input, log);
+    super::trajectory::ensure_origin(
+        &mut cloud,
+        &job.input,
+        job.read.write_trajectory.as_deref(),
+        log,
+    )?;
     let n = cloud.len();
     let normals = log.with_progress("normals", n, |p| {
         in_file(&job.input, estimate_normals(&cloud, &job.normals, p))
@@ -96,7 +101,7 @@ fn warn_of_gaps(
     }
     if !cloud.origin.is_known() {
         log.warn(
-            "the sensor origin is unknown: range and incidence_deg are NaN (give --origin x,y,z)",
+            "the sensor origin is unknown: range and incidence_deg are NaN (give --origin x,y,z or --trajectory FILE.csv)",
         );
     }
 }

@@ -182,7 +182,8 @@ pub fn prepare_cloud(
     if cloud.intensity.is_none() {
         return Err(no_intensity(input, &cloud));
     }
-    let geometry = ensure_geometry(&mut cloud, input, job.k_normals, log)?;
+    let trajectory_out = job.read.write_trajectory.as_deref();
+    let geometry = ensure_geometry(&mut cloud, input, (job.k_normals, trajectory_out), log)?;
     let ring = ring_ids(&cloud, input, log);
     Ok(PreparedScan {
         input: input.to_path_buf(),

@@ -174,6 +174,11 @@ fn outputs_of(job: &SurveyJob) -> Result<Vec<PathBuf>> {
     if job.inputs.is_empty() {
         return Err(Error::Usage("no input files".into()));
     }
+    if job.job.read.write_trajectory.is_some() && job.inputs.len() > 1 {
+        return Err(Error::Usage(
+            "--write-trajectory writes one input's trajectory: give one input".into(),
+        ));
+    }
     if let Some(out) = &job.output {
         if job.inputs.len() != 1 {
             return Err(Error::Usage(format!(
