@@ -918,9 +918,13 @@ fn airborne_incidence_matches_the_scan_angle_without_an_origin() {
     };
     let d = tempfile::tempdir().unwrap();
     for (file, how) in [
-        ("autzen_trim.laz", "multi-return pulses"),
+        (
+            "autzen_trim.laz",
+            "chosen over the track of its 8973 multi-return pulses",
+        ),
         ("warsaw_small.las", "from scan angles"),
         ("mvk-thin.las", "from scan angles"),
+        ("sample_c.las", "from scan angles"),
     ] {
         let out = d.path().join(format!("{file}.ply"));
         let o = albedo(&[
@@ -930,12 +934,17 @@ fn airborne_incidence_matches_the_scan_angle_without_an_origin() {
             "--k",
             "16",
         ]);
-        assert_eq!(o.status.code(), Some(0), "{file}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(0), "{file}: {err}");
         assert!(
-            stderr(&o).contains("trajectory was reconstructed") && stderr(&o).contains(how),
-            "{file}: {}",
-            stderr(&o)
+            err.contains("trajectory was reconstructed") && err.contains(how),
+            "{file}: {err}"
         );
+        // Each line's rays against the recorded scan angles, as the note says.
+        for part in err.split("rays within ").skip(1) {
+            let deg: f64 = part.split('°').next().unwrap().parse().unwrap();
+            assert!(deg <= 3.0, "{file}: {err}");
+        }
         let cloud = albedo::io::read(&out, &Default::default()).unwrap().cloud;
         let f = |n: &str| {
             let f = cloud.field(n).unwrap();
@@ -943,17 +952,25 @@ fn airborne_incidence_matches_the_scan_angle_without_an_origin() {
                 .map(|i| f.data.get_f64(i))
                 .collect::<Vec<f64>>()
         };
-        let (inc, angle, class) = (f("incidence_deg"), f("scan_angle"), f("classification"));
-        let mut d: Vec<f64> = (0..inc.len())
-            .filter(|&i| class[i] == 2.0 && inc[i].is_finite())
-            .map(|i| (inc[i] - angle[i].abs()).abs())
-            .collect();
-        d.sort_by(f64::total_cmp);
-        let median = d[d.len() / 2];
-        eprintln!(
-            "{file}: ground incidence vs |scan angle|: median {median:.2}° over {} points",
-            d.len()
+        let (inc, angle, class, nz) = (
+            f("incidence_deg"),
+            f("scan_angle"),
+            f("classification"),
+            f("nz"),
         );
-        assert!(median <= 3.0, "{file}: {median}");
+        let median_where = |flat: bool| {
+            let mut d: Vec<f64> = (0..inc.len())
+                .filter(|&i| class[i] == 2.0 && inc[i].is_finite())
+                .filter(|&i| !flat || nz[i].abs() >= 3f64.to_radians().cos())
+                .map(|i| (inc[i] - angle[i].abs()).abs())
+                .collect();
+            d.sort_by(f64::total_cmp);
+            (d[d.len() / 2], d.len())
+        };
+        let ((all, n_all), (flat, n_flat)) = (median_where(false), median_where(true));
+        eprintln!(
+            "{file}: incidence vs |scan angle|, median: ground {all:.2}° ({n_all} points), level ground (normal within 3° of vertical) {flat:.2}° ({n_flat})"
+        );
+        assert!(flat <= 3.0, "{file}: {flat}");
     }
 }

@@ -54,6 +54,8 @@ pub fn tracks_from_samples(
                 samples: resampled(&s, step),
                 pulses: 0,
                 residual_m: f64::NAN,
+                agreement_deg: f64::NAN,
+                set_aside: None,
             }
         })
         .collect())
@@ -186,7 +188,8 @@ mod tests {
         let (origin, outside) = origins_from_tracks(&c, &tracks).unwrap();
         assert_eq!(outside, 1, "40 s lies outside 10–12 s ± 1 s");
         let x = |i| origin.of_point(i).unwrap()[0];
-        assert!((x(0) - 25.0).abs() < 1e-9 && (x(1) - 62.5).abs() < 1e-9);
+        // Points take the nearest 0.02 s sample: within 0.01 s × 50 m/s.
+        assert!((x(0) - 25.0).abs() < 1e-9 && (x(1) - 62.5).abs() <= 0.5 + 1e-9);
         assert!((x(2) - 100.0).abs() < 1e-9, "within the tolerance: the end");
         assert!(x(3).is_nan());
     }

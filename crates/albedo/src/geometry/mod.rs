@@ -9,6 +9,7 @@ pub mod incidence;
 pub mod neighbours;
 pub mod normals;
 pub mod rings;
+mod scan_angle_track;
 pub mod trajectory;
 
 pub use incidence::{range_and_incidence, RangeIncidence};

@@ -7,6 +7,7 @@
 //! positions (weighted by their pulse counts) gives the position at any
 //! point's time; each point's ray then starts there.
 
+use super::scan_angle_track::{angle_line, tracks_from_scan_angles};
 use crate::cloud::{PointCloud, SensorOrigin};
 use nalgebra::{Matrix3, Vector3};
 
@@ -48,6 +49,13 @@ pub struct Track {
     /// from scan angles: the RMS misfit of the across-track offsets (in
     /// the file's units).
     pub residual_m: f64,
+    /// Median |the ray's angle from nadir − |scan angle|| over the line's
+    /// points (degrees; NaN without scan angles): how well the track
+    /// agrees with the angles the scanner recorded.
+    pub agreement_deg: f64,
+    /// A track from multi-return pulses set aside because this one agrees
+    /// better with the scan angles: its pulses and agreement.
+    pub set_aside: Option<(usize, f64)>,
 }
 
 /// Why no trajectory could be made.
@@ -117,7 +125,7 @@ fn nearest_to_lines(pulses: &[Pulse]) -> Option<Vector3<f64>> {
 }
 
 /// Weighted least-squares polynomial of `degree` through (t, v, w).
-fn polynomial(points: &[(f64, f64, f64)], degree: usize) -> Option<Vec<f64>> {
+pub(crate) fn polynomial(points: &[(f64, f64, f64)], degree: usize) -> Option<Vec<f64>> {
     let n = degree + 1;
     let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
     let mut b = nalgebra::DVector::<f64>::zeros(n);
@@ -133,7 +141,7 @@ fn polynomial(points: &[(f64, f64, f64)], degree: usize) -> Option<Vec<f64>> {
     a.lu().solve(&b).map(|c| c.iter().copied().collect())
 }
 
-fn evaluate(c: &[f64], t: f64) -> f64 {
+pub(crate) fn evaluate(c: &[f64], t: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, &k| acc * t + k)
 }
 
@@ -191,94 +199,8 @@ fn track_of(line: i64, pulses: &[Pulse], options: &TrajectoryOptions) -> Option<
         samples,
         pulses: pulses.len(),
         residual_m,
-    })
-}
-
-/// A flight line's track from its points' scan angles, where it has too
-/// few multi-return pulses: a straight, level line flown at constant speed
-/// (what a survey's flight lines are). The ground position moves linearly
-/// with time along the track, `a + v t`; a point's offset `e` across the
-/// track and its height `z` then satisfy `e + z tan α = b + H tan α` (α its
-/// angle from nadir, `b` the track's offset, `H` its height): a linear fit,
-/// tried with both sign conventions of the scan angle, the better kept.
-fn track_from_scan_angles(
-    cloud: &PointCloud,
-    members: &[usize],
-    (time, angle): (&[f64], &[f64]),
-    line: i64,
-    options: &TrajectoryOptions,
-) -> Option<Track> {
-    let pts: Vec<usize> = members
-        .iter()
-        .copied()
-        .filter(|&i| cloud.is_finite(i) && time[i].is_finite() && angle[i].is_finite())
-        .collect();
-    if pts.len() < 50 {
-        return None;
-    }
-    let t0 = pts.iter().map(|&i| time[i]).fold(f64::INFINITY, f64::min);
-    let t1 = pts
-        .iter()
-        .map(|&i| time[i])
-        .fold(f64::NEG_INFINITY, f64::max);
-    // The ground position along the track, linear in time.
-    let fit = |v: &dyn Fn(usize) -> f64| {
-        let rows: Vec<(f64, f64, f64)> = pts.iter().map(|&i| (time[i] - t0, v(i), 1.0)).collect();
-        polynomial(&rows, 1)
-    };
-    let (cx, cy) = (fit(&|i| cloud.x[i])?, fit(&|i| cloud.y[i])?);
-    let speed = (cx[1] * cx[1] + cy[1] * cy[1]).sqrt();
-    if speed < 1e-6 {
-        return None;
-    }
-    let (hx, hy) = (cx[1] / speed, cy[1] / speed);
-    let across = (-hy, hx);
-    let best = [1.0f64, -1.0]
-        .into_iter()
-        .filter_map(|sign| {
-            let rows: Vec<(f64, f64, f64)> = pts
-                .iter()
-                .map(|&i| {
-                    let tan = (sign * angle[i]).to_radians().tan();
-                    let dt = time[i] - t0;
-                    let e = (cloud.x[i] - evaluate(&cx, dt)) * across.0
-                        + (cloud.y[i] - evaluate(&cy, dt)) * across.1;
-                    (tan, e + cloud.z[i] * tan, 1.0)
-                })
-                .collect();
-            let c = polynomial(&rows, 1)?; // b + H tan α
-            let resid: f64 = rows
-                .iter()
-                .map(|r| (r.1 - evaluate(&c, r.0)).powi(2))
-                .sum::<f64>()
-                / rows.len() as f64;
-            let z_top = pts
-                .iter()
-                .map(|&i| cloud.z[i])
-                .fold(f64::NEG_INFINITY, f64::max);
-            (c[1] > z_top).then_some((resid.sqrt(), c))
-        })
-        .min_by(|a, b| a.0.total_cmp(&b.0))?;
-    let (residual_m, c) = best;
-    let at = |t: f64| {
-        let dt = t - t0;
-        [
-            evaluate(&cx, dt) + c[0] * across.0,
-            evaluate(&cy, dt) + c[0] * across.1,
-            c[1],
-        ]
-    };
-    let steps = (((t1 - t0) / options.sample_s).ceil() as usize).min(1_000_000);
-    Some(Track {
-        line,
-        samples: (0..=steps)
-            .map(|k| {
-                let t = t0 + k as f64 * options.sample_s;
-                (t, at(t))
-            })
-            .collect(),
-        pulses: 0,
-        residual_m,
+        agreement_deg: f64::NAN,
+        set_aside: None,
     })
 }
 
@@ -305,19 +227,31 @@ pub fn reconstruct(
     });
     let mut by_line: Vec<usize> = (0..cloud.len()).collect();
     by_line.sort_by_key(|&i| line[i]);
-    let (mut tracks, mut most) = (Vec::new(), 0);
-    for members in by_line.chunk_by(|&a, &b| line[a] == line[b]) {
+    let lines: Vec<&[usize]> = by_line.chunk_by(|&a, &b| line[a] == line[b]).collect();
+    let (mut from_pulses, mut most, mut by_angle) = (Vec::new(), 0, Vec::new());
+    for members in &lines {
         let Some(&id) = members.first().map(|&i| &line[i]) else {
             continue;
         };
         let pulses = pulses_of(cloud, members, (&time, &ret, &count), options);
         most = most.max(pulses.len());
-        let track = track_of(id, &pulses, options).or_else(|| {
-            let a = angle.as_deref()?;
-            track_from_scan_angles(cloud, members, (&time, a), id, options)
-        });
-        tracks.extend(track);
+        from_pulses.extend(track_of(id, &pulses, options));
+        by_angle.extend(
+            angle
+                .as_deref()
+                .and_then(|a| angle_line(cloud, members, (&time, a), id)),
+        );
     }
+    let from_angles = match angle.as_deref() {
+        Some(a) => tracks_from_scan_angles(&by_angle, cloud, (&time, a), options),
+        None => Vec::new(),
+    };
+    let tracks = best_of(
+        (from_pulses, from_angles),
+        &lines,
+        cloud,
+        (&time, angle.as_deref()),
+    );
     if tracks.is_empty() {
         return Err(TrajectoryError::TooFewPulses(
             most,
@@ -327,6 +261,102 @@ pub fn reconstruct(
     }
     let origin = origins_of(&tracks, (&time, &line), options.sample_s);
     Ok((tracks, origin))
+}
+
+/// Per line, the track from pulses or the one from scan angles: the one
+/// whose rays agree better with the scan angles the scanner recorded
+/// (pulses when there are no scan angles).
+fn best_of(
+    (from_pulses, from_angles): (Vec<Track>, Vec<Track>),
+    lines: &[&[usize]],
+    cloud: &PointCloud,
+    (time, angle): (&[f64], Option<&[f64]>),
+) -> Vec<Track> {
+    let members_of = |id: i64| {
+        lines
+            .iter()
+            .copied()
+            .find(|m| m.first().is_some_and(|&i| line_of(cloud, i) == id))
+    };
+    let agreement = |t: &Track| match (angle, members_of(t.line)) {
+        (Some(a), Some(m)) => scan_angle_agreement(t, cloud, m, (time, a)),
+        _ => f64::NAN,
+    };
+    let mut from_angles: Vec<Track> = from_angles
+        .into_iter()
+        .map(|mut t| {
+            t.agreement_deg = agreement(&t);
+            t
+        })
+        .collect();
+    let mut tracks = Vec::new();
+    for mut p in from_pulses {
+        p.agreement_deg = agreement(&p);
+        match from_angles.iter().position(|a| a.line == p.line) {
+            Some(k) if from_angles[k].agreement_deg < p.agreement_deg => {
+                let mut a = from_angles.remove(k);
+                a.set_aside = Some((p.pulses, p.agreement_deg));
+                tracks.push(a);
+            }
+            Some(k) => {
+                from_angles.remove(k);
+                tracks.push(p);
+            }
+            None => tracks.push(p),
+        }
+    }
+    tracks.extend(from_angles);
+    tracks.sort_by_key(|t| t.line);
+    tracks
+}
+
+fn line_of(cloud: &PointCloud, i: usize) -> i64 {
+    cloud
+        .field("point_source_id")
+        .map_or(0, |f| f.data.get_f64(i) as i64)
+}
+
+/// Median |the ray's angle from nadir − |scan angle|| over up to 4,000 of
+/// the line's points (degrees).
+fn scan_angle_agreement(
+    track: &Track,
+    cloud: &PointCloud,
+    members: &[usize],
+    (time, angle): (&[f64], &[f64]),
+) -> f64 {
+    let (Some(first), Some(last)) = (track.samples.first(), track.samples.last()) else {
+        return f64::NAN;
+    };
+    let step = if track.samples.len() > 1 {
+        (last.0 - first.0) / (track.samples.len() - 1) as f64
+    } else {
+        1.0
+    };
+    let stride = (members.len() / 4000).max(1);
+    let mut d: Vec<f64> = members
+        .iter()
+        .step_by(stride)
+        .filter_map(|&i| {
+            let (t, a) = (*time.get(i)?, *angle.get(i)?);
+            let k = ((t - first.0) / step).round();
+            let k = if k.is_finite() {
+                k.clamp(0.0, (track.samples.len() - 1) as f64)
+            } else {
+                0.0
+            };
+            let s = track.samples.get(k as usize)?.1;
+            let v = [s[0] - cloud.x[i], s[1] - cloud.y[i], s[2] - cloud.z[i]];
+            let r = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let off_nadir = (v[2] / r).clamp(-1.0, 1.0).acos().to_degrees();
+            let e = (off_nadir - a.abs()).abs();
+            e.is_finite().then_some(e)
+        })
+        .collect();
+    if d.is_empty() {
+        return f64::NAN;
+    }
+    let mid = d.len() / 2;
+    *d.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// Each point's origin: its line's track sample nearest in time.

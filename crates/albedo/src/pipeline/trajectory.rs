@@ -64,17 +64,26 @@ fn describe(tracks: &[Track]) -> String {
     tracks
         .iter()
         .map(|t| {
-            if t.pulses > 0 {
+            let from = if t.pulses > 0 {
+                format!("{} multi-return pulses", t.pulses)
+            } else {
+                "from scan angles".to_string()
+            };
+            let agreement = if t.agreement_deg.is_finite() {
                 format!(
-                    "line {}: {} multi-return pulses, residual {:.2}",
-                    t.line, t.pulses, t.residual_m
+                    ", rays within {:.2}° of the scan angles (median)",
+                    t.agreement_deg
                 )
             } else {
-                format!(
-                    "line {}: from scan angles, residual {:.2}",
-                    t.line, t.residual_m
-                )
-            }
+                String::new()
+            };
+            let set_aside = t.set_aside.map_or(String::new(), |(n, a)| {
+                format!(", chosen over the track of its {n} multi-return pulses ({a:.2}°)")
+            });
+            format!(
+                "line {}: {from}, residual {:.2}{agreement}{set_aside}",
+                t.line, t.residual_m
+            )
         })
         .collect::<Vec<_>>()
         .join("; ")
