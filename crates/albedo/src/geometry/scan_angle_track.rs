@@ -56,7 +56,7 @@ pub(crate) fn angle_line(
     };
     let (cx, cy) = (fit(&|i| cloud.x[i])?, fit(&|i| cloud.y[i])?);
     let speed = cx[1].hypot(cy[1]);
-    if !(speed > 1e-6) {
+    if speed.is_nan() || speed <= 1e-6 {
         return None;
     }
     let z_top = pts
