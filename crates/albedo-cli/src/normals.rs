@@ -37,12 +37,13 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
         return print_json(&r);
     }
     eprintln!(
-        "{}: {} of {} valid points have a normal ({:.2}%), {:.2}% of them face the sensor; wrote {}",
+        "{}: {} of {} valid points have a normal ({:.2}%), {:.2}% of them face the sensor (positions: {}); wrote {}",
         r.input,
         r.with_normal,
         r.valid_points,
         100.0 * r.share_with_normal,
         100.0 * r.share_facing_sensor,
+        r.sensor_position,
         r.output
     );
     Ok(())

@@ -88,7 +88,7 @@ fn run_survey(args: &ReflectanceArgs, dir: &Path, output: Option<&PathBuf>) -> a
 
 fn print_summary(s: &ReflectanceSummary) {
     eprintln!(
-        "{}: kd for {} of {} points (median {:.4}, 5–95 % {:.4}–{:.4}{}), ks for {}; wrote {}",
+        "{}: kd for {} of {} points (median {:.4}, 5–95 % {:.4}–{:.4}{}), ks for {}; sensor positions: {}; wrote {}",
         s.input,
         s.with_kd,
         s.points,
@@ -101,6 +101,7 @@ fn print_summary(s: &ReflectanceSummary) {
             ", relative: Z_att = 1"
         },
         s.with_ks,
+        s.sensor_position,
         s.output
     );
 }

@@ -79,6 +79,7 @@ fn part_of(scan: &PreparedScan, idx: &[usize], group: String) -> PreparedScan {
             computed: scan.geometry.computed,
         },
         ring: scan.ring.as_ref().map(|r| gather(r, idx)),
+        sensor_position: scan.sensor_position.clone(),
     }
 }
 
@@ -164,6 +165,7 @@ mod tests {
                 computed: true,
             },
             ring: None,
+            sensor_position: "the file".into(),
         }
     }
 

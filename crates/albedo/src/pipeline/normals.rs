@@ -35,6 +35,9 @@ pub struct NormalsReport {
     pub method: String,
     pub neighbours: String,
     pub k: Option<usize>,
+    /// Where the sensor positions came from: `the file`, `--origin`,
+    /// `--trajectory FILE`, `reconstructed from the points` or `unknown`.
+    pub sensor_position: String,
 }
 
 pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
@@ -42,6 +45,7 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
     super::check_output(&job.output)?;
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     crate::timing::mark("read");
+    let known_before = cloud.origin.is_known();
     super::trajectory::ensure_origin(
         &mut cloud,
         &job.input,
@@ -72,6 +76,11 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
         method: job.method_name.clone(),
         neighbours: job.neighbours_name.clone(),
         k: job.normals.k,
+        sensor_position: super::trajectory::position_source(
+            &job.read,
+            known_before,
+            cloud.origin.is_known(),
+        ),
     };
     set_geometry_fields(&mut cloud, normals, geometry.range, geometry.incidence_deg);
     write_cloud(&job.output, &cloud, &job.write, log)?;

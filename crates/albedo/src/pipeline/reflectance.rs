@@ -81,6 +81,10 @@ pub struct ReflectanceSummary {
     pub grazing: usize,
     pub no_geometry: usize,
     pub geometry_computed: bool,
+    /// Where the sensor positions came from: `the file`, `--origin`,
+    /// `--trajectory FILE`, `reconstructed from the points`, `unknown`, or
+    /// `the input's range and incidence_deg` when the input carried them.
+    pub sensor_position: String,
     pub calibrated: bool,
     pub self_calibrated: bool,
     pub model: String,
@@ -138,6 +142,8 @@ pub struct PreparedScan {
     pub cloud: PointCloud,
     pub geometry: Geometry,
     pub ring: Option<Vec<u32>>,
+    /// Where the sensor positions came from (see [`ReflectanceSummary`]).
+    pub sensor_position: String,
 }
 
 impl PreparedScan {
@@ -183,7 +189,13 @@ pub fn prepare_cloud(
         return Err(no_intensity(input, &cloud));
     }
     let trajectory_out = job.read.write_trajectory.as_deref();
+    let known_before = cloud.origin.is_known();
     let geometry = ensure_geometry(&mut cloud, input, (job.k_normals, trajectory_out), log)?;
+    let sensor_position = if geometry.computed {
+        super::trajectory::position_source(&job.read, known_before, cloud.origin.is_known())
+    } else {
+        "the input's range and incidence_deg".into()
+    };
     let ring = ring_ids(&cloud, input, log);
     Ok(PreparedScan {
         input: input.to_path_buf(),
@@ -191,6 +203,7 @@ pub fn prepare_cloud(
         cloud,
         geometry,
         ring,
+        sensor_position,
     })
 }
 
@@ -240,6 +253,7 @@ pub fn map_kd(
         grazing: map.grazing,
         no_geometry: map.no_geometry,
         geometry_computed: scan.geometry.computed,
+        sensor_position: scan.sensor_position.clone(),
         calibrated,
         self_calibrated: matches!(job.calibration, CalibrationSource::SelfCalibrate(_)),
         model: model.name().to_string(),

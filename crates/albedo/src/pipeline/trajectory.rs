@@ -60,6 +60,24 @@ pub fn ensure_origin(
     Ok(())
 }
 
+/// Where the sensor positions came from, for the reports: `--origin`,
+/// `--trajectory FILE`, reconstructed from the points, the file, or
+/// unknown. `known_before`: whether the cloud had them before
+/// [`ensure_origin`] ran.
+pub fn position_source(read: &ReadOptions, known_before: bool, known_after: bool) -> String {
+    if read.origin.is_some() {
+        "--origin".into()
+    } else if let Some(t) = &read.trajectory {
+        format!("--trajectory {}", t.display())
+    } else if known_before {
+        "the file".into()
+    } else if known_after {
+        "reconstructed from the points".into()
+    } else {
+        "unknown".into()
+    }
+}
+
 fn describe(tracks: &[Track]) -> String {
     tracks
         .iter()
