@@ -465,17 +465,20 @@ fn self_calibrated_kd_separates_kitti_classes_better_than_raw_intensity() {
     }
 }
 
-/// Issue 7 on the airborne LAS files: ground (class 2) against the rest.
-/// LAS stores no trajectory, so the aircraft is put 3,000 units above the
-/// survey's centre. Over so little range Z cannot be told from what lies
-/// there (ground is always farther than roofs): it must be held at 1, and
-/// said so; g then carries the correction.
+/// Issue 7 on the airborne LAS files: ground (class 2) against the rest,
+/// each flight line's trajectory reconstructed from the points (LAS stores
+/// none). Where the ranges span under 10 % (autzen, warsaw_small: one or
+/// two lines over a small area) Z cannot be told from what lies there
+/// (ground is always farther than roofs): it is held at the extended-target
+/// law r⁻², and said so; g then carries the correction. The lines are
+/// calibrated together with a gain each (warsaw_small's two differ by a
+/// factor of 37 in raw intensity).
 #[test]
 fn self_calibrated_kd_finds_the_ground_of_airborne_scans() {
-    for (file, origin, min_gain) in [
-        ("las_als/autzen_trim.laz", "636590,849216,3520", 0.02),
-        ("las_als/sample_c.las", "674563,1206777,3656", 0.05),
-        ("las_als/warsaw_small.las", "639930,485160,3105", 0.02),
+    for (file, held, min_gain) in [
+        ("las_als/autzen_trim.laz", true, 0.02),
+        ("las_als/sample_c.las", false, 0.05),
+        ("las_als/warsaw_small.las", true, 0.01),
     ] {
         let Some(path) = shared(file) else {
             return;
@@ -487,14 +490,15 @@ fn self_calibrated_kd_finds_the_ground_of_airborne_scans() {
             "reflectance",
             path.to_str().unwrap(),
             out,
-            "--origin",
-            origin,
             "--self-calibrate",
+            "--by",
+            "point_source_id",
             "--grazing-limit",
             "89.9",
         ]);
-        assert!(
-            stderr(&o).contains("Z_att held at 1"),
+        assert_eq!(
+            stderr(&o).contains("Z_att held at the extended-target law r⁻²"),
+            held,
             "{file}: {}",
             stderr(&o)
         );

@@ -336,9 +336,13 @@ pub fn default_calibration_path(output: &Path) -> PathBuf {
 
 /// Says which curve was held, or not pinned down, and why.
 fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Log) {
-    if cal.range_held_flat {
+    if let Some((slope, r0, r1)) = cal.range_implausible {
         log.warn(format!(
-            "self-calibration: the ranges span only {:.1}–{:.1} m: Z_att held at 1 (range and what lies there cannot be told apart over so little)",
+            "self-calibration: fitted freely, Z_att went as r^{slope:.1} between {r0:.1} and {r1:.1} m, which no receiver does (range and what lies there were not told apart): held at the extended-target law r⁻² instead"
+        ));
+    } else if cal.range_held_flat {
+        log.warn(format!(
+            "self-calibration: the ranges span only {:.1}–{:.1} m: Z_att held at the extended-target law r⁻² (range and what lies there cannot be told apart over so little)",
             cal.range.first().copied().unwrap_or(f64::NAN),
             cal.range.last().copied().unwrap_or(f64::NAN)
         ));

@@ -70,16 +70,31 @@ pub struct SelfCalOptions {
     /// response falling faster says the normals are noise (a sparse
     /// airborne cloud), not that its surfaces are mirrors.
     pub lambertian_floor: bool,
-    /// Z is held at 1 when the ranges span less than this (in ln r; 0.1:
-    /// 10 %), as from an aircraft: range and what lies there (ground lower
-    /// than roofs) cannot be told apart over so little range.
+    /// Z is held at the extended-target law r^HELD_RANGE_EXPONENT when
+    /// the ranges span less than this (in ln r; 0.1: 10 %), as from an
+    /// aircraft: range and what lies there (ground lower than roofs)
+    /// cannot be told apart over so little range.
     pub min_range_span: f64,
+    /// Hold Z at the extended-target law whatever the span (set when a
+    /// free fit gave a Z no receiver has).
+    pub hold_range: bool,
     /// Keep Z non-increasing too. Off by default: real receivers are not
     /// monotone — the Ouster OS2's response (read off its own calibrated
     /// reflectivity) rises by half between 12 and 22 m before it falls,
     /// the bistatic overlap of emitter and receiver at short range.
     pub monotone_range: bool,
 }
+
+/// Z where it cannot be fitted: an extended target (ground, walls) that
+/// fills the beam returns as 1/r² (eq. 2's inverse-square law).
+pub const HELD_RANGE_EXPONENT: f64 = -2.0;
+
+/// A free fit whose Z falls or rises faster than this between two pinned
+/// knots (d ln Z / d ln r) is taken as range confounded with what lies
+/// there, not a receiver. Real ones stay well inside: on the shared
+/// Ouster, KITTI and terrestrial scans the steepest pinned slopes are −6.5
+/// (OS1-32 beyond 50 m) and +2.9; mvk-thin's free fit went as r^54.
+const PLAUSIBLE_RANGE_SLOPE: (f64, f64) = (-10.0, 10.0);
 
 /// Z's roughness penalties tried by cross-validation.
 const RANGE_SMOOTHNESS_GRID: [f64; 6] = [1e-7, 3e-7, 1e-6, 3e-6, 1e-5, 1e-4];
@@ -106,6 +121,7 @@ impl Default for SelfCalOptions {
             monotone: true,
             lambertian_floor: true,
             min_range_span: 0.1,
+            hold_range: false,
             monotone_range: false,
         }
     }
@@ -140,8 +156,12 @@ pub struct SelfCalibration {
     /// one range (so Z and g cannot be told apart there), or where g was
     /// held at the Lambertian fall.
     pub unpinned_angles: Vec<(f64, &'static str)>,
-    /// Z was held at 1: the ranges span too little to fit it.
+    /// Z was held at r^HELD_RANGE_EXPONENT (not fitted): the ranges span
+    /// too little to fit it, or the free fit was implausible.
     pub range_held_flat: bool,
+    /// The free fit set aside as implausible: its steepest slope
+    /// d ln Z / d ln r and the ranges (m) between which it came.
+    pub range_implausible: Option<(f64, f64, f64)>,
 }
 
 impl SelfCalibration {
@@ -383,7 +403,44 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
         .map_or(RANGE_SMOOTHNESS_GRID[3], |s| s.0);
     let mut cal = fit(samples.patch, best)?;
     cal.range_smoothness_cv = scores;
+    if let Some(steep) = implausible_range(&cal) {
+        let held = SelfCalOptions {
+            hold_range: true,
+            range_smoothness: Some(best),
+            ..options.clone()
+        };
+        let mut refit = solve(samples, &held)?;
+        refit.range_implausible = Some(steep);
+        return Some(refit);
+    }
     Some(cal)
+}
+
+/// The steepest slope of a freely fitted Z between two pinned knots, and
+/// where, when it lies beyond [`PLAUSIBLE_RANGE_SLOPE`].
+fn implausible_range(cal: &SelfCalibration) -> Option<(f64, f64, f64)> {
+    if cal.range_held_flat {
+        return None;
+    }
+    let pinned = |r: f64| {
+        !cal.unpinned_ranges
+            .iter()
+            .any(|u| (u - r).abs() <= 1e-9 * r.abs())
+    };
+    let (lo, hi) = PLAUSIBLE_RANGE_SLOPE;
+    cal.range
+        .windows(2)
+        .zip(cal.range_factor.windows(2))
+        .filter(|(r, _)| pinned(r[0]) && pinned(r[1]))
+        .map(|(r, z)| {
+            (
+                (z[1].ln() - z[0].ln()) / (r[1].ln() - r[0].ln()),
+                r[0],
+                r[1],
+            )
+        })
+        .filter(|(s, _, _)| s.is_finite() && (*s < lo || *s > hi))
+        .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
 }
 
 /// Held-out error of `cal` on the points of `patch`, each patch's mean

@@ -3,7 +3,7 @@
 //! points grouped by patch), iteratively reweighted normal equations with
 //! the patch means taken out, and what the data could not pin down.
 
-use super::{SelfCalOptions, SelfCalibration};
+use super::{SelfCalOptions, SelfCalibration, HELD_RANGE_EXPONENT};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
@@ -117,7 +117,7 @@ impl Design {
         }
         let lr: Vec<f64> = used.iter().map(|&i| (range[i] as f64).ln()).collect();
         let th: Vec<f64> = used.iter().map(|&i| incidence_deg[i] as f64).collect();
-        let y: Vec<f64> = used.iter().map(|&i| log_i[i]).collect();
+        let mut y: Vec<f64> = used.iter().map(|&i| log_i[i]).collect();
         let pid: Vec<usize> = used.iter().map(|&i| patch[i] as usize).collect();
         let column =
             |ids: &[u32]| -> Vec<usize> { used.iter().map(|&i| ids[i] as usize).collect() };
@@ -145,6 +145,15 @@ impl Design {
             .map(|k| (k as f64 * options.angle_step_deg).min(options.max_incidence_deg))
             .collect();
         let (order, starts) = grouped_by_patch(&pid);
+        let lref = q(0.5);
+        let range_held_flat = options.hold_range || hi - lo < options.min_range_span;
+        if range_held_flat {
+            // The held law moves to the data's side: Z's knots stay at 0
+            // in the solve and take the law afterwards.
+            for (v, &l) in y.iter_mut().zip(&lr) {
+                *v -= HELD_RANGE_EXPONENT * (l - lref);
+            }
+        }
         Some(Design {
             lr,
             th,
@@ -158,8 +167,8 @@ impl Design {
             nr,
             dim: kr + ka + nr + ns,
             knot_step: (hi - lo) / (kr - 1) as f64,
-            lref: q(0.5),
-            range_held_flat: hi - lo < options.min_range_span,
+            lref,
+            range_held_flat,
             order,
             starts,
             patch_count,
@@ -474,7 +483,14 @@ pub(super) fn solve_with(
     let (unpinned_ranges, unpinned_angles) = d.unpinned(&gc, options.lambertian_floor);
     Some(SelfCalibration {
         range: d.rknots.iter().map(|v| v.exp()).collect(),
-        range_factor: coef[..kr].iter().map(|v| v.exp()).collect(),
+        range_factor: if d.range_held_flat {
+            d.rknots
+                .iter()
+                .map(|l| (HELD_RANGE_EXPONENT * (l - d.lref)).exp())
+                .collect()
+        } else {
+            coef[..kr].iter().map(|v| v.exp()).collect()
+        },
         reference_range: d.lref.exp(),
         angle_deg: d.aknots.clone(),
         angle_factor: gc.iter().map(|v| v.exp()).collect(),
@@ -489,6 +505,7 @@ pub(super) fn solve_with(
         range_smoothness,
         range_smoothness_cv: Vec::new(),
         range_held_flat: d.range_held_flat,
+        range_implausible: None,
         unpinned_ranges,
         unpinned_angles,
     })
