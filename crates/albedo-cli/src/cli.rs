@@ -462,10 +462,11 @@ pub struct SegmentArgs {
     /// threshold: choose the interval on this labelled cloud (with kd) instead.
     #[arg(long, value_name = "FILE")]
     pub train: Option<std::path::PathBuf>,
-    /// threshold --train: the truth field.
+    /// threshold --train: the truth field. region/materials: with --positive, report the best
+    /// single segment's IoU with the points of those ids in this field.
     #[arg(long, value_name = "FIELD")]
     pub truth: Option<String>,
-    /// threshold --train: the positive ids, comma separated.
+    /// threshold --train, and region/materials with --truth: the positive ids, comma separated.
     #[arg(long, value_name = "IDS")]
     pub positive: Option<String>,
     /// region: the largest relative kd difference across an edge (default: from the kd noise).
@@ -495,6 +496,12 @@ pub struct SegmentArgs {
     /// materials: do not merge touching segments that one material explains as well.
     #[arg(long)]
     pub no_merge: bool,
+    /// region: merge touching regions while one fitted reflectance model (k_d, k_s and the lobe's
+    /// shape, Blinn-Phong, over the k_d map's I/Z and θ) explains their union as well as a model
+    /// each (BIC); --segments then gives each segment's model and standard errors. Experimental.
+    #[arg(long, conflicts_with = "no_merge")]
+    pub merge_by_model: bool,
+
     /// materials: points above this incidence (degrees) are not compared.
     #[arg(long, default_value_t = 80.0)]
     pub grazing_limit: f64,

@@ -52,12 +52,31 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         calibration: args.calibration.clone(),
         max_distance: args.max_distance,
         merge: !args.no_merge,
+        merge_by_model: args.merge_by_model,
         grazing_limit_deg: args.grazing_limit,
         matches: args.r#match.clone(),
+        evaluate: match (method, &args.truth, &args.positive) {
+            (SegmentMethod::Region | SegmentMethod::Materials, Some(t), Some(p)) => Some((
+                t.clone(),
+                albedo::pipeline::inputs::parse_ids(p).map_err(anyhow::Error::msg)?,
+            )),
+            _ => None,
+        },
     };
     let r = with_terminal(|log| segment::run(&job, log))?;
     if args.json {
         print_json(&r)?;
+    } else if let Some(b) = &r.best_segment {
+        eprintln!(
+            "{}: best single segment for {} = {}: segment {} with IoU {:.3} ({} true points, in {} segments)",
+            r.input,
+            args.truth.as_deref().unwrap_or(""),
+            args.positive.as_deref().unwrap_or(""),
+            b.segment,
+            b.iou,
+            b.positives,
+            b.segments_touched
+        );
     }
     Ok(())
 }

@@ -5,9 +5,11 @@
 
 pub mod compare;
 pub mod controls;
+mod regions;
 mod roc;
 mod stripes;
 
 pub use controls::{smoothed_intensity, smoothed_intensity_within};
+pub use regions::best_region;
 pub use roc::{roc, Confusion, Direction, Roc};
 pub use stripes::stripe_contrast;

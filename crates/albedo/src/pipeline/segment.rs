@@ -8,8 +8,9 @@ use crate::error::{Error, Result};
 use crate::io::{ReadOptions, WriteOptions};
 use crate::reflectance::Signature;
 use crate::segment::{
-    label_segments, merge_and_label, region_grow, segment_adjacency, segment_table, threshold,
-    train_interval, MaterialLabels, MergeLimits, RegionOptions, SegmentRow, NO_SEGMENT,
+    label_segments, merge_and_label, merge_by_model, region_grow, segment_adjacency, segment_table,
+    threshold, train_interval, MaterialLabels, MergeLimits, ModelMerge, ModelMergeOptions,
+    RegionOptions, SegmentModel, SegmentRow, NO_SEGMENT,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -66,6 +67,12 @@ pub struct SegmentJob {
     pub grazing_limit_deg: f64,
     /// materials: add `match_NAME`, each segment's margin for NAME.
     pub matches: Vec<String>,
+    /// region: merge touching regions that one fitted reflectance model
+    /// explains as well as a model each (no material library).
+    pub merge_by_model: bool,
+    /// region/materials: report the best single segment's IoU with the
+    /// points whose `truth` field holds one of these ids.
+    pub evaluate: Option<(String, Vec<i64>)>,
 }
 
 /// Points per material (the CLI's `points_per_material`).
@@ -105,6 +112,19 @@ pub struct SegmentReport {
     pub unassigned: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub points_per_material: Option<Vec<MaterialCount>>,
+    /// With `evaluate`: the segment that best matches the truth.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best_segment: Option<BestSegment>,
+}
+
+/// The single segment that best covers the true object.
+#[derive(Debug, Serialize)]
+pub struct BestSegment {
+    pub segment: i32,
+    pub iou: f64,
+    pub positives: usize,
+    /// The segments holding at least one true point.
+    pub segments_touched: usize,
 }
 
 pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
@@ -229,6 +249,21 @@ fn segment_by_regions(
     } else {
         grow_regions(job, cloud, kd, report, log)?
     };
+    let mut models = None;
+    if job.method == SegmentMethod::Region && job.merge_by_model {
+        let merged = merge_regions(
+            job,
+            cloud,
+            kd,
+            &mut segment,
+            count,
+            adjacency.as_deref(),
+            log,
+        )?;
+        report.merged = Some(merged.merges);
+        count = merged.models.len();
+        models = Some(merged.models);
+    }
     let mut material_names: Vec<Option<String>> = vec![None; count];
     if job.method == SegmentMethod::Materials {
         let (labels, signatures) =
@@ -247,11 +282,107 @@ fn segment_by_regions(
     if job.method == SegmentMethod::Materials {
         report.points_per_material = Some(points_per_material(&table, &material_names, log));
     }
+    if let Some((truth, ids)) = &job.evaluate {
+        report.best_segment = Some(best_segment(
+            cloud,
+            &job.input,
+            &segment,
+            count,
+            (truth, ids),
+        )?);
+    }
     cloud.set_field(names::SEGMENT, FieldData::I32(segment));
     if let Some(path) = &job.segments {
-        write_table(path, &table, &material_names)?;
+        write_table(path, &table, &material_names, models.as_deref())?;
     }
     Ok(())
+}
+
+/// The best single segment against the points whose `truth` is in `ids`.
+fn best_segment(
+    cloud: &PointCloud,
+    path: &Path,
+    segment: &[i32],
+    count: usize,
+    (truth, ids): (&str, &[i64]),
+) -> Result<BestSegment> {
+    let pos = positives(cloud, path, truth, ids)?;
+    let class: Vec<Option<bool>> = pos.iter().map(|&p| Some(p)).collect();
+    let (s, iou) = crate::eval::best_region(segment, &class, count);
+    let mut touched: Vec<i32> = segment
+        .iter()
+        .zip(&pos)
+        .filter(|(s, p)| **p && **s != NO_SEGMENT)
+        .map(|(s, _)| *s)
+        .collect();
+    touched.sort_unstable();
+    touched.dedup();
+    Ok(BestSegment {
+        segment: s as i32,
+        iou,
+        positives: pos.iter().filter(|&&p| p).count(),
+        segments_touched: touched.len(),
+    })
+}
+
+/// Merges touching regions that one fitted reflectance model explains as
+/// well as a model each (no material library): the samples are what the
+/// k_d map says each point returns, y = k_d f_d(θ) + k_s f_s(θ) (I/Z,
+/// smoothed over the map's neighbourhood), at its incidence θ.
+fn merge_regions(
+    job: &SegmentJob,
+    cloud: &PointCloud,
+    kd: &[f32],
+    segment: &mut [i32],
+    count: usize,
+    adjacency: Option<&[(i32, i32, u32)]>,
+    log: &mut Log,
+) -> Result<ModelMerge> {
+    let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) else {
+        return Err(Error::bad_input(
+            &job.input,
+            "needs incidence_deg to merge regions by reflectance behaviour (--merge-by-model); run `albedo reflectance` first",
+        ));
+    };
+    let ks = field_f32(cloud, names::KS);
+    let map_basis =
+        crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
+    let (theta, y): (Vec<f64>, Vec<f64>) = (0..cloud.len())
+        .map(|i| {
+            let t = (inc[i] as f64).to_radians();
+            let (fd, fs) = map_basis.terms(t);
+            let s = ks.as_ref().map_or(0.0, |k| k[i] as f64);
+            let s = if s.is_finite() { s } else { 0.0 };
+            (t, kd[i] as f64 * fd + s * fs)
+        })
+        .unzip();
+    let computed;
+    let adjacency = match adjacency {
+        Some(a) => a,
+        None => {
+            computed = segment_adjacency(cloud, segment, job.region.k);
+            &computed
+        }
+    };
+    let merged = merge_by_model(
+        segment,
+        count,
+        (&theta, &y),
+        adjacency,
+        &ModelMergeOptions::default(),
+    );
+    for s in segment.iter_mut() {
+        if let Some(&new) = usize::try_from(*s).ok().and_then(|s| merged.remap.get(s)) {
+            *s = new;
+        }
+    }
+    log.info(format!(
+        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC); {} segments",
+        job.input.display(),
+        merged.merges,
+        merged.models.len()
+    ));
+    Ok(merged)
 }
 
 /// The cloud's own `segment` field, and the number of segments.
@@ -475,26 +606,39 @@ fn points_per_material(
 }
 
 /// The segment table as CSV (by extension) or JSON.
-fn write_table(path: &Path, table: &[SegmentRow], material: &[Option<String>]) -> Result<()> {
+fn write_table(
+    path: &Path,
+    table: &[SegmentRow],
+    material: &[Option<String>],
+    models: Option<&[SegmentModel]>,
+) -> Result<()> {
     let json_out = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"));
     let text = if json_out {
-        table_json(table, material)
+        table_json(table, material, models)
     } else {
-        table_csv(table, material)
+        table_csv(table, material, models)
     };
     write_text(path, &text)
 }
 
-fn table_json(table: &[SegmentRow], material: &[Option<String>]) -> String {
+fn table_json(
+    table: &[SegmentRow],
+    material: &[Option<String>],
+    models: Option<&[SegmentModel]>,
+) -> String {
     let rows: Vec<serde_json::Value> = table
         .iter()
         .zip(material)
-        .map(|(r, m)| {
+        .enumerate()
+        .map(|(k, (r, m))| {
             let mut v = serde_json::to_value(r).unwrap_or_default();
             if let Some(m) = m {
                 v["material"] = serde_json::json!(m);
+            }
+            if let Some(model) = models.and_then(|ms| ms.get(k)) {
+                v["model"] = serde_json::to_value(model).unwrap_or_default();
             }
             v
         })
@@ -502,7 +646,11 @@ fn table_json(table: &[SegmentRow], material: &[Option<String>]) -> String {
     serde_json::to_string_pretty(&rows).unwrap_or_default() + "\n"
 }
 
-fn table_csv(table: &[SegmentRow], material: &[Option<String>]) -> String {
+fn table_csv(
+    table: &[SegmentRow],
+    material: &[Option<String>],
+    models: Option<&[SegmentModel]>,
+) -> String {
     let f = |v: f64| {
         if v.is_finite() {
             format!("{v}")
@@ -510,10 +658,12 @@ fn table_csv(table: &[SegmentRow], material: &[Option<String>]) -> String {
             "nan".into()
         }
     };
-    let mut s = String::from("segment,points,mean_kd,mean_ks,centroid_x,centroid_y,centroid_z,extent_x,extent_y,extent_z,material\n");
-    for (r, m) in table.iter().zip(material) {
+    let mut s = String::from("segment,points,mean_kd,mean_ks,centroid_x,centroid_y,centroid_z,extent_x,extent_y,extent_z,material,model_kd,model_kd_stderr,model_ks,model_ks_stderr,model_shape,model_rms\n");
+    for (k, (r, m)) in table.iter().zip(material).enumerate() {
+        let model = models.and_then(|ms| ms.get(k));
+        let p = |g: fn(&SegmentModel) -> f64| model.map_or("nan".to_string(), |m| f(g(m)));
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.segment,
             r.points,
             f(r.mean_kd),
@@ -524,7 +674,13 @@ fn table_csv(table: &[SegmentRow], material: &[Option<String>]) -> String {
             f(r.extent[0]),
             f(r.extent[1]),
             f(r.extent[2]),
-            m.clone().unwrap_or_else(|| "nan".into()).replace(',', ";")
+            m.clone().unwrap_or_else(|| "nan".into()).replace(',', ";"),
+            p(|m| m.kd),
+            p(|m| m.kd_stderr),
+            p(|m| m.ks),
+            p(|m| m.ks_stderr),
+            p(|m| m.shape),
+            p(|m| m.rms),
         );
     }
     s

@@ -165,30 +165,6 @@ fn roc_value(r: &Roc) -> Value {
     serde_json::to_value(RocReport::from(r)).unwrap_or_default()
 }
 
-/// The best single segment against the truth: (segment, IoU).
-fn best_region(segment: &[i32], class: &[Option<bool>], count: usize) -> (usize, f64) {
-    let mut inter = vec![0usize; count];
-    let mut size = vec![0usize; count];
-    let positives = class.iter().filter(|c| **c == Some(true)).count();
-    for (&s, c) in segment.iter().zip(class) {
-        if let Some(s) = usize::try_from(s).ok().filter(|&s| s < count) {
-            size[s] += 1;
-            if *c == Some(true) {
-                inter[s] += 1;
-            }
-        }
-    }
-    (0..count)
-        .map(|s| {
-            (
-                s,
-                inter[s] as f64 / (size[s] + positives - inter[s]).max(1) as f64,
-            )
-        })
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0, f64::NAN))
-}
-
 /// k_d / true k_d on the diffuse surfaces (no specular term): the errors
 /// below 60°, and (θ, ratio) at every angle for the plot.
 struct DiffuseErrors {
@@ -276,7 +252,7 @@ pub fn map_and_evaluate(
         "sculpture: bronze segment margin",
     )?;
     let count = mapped.labels.material.len();
-    let (best_segment, best_iou) = best_region(&mapped.segment, &class, count);
+    let (best_segment, best_iou) = crate::eval::best_region(&mapped.segment, &class, count);
     let kd_values: Vec<f64> = mapped.kd.kd.iter().map(|v| *v as f64).collect();
     let kd_only = roc(&kd_values, &class);
     let errors = diffuse_errors(&cloud, &kd_values, &mapped.incidence_deg);

@@ -1,0 +1,345 @@
+//! Merging touching segments by reflectance behaviour, with no material
+//! library. Region growing splits a shiny curved object where its k_d
+//! drifts as the specular lobe sweeps across it (the map's default lobe is
+//! not the object's); two materials side by side differ at the same angle.
+//! So two touching segments are merged while one fitted model — k_d, k_s
+//! and the lobe's shape, eq. 1 with Blinn–Phong — explains their union's
+//! (θ, I/Z) about as well as a model each: the Bayesian information
+//! criterion of the union is no worse than that of the two apart.
+//!
+//! Each fit is weighted least squares in relative terms (weights 1/y²),
+//! over a grid of shapes; the sums it needs add up, so a union's fit costs
+//! nothing beyond its parts'. Samples come from the k_d map, which averages
+//! about `effective` neighbours per point, so the criterion counts
+//! m / `effective` independent samples.
+
+use super::NO_SEGMENT;
+use crate::reflectance::Basis;
+
+/// The lobe shapes tried (Blinn–Phong exponents).
+pub const SHAPES: [f64; 10] = [2.0, 4.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 80.0, 130.0];
+
+#[derive(Clone, Debug)]
+pub struct ModelMergeOptions {
+    /// Samples per independent one (the k_d map's neighbourhood).
+    pub effective: f64,
+    /// Segments must share at least this many graph edges.
+    pub min_edges: u32,
+}
+
+impl Default for ModelMergeOptions {
+    fn default() -> Self {
+        ModelMergeOptions {
+            effective: 20.0,
+            min_edges: 3,
+        }
+    }
+}
+
+/// A segment's fitted model: k_d, k_s, the lobe's shape, their standard
+/// errors (of k_d and k_s, at the chosen shape) and the relative RMS misfit.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SegmentModel {
+    pub kd: f64,
+    pub ks: f64,
+    pub shape: f64,
+    pub kd_stderr: f64,
+    pub ks_stderr: f64,
+    pub rms: f64,
+    pub samples: usize,
+}
+
+/// The weighted sums of one segment, per shape: Σw fd², Σw fd fs, Σw fs²,
+/// Σw y fd, Σw y fs; and Σw y² and the count.
+#[derive(Clone, Debug)]
+struct Sums {
+    per_shape: Vec<[f64; 5]>,
+    yy: f64,
+    m: usize,
+}
+
+impl Sums {
+    fn empty() -> Sums {
+        Sums {
+            per_shape: vec![[0.0; 5]; SHAPES.len()],
+            yy: 0.0,
+            m: 0,
+        }
+    }
+
+    fn add(&mut self, other: &Sums) {
+        for (a, b) in self.per_shape.iter_mut().zip(&other.per_shape) {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+        self.yy += other.yy;
+        self.m += other.m;
+    }
+
+    /// The best model over the shapes: (residual sum, model).
+    fn fit(&self) -> (f64, SegmentModel) {
+        let mut best = (f64::INFINITY, SegmentModel::default());
+        for (k, s) in self.per_shape.iter().enumerate() {
+            let [dd, ds, ss, yd, ys] = *s;
+            let det = dd * ss - ds * ds;
+            let (kd, ks, rss, cov) = if det > 1e-12 * dd * ss && dd > 0.0 {
+                let kd = (ss * yd - ds * ys) / det;
+                let ks = (dd * ys - ds * yd) / det;
+                if ks >= 0.0 && kd >= 0.0 {
+                    let rss = self.yy - kd * yd - ks * ys;
+                    (kd, ks, rss, Some((ss / det, dd / det)))
+                } else {
+                    let kd = yd / dd;
+                    (kd, 0.0, self.yy - kd * yd, Some((1.0 / dd, f64::NAN)))
+                }
+            } else if dd > 0.0 {
+                let kd = yd / dd;
+                (kd, 0.0, self.yy - kd * yd, Some((1.0 / dd, f64::NAN)))
+            } else {
+                continue;
+            };
+            let rss = rss.max(0.0);
+            if rss < best.0 {
+                let sigma2 = rss / (self.m.max(3) - 2) as f64;
+                let (vd, vs) = cov.unwrap_or((f64::NAN, f64::NAN));
+                best = (
+                    rss,
+                    SegmentModel {
+                        kd,
+                        ks,
+                        // Without a lobe the shape says nothing.
+                        shape: if ks > 0.0 { SHAPES[k] } else { f64::NAN },
+                        kd_stderr: (vd * sigma2).sqrt(),
+                        ks_stderr: (vs * sigma2).sqrt(),
+                        rms: (rss / self.m.max(1) as f64).sqrt(),
+                        samples: self.m,
+                    },
+                );
+            }
+        }
+        best
+    }
+
+    /// BIC of the best model, counting m / `effective` samples; three
+    /// parameters (k_d, k_s, shape).
+    fn bic(&self, effective: f64) -> f64 {
+        let (rss, _) = self.fit();
+        let m = (self.m as f64 / effective).max(2.0);
+        let per = (rss / self.m.max(1) as f64).max(1e-12);
+        m * per.ln() + 3.0 * m.ln()
+    }
+}
+
+/// Each segment's sums from its points' (θ in radians, y = I/Z).
+fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], basis: &[Basis]) -> Vec<Sums> {
+    let mut sums = vec![Sums::empty(); count];
+    for (i, &s) in segment.iter().enumerate() {
+        let Some(acc) = usize::try_from(s).ok().and_then(|s| sums.get_mut(s)) else {
+            continue;
+        };
+        let (Some(&t), Some(&v)) = (theta.get(i), y.get(i)) else {
+            continue;
+        };
+        if !(t.is_finite() && v.is_finite() && v > 0.0) {
+            continue;
+        }
+        let w = 1.0 / (v * v);
+        for (k, b) in basis.iter().enumerate() {
+            let (fd, fs) = b.terms(t);
+            let a = &mut acc.per_shape[k];
+            a[0] += w * fd * fd;
+            a[1] += w * fd * fs;
+            a[2] += w * fs * fs;
+            a[3] += w * v * fd;
+            a[4] += w * v * fs;
+        }
+        acc.yy += w * v * v;
+        acc.m += 1;
+    }
+    sums
+}
+
+fn find(p: &mut [usize], mut a: usize) -> usize {
+    while p[a] != a {
+        p[a] = p[p[a]];
+        a = p[a];
+    }
+    a
+}
+
+/// What merging did: each old segment's new id (renumbered by size,
+/// largest first; [`NO_SEGMENT`] stays), the new segments' models, and
+/// how many merges were made.
+#[derive(Clone, Debug, Default)]
+pub struct ModelMerge {
+    pub remap: Vec<i32>,
+    pub models: Vec<SegmentModel>,
+    pub merges: usize,
+}
+
+/// Merges touching segments (`adjacency`: (a, b, edges)) while one model
+/// explains the union as well as one each explains the parts (ΔBIC ≤ 0),
+/// cheapest first, and fits each resulting segment's model.
+pub fn merge_by_model(
+    segment: &[i32],
+    count: usize,
+    (theta, y): (&[f64], &[f64]),
+    adjacency: &[(i32, i32, u32)],
+    options: &ModelMergeOptions,
+) -> ModelMerge {
+    let bp: &'static dyn crate::reflectance::ReflectanceModel =
+        &crate::reflectance::models::BlinnPhong;
+    let basis: Vec<Basis> = SHAPES.iter().map(|&n| Basis::new(bp, &[n])).collect();
+    let mut sums = sums_of(segment, count, theta, y, &basis);
+    let mut bic: Vec<f64> = sums.iter().map(|s| s.bic(options.effective)).collect();
+    let mut parent: Vec<usize> = (0..count).collect();
+    let mut merges = 0;
+    loop {
+        let mut edges: std::collections::HashMap<(usize, usize), u32> = Default::default();
+        for &(a, b, e) in adjacency {
+            let (Ok(a), Ok(b)) = (usize::try_from(a), usize::try_from(b)) else {
+                continue;
+            };
+            if a >= count || b >= count {
+                continue;
+            }
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra != rb {
+                *edges.entry((ra.min(rb), ra.max(rb))).or_insert(0) += e;
+            }
+        }
+        let mut gains: Vec<(f64, usize, usize)> = edges
+            .into_iter()
+            .filter(|&(_, e)| e >= options.min_edges)
+            .filter_map(|((a, b), _)| {
+                let mut u = sums[a].clone();
+                u.add(&sums[b]);
+                let delta = u.bic(options.effective) - bic[a] - bic[b];
+                (delta <= 0.0).then_some((delta, a, b))
+            })
+            .collect();
+        if gains.is_empty() {
+            break;
+        }
+        gains.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        // Each segment merges at most once a round: its sums change.
+        let mut touched = vec![false; count];
+        for (_, a, b) in gains {
+            if touched[a] || touched[b] {
+                continue;
+            }
+            let (big, small) = if sums[a].m >= sums[b].m {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            let add = sums[small].clone();
+            sums[big].add(&add);
+            bic[big] = sums[big].bic(options.effective);
+            parent[small] = big;
+            touched[a] = true;
+            touched[b] = true;
+            merges += 1;
+        }
+    }
+    renumbered(segment, count, &mut parent, &sums, merges)
+}
+
+/// New ids by size (largest first) and each new segment's model.
+fn renumbered(
+    segment: &[i32],
+    count: usize,
+    parent: &mut [usize],
+    sums: &[Sums],
+    merges: usize,
+) -> ModelMerge {
+    let mut size = vec![0usize; count];
+    for &s in segment {
+        if let Some(s) = usize::try_from(s).ok().filter(|&s| s < count) {
+            size[find(parent, s)] += 1;
+        }
+    }
+    let mut roots: Vec<usize> = (0..count)
+        .filter(|&r| find(parent, r) == r && size[r] > 0)
+        .collect();
+    roots.sort_by_key(|&r| (std::cmp::Reverse(size[r]), r));
+    let mut new_id = vec![NO_SEGMENT; count];
+    for (id, &r) in roots.iter().enumerate() {
+        new_id[r] = id as i32;
+    }
+    ModelMerge {
+        remap: (0..count).map(|s| new_id[find(parent, s)]).collect(),
+        models: roots.iter().map(|&r| sums[r].fit().1).collect(),
+        merges,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples of y = kd cos θ + ks cos^n θ over `angles` (degrees), 2 %
+    /// deterministic noise.
+    fn samples(kd: f64, ks: f64, n: f64, angles: std::ops::Range<u32>) -> (Vec<f64>, Vec<f64>) {
+        angles
+            .flat_map(|a| (0..10).map(move |j| (a, j)))
+            .map(|(a, j)| {
+                let t = (a as f64 * 0.5).to_radians();
+                let e = 1.0 + 0.02 * (((a * 7 + j * 13) % 11) as f64 / 5.0 - 1.0);
+                (t, (kd * t.cos() + ks * t.cos().powf(n)) * e)
+            })
+            .unzip()
+    }
+
+    fn case(parts: &[(f64, f64, f64, std::ops::Range<u32>)]) -> ModelMerge {
+        let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        for (s, (kd, ks, n, angles)) in parts.iter().enumerate() {
+            let (t, v) = samples(*kd, *ks, *n, angles.clone());
+            seg.extend(std::iter::repeat_n(s as i32, t.len()));
+            theta.extend(t);
+            y.extend(v);
+        }
+        let adjacency: Vec<(i32, i32, u32)> =
+            (1..parts.len() as i32).map(|b| (b - 1, b, 50)).collect();
+        merge_by_model(
+            &seg,
+            parts.len(),
+            (&theta, &y),
+            &adjacency,
+            &Default::default(),
+        )
+    }
+
+    #[test]
+    fn one_shiny_surface_split_by_angle_becomes_one_segment() {
+        // A glossy surface (n = 30) seen over 0–20°, 20–45° and 45–70°.
+        let m = case(&[
+            (0.3, 0.4, 30.0, 0..40),
+            (0.3, 0.4, 30.0, 40..90),
+            (0.3, 0.4, 30.0, 90..140),
+        ]);
+        assert_eq!(m.merges, 2, "{m:?}");
+        assert_eq!(m.models.len(), 1);
+        let f = &m.models[0];
+        assert!(
+            (f.kd - 0.3).abs() < 0.01 && (f.ks - 0.4).abs() < 0.05,
+            "{f:?}"
+        );
+        assert!(
+            f.shape >= 20.0 && f.shape <= 50.0 && f.kd_stderr > 0.0,
+            "{f:?}"
+        );
+    }
+
+    #[test]
+    fn two_materials_of_close_kd_stay_two() {
+        // Matte stone 0.33 beside a bronze of k_d 0.30 with a lobe, seen
+        // over the same angles; and two matte surfaces 10 % apart.
+        let m = case(&[(0.33, 0.0, 1.0, 0..120), (0.30, 0.4, 30.0, 0..120)]);
+        assert_eq!(m.merges, 0, "{m:?}");
+        let m = case(&[(0.30, 0.0, 1.0, 0..120), (0.33, 0.0, 1.0, 0..120)]);
+        assert_eq!(m.merges, 0, "{m:?}");
+        assert_eq!(m.models.len(), 2);
+    }
+}
