@@ -5,7 +5,8 @@
 //! So two touching segments are merged while one fitted model — k_d, k_s
 //! and the lobe's shape, eq. 1 with Blinn–Phong — explains their union's
 //! (θ, I/Z) about as well as a model each: the Bayesian information
-//! criterion of the union is no worse than that of the two apart.
+//! criterion of the union (one error variance for the pair, three
+//! parameters fewer) is no worse than that of the two apart.
 //!
 //! Each fit is weighted least squares in relative terms (weights 1/y²),
 //! over a grid of shapes; the sums it needs add up, so a union's fit costs
@@ -121,13 +122,17 @@ impl Sums {
         best
     }
 
-    /// BIC of the best model, counting m / `effective` samples; three
-    /// parameters (k_d, k_s, shape).
-    fn bic(&self, effective: f64) -> f64 {
-        let (rss, _) = self.fit();
-        let m = (self.m as f64 / effective).max(2.0);
-        let per = (rss / self.m.max(1) as f64).max(1e-12);
-        m * per.ln() + 3.0 * m.ln()
+    /// The change of the Bayesian information criterion when one model
+    /// replaces a model for each of `a` and `b` (nested models with one
+    /// error variance, m / `effective` samples): negative where the union
+    /// is explained about as well with three parameters fewer.
+    fn merge_cost(a: &Sums, b: &Sums, effective: f64) -> f64 {
+        let mut u = a.clone();
+        u.add(b);
+        let apart = a.fit().0 + b.fit().0;
+        let together = u.fit().0;
+        let m = (u.m as f64 / effective).max(2.0);
+        m * (together.max(1e-300) / apart.max(1e-300)).ln() - 3.0 * m.ln()
     }
 }
 
@@ -192,7 +197,6 @@ pub fn merge_by_model(
         &crate::reflectance::models::BlinnPhong;
     let basis: Vec<Basis> = SHAPES.iter().map(|&n| Basis::new(bp, &[n])).collect();
     let mut sums = sums_of(segment, count, theta, y, &basis);
-    let mut bic: Vec<f64> = sums.iter().map(|s| s.bic(options.effective)).collect();
     let mut parent: Vec<usize> = (0..count).collect();
     let mut merges = 0;
     loop {
@@ -213,9 +217,7 @@ pub fn merge_by_model(
             .into_iter()
             .filter(|&(_, e)| e >= options.min_edges)
             .filter_map(|((a, b), _)| {
-                let mut u = sums[a].clone();
-                u.add(&sums[b]);
-                let delta = u.bic(options.effective) - bic[a] - bic[b];
+                let delta = Sums::merge_cost(&sums[a], &sums[b], options.effective);
                 (delta <= 0.0).then_some((delta, a, b))
             })
             .collect();
@@ -236,7 +238,6 @@ pub fn merge_by_model(
             };
             let add = sums[small].clone();
             sums[big].add(&add);
-            bic[big] = sums[big].bic(options.effective);
             parent[small] = big;
             touched[a] = true;
             touched[b] = true;
