@@ -48,7 +48,9 @@ class Cloud:
         """The points at ``indices`` (int64), in that order, with every field."""
     def fields(self) -> Dict[str, npt.NDArray[np.float64]]: ...
     def __contains__(self, name: str) -> bool: ...
-    def __getitem__(self, name: str) -> npt.NDArray[np.float64]: ...
+    def __getitem__(self, name: str) -> npt.NDArray[np.float64]:
+        """Any field by name; "intensity" normalised to [0, 1], the intensity's own channel
+        ("signal", "remission", ...) in the file's units."""
 
 def read(
     path: _Path,

@@ -203,6 +203,11 @@ impl Cloud {
     fn __contains__(&self, name: &str) -> bool {
         matches!(name, "x" | "y" | "z") && !self.inner.is_empty()
             || (name == "intensity" && self.inner.intensity.is_some())
+            || self
+                .inner
+                .intensity
+                .as_ref()
+                .is_some_and(|i| i.source_name == name)
             || self.inner.field(name).is_some()
     }
 
@@ -223,6 +228,16 @@ impl Cloud {
                 py,
                 i.values.iter().map(|&v| v as f64).collect(),
             ));
+        }
+        // The channel taken as intensity (`signal`, `remission`, ...): its
+        // values in the file's own units, as the file holds them.
+        if let Some(i) = self
+            .inner
+            .intensity
+            .as_ref()
+            .filter(|i| i.source_name == name)
+        {
+            return Ok(field_array(py, &i.to_raw()));
         }
         Err(PyKeyError::new_err(format!(
             "{}: no field '{name}' (fields: {})",

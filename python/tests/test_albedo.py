@@ -201,3 +201,37 @@ def test_a_trajectory_from_the_cli_gives_the_same_ranges_in_python(tmp_path):
         (tmp_path / "bad.csv").write_text("x,y,z\n0,0,1\n")
         albedo.read(laz, trajectory=tmp_path / "bad.csv")
 
+
+
+def _spearman(a, b):
+    m = np.isfinite(a) & np.isfinite(b)
+    rank = lambda v: np.argsort(np.argsort(v, kind="stable"), kind="stable")
+    return float(np.corrcoef(rank(a[m]), rank(b[m]))[0, 1])
+
+
+@pytest.mark.parametrize("frame", ["OS-2-128-U1_v2.3.0_1024x10_frame0.pcd",
+                                   "OS-1-32-G_v2.1.1_1024x10_frame0.pcd"])
+def test_ouster_range_and_beam_calibration_from_the_cli(tmp_path, frame):
+    """The CLI's self-calibration of an Ouster frame against the sensor's own
+    range-calibrated reflectivity: signal / (Z(r) · beam gain), read from the
+    calibration.toml `albedo reflectance --self-calibrate` writes, ranks the
+    points as reflectivity does better than raw signal. (k_d is also
+    corrected for the incidence angle, which reflectivity is not.)"""
+    import tomllib
+    pcd = shared(f"ouster/{frame}")
+    out = tmp_path / "kd.ply"
+    subprocess.run([cli(), "reflectance", str(pcd), str(out), "--self-calibrate"],
+                   check=True, capture_output=True)
+    cal = tomllib.loads((tmp_path / "kd_calibration.toml").read_text())
+    c = albedo.read(out)
+    assert "signal" in c
+    signal, refl, r = c["signal"], c["reflectivity"], c["range"]
+    z = np.interp(r, cal["attenuation"]["range"], cal["attenuation"]["factor"])
+    gain = np.asarray(cal["beams"]["gain"])[c["ring"].astype(int)]
+    ok = (signal > 0) & (refl > 0) & np.isfinite(r)
+    raw = _spearman(signal[ok], refl[ok])
+    corrected = _spearman((signal / (z * gain))[ok], refl[ok])
+    kd = _spearman(c["kd"][ok], refl[ok])
+    print(f"{frame}: Spearman with reflectivity over {ok.sum()} points: raw signal {raw:.4f}, "
+          f"signal/(Z·gain) {corrected:.4f}, k_d {kd:.4f}")
+    assert corrected > raw + 0.01
