@@ -94,11 +94,14 @@ pub fn origins_from_tracks(
     tracks: &[Track],
 ) -> Result<(SensorOrigin, usize), GivenTrajectoryError> {
     let time = values(cloud, "gps_time").ok_or(GivenTrajectoryError::NoTime)?;
+    // Lines are matched as reconstruction numbers them (point_source_id,
+    // split at pauses in time); without point_source_id (or with one
+    // line-0 track) a point takes the track whose time span holds it.
     let single = tracks.len() == 1 && tracks.first().is_some_and(|t| t.line == 0);
-    let line: Vec<i64> = match values(cloud, "point_source_id").filter(|_| !single) {
-        Some(l) => l.iter().map(|&v| v as i64).collect(),
-        None => vec![0; cloud.len()],
-    };
+    let line: Option<Vec<i64>> = cloud
+        .field("point_source_id")
+        .filter(|_| !single)
+        .map(|_| super::trajectory::lines_of(cloud, &time));
     let mut origins = vec![[f64::NAN; 3]];
     let mut spans = Vec::with_capacity(tracks.len());
     for t in tracks {
@@ -119,13 +122,20 @@ pub fn origins_from_tracks(
         .filter(|s| *s > 0.0)
         .unwrap_or(1.0);
     let mut outside = 0;
+    let within = |t: f64, s: &(i64, usize, f64, f64, usize)| {
+        t.is_finite() && t >= s.2 - END_TOLERANCE_S && t <= s.3 + END_TOLERANCE_S
+    };
     let scan: Vec<u32> = time
         .iter()
-        .zip(&line)
-        .map(|(&t, l)| {
-            let span = spans.iter().find(|s| s.0 == *l).filter(|s| {
-                t.is_finite() && t >= s.2 - END_TOLERANCE_S && t <= s.3 + END_TOLERANCE_S
-            });
+        .enumerate()
+        .map(|(i, &t)| {
+            let span = match &line {
+                Some(l) => spans
+                    .iter()
+                    .find(|s| l.get(i) == Some(&s.0))
+                    .filter(|s| within(t, s)),
+                None => spans.iter().find(|s| within(t, s)),
+            };
             match span {
                 Some(&(_, start, t0, _, n)) => {
                     let k = ((t - t0) / step).round().clamp(0.0, (n.max(1) - 1) as f64);
@@ -220,5 +230,20 @@ mod tests {
             tracks_from_samples(&[f64::NAN], [&[0.0], &[0.0], &[0.0]], None, 0.1).unwrap_err(),
             GivenTrajectoryError::Empty
         );
+    }
+
+    #[test]
+    fn without_point_source_ids_a_point_takes_the_track_that_spans_its_time() {
+        let time = [0.0, 1.0, 100.0, 101.0];
+        let xs = [0.0, 10.0, 500.0, 510.0];
+        let line = [0.0, 0.0, 1.0, 1.0];
+        let tracks =
+            tracks_from_samples(&time, [&xs, &[0.0; 4], &[900.0; 4]], Some(&line), 0.5).unwrap();
+        let mut c = cloud(vec![100.5, 0.5], vec![0, 0]);
+        c.fields.retain(|f| f.name != "point_source_id");
+        let (origin, outside) = origins_from_tracks(&c, &tracks).unwrap();
+        assert_eq!(outside, 0);
+        assert_eq!(origin.of_point(0).unwrap()[0], 505.0);
+        assert_eq!(origin.of_point(1).unwrap()[0], 5.0);
     }
 }

@@ -214,12 +214,7 @@ pub fn reconstruct(
     let time = field_values(cloud, "gps_time")?;
     let ret = field_values(cloud, "return_number")?;
     let count = field_values(cloud, "number_of_returns")?;
-    let line: Vec<i64> = match cloud.field("point_source_id") {
-        Some(f) => (0..f.data.len())
-            .map(|i| f.data.get_f64(i) as i64)
-            .collect(),
-        None => vec![0; cloud.len()],
-    };
+    let line = lines_of(cloud, &time);
     let angle = cloud.field("scan_angle").map(|f| {
         (0..f.data.len())
             .map(|i| f.data.get_f64(i))
@@ -248,7 +243,7 @@ pub fn reconstruct(
     };
     let tracks = best_of(
         (from_pulses, from_angles),
-        &lines,
+        (&lines, &line),
         cloud,
         (&time, angle.as_deref()),
     );
@@ -268,7 +263,7 @@ pub fn reconstruct(
 /// (pulses when there are no scan angles).
 fn best_of(
     (from_pulses, from_angles): (Vec<Track>, Vec<Track>),
-    lines: &[&[usize]],
+    (lines, line): (&[&[usize]], &[i64]),
     cloud: &PointCloud,
     (time, angle): (&[f64], Option<&[f64]>),
 ) -> Vec<Track> {
@@ -276,7 +271,7 @@ fn best_of(
         lines
             .iter()
             .copied()
-            .find(|m| m.first().is_some_and(|&i| line_of(cloud, i) == id))
+            .find(|m| m.first().is_some_and(|&i| line.get(i) == Some(&id)))
     };
     let agreement = |t: &Track| match (angle, members_of(t.line)) {
         (Some(a), Some(m)) => scan_angle_agreement(t, cloud, m, (time, a)),
@@ -310,10 +305,41 @@ fn best_of(
     tracks
 }
 
-fn line_of(cloud: &PointCloud, i: usize) -> i64 {
-    cloud
-        .field("point_source_id")
-        .map_or(0, |f| f.data.get_f64(i) as i64)
+/// A pause in GPS time longer than this (s) ends a flight line: the
+/// aircraft turns between lines for a minute or more.
+pub const LINE_GAP_S: f64 = 10.0;
+
+/// Each point's flight line: its `point_source_id` (0 without one), and
+/// within it the run of GPS time it falls in, runs split at pauses over
+/// [`LINE_GAP_S`] (files that give every point one id, or none). A line
+/// of one run keeps its id; the runs of an id split in several are
+/// numbered `id × 1000 + run`. Points without a time are in line -1.
+pub fn lines_of(cloud: &PointCloud, time: &[f64]) -> Vec<i64> {
+    let id: Vec<i64> = match cloud.field("point_source_id") {
+        Some(f) => (0..f.data.len())
+            .map(|i| f.data.get_f64(i) as i64)
+            .collect(),
+        None => vec![0; time.len()],
+    };
+    let mut order: Vec<usize> = (0..time.len())
+        .filter(|&i| time[i].is_finite() && i < id.len())
+        .collect();
+    order.sort_by(|&a, &b| id[a].cmp(&id[b]).then(time[a].total_cmp(&time[b])));
+    let mut line = vec![-1i64; time.len()];
+    for group in order.chunk_by(|&a, &b| id[a] == id[b]) {
+        let runs = 1 + group
+            .windows(2)
+            .filter(|w| time[w[1]] - time[w[0]] > LINE_GAP_S)
+            .count() as i64;
+        let mut run = 0i64;
+        for (k, &i) in group.iter().enumerate() {
+            if k > 0 && time[i] - time[group[k - 1]] > LINE_GAP_S {
+                run += 1;
+            }
+            line[i] = if runs == 1 { id[i] } else { id[i] * 1000 + run };
+        }
+    }
+    line
 }
 
 /// Median |the ray's angle from nadir − |scan angle|| over up to 4,000 of
@@ -494,5 +520,20 @@ mod tests {
             reconstruct(&c, &TrajectoryOptions::default()),
             Err(TrajectoryError::TooFewPulses(..))
         ));
+    }
+
+    #[test]
+    fn without_point_source_ids_pauses_in_time_split_the_lines() {
+        let mut c = PointCloud {
+            x: vec![0.0; 6],
+            y: vec![0.0; 6],
+            z: vec![0.0; 6],
+            ..Default::default()
+        };
+        let t = vec![100.0, 101.0, 160.0, 161.5, f64::NAN, 102.0];
+        c.set_field("gps_time", FieldData::F64(t.clone()));
+        assert_eq!(lines_of(&c, &t), vec![0, 0, 1, 1, -1, 0]);
+        c.set_field("point_source_id", FieldData::U16(vec![7, 7, 7, 7, 7, 8]));
+        assert_eq!(lines_of(&c, &t), vec![7000, 7000, 7001, 7001, -1, 8]);
     }
 }
