@@ -6,26 +6,10 @@
 use std::path::Path;
 
 mod common;
-use common::{albedo, ok, shared};
+use common::{albedo, ground_auc as auc, ok, shared};
 
 fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&ok(args).stdout).expect("json")
-}
-
-fn auc(file: &str, score: &str) -> f64 {
-    json(&[
-        "roc",
-        file,
-        "--score",
-        score,
-        "--truth",
-        "classification",
-        "--positive",
-        "2",
-        "--json",
-    ])["auc"]
-        .as_f64()
-        .unwrap()
 }
 
 /// Self-calibrates `las` by flight line into `dir`; returns the output.

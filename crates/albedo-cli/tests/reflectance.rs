@@ -5,6 +5,8 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod common;
+
 fn albedo(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_albedo"))
         .args(args)
@@ -502,21 +504,7 @@ fn self_calibrated_kd_finds_the_ground_of_airborne_scans() {
             "{file}: {}",
             stderr(&o)
         );
-        let auc = |score: &str| -> f64 {
-            let args = [
-                "roc",
-                out,
-                "--score",
-                score,
-                "--truth",
-                "classification",
-                "--positive",
-                "2",
-                "--json",
-            ];
-            let v: serde_json::Value = serde_json::from_slice(&ok(&args).stdout).unwrap();
-            v["auc"].as_f64().unwrap()
-        };
+        let auc = |score: &str| common::ground_auc(out, score);
         let (kd, raw) = (auc("kd"), auc("intensity"));
         eprintln!("{file}: ground vs rest AUC k_d {kd:.3}, raw {raw:.3}");
         assert!(kd > raw + min_gain, "{file}: k_d {kd} against raw {raw}");

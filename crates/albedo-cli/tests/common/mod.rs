@@ -1,5 +1,7 @@
 //! What the CLI tests share: running the real binary, and finding the
 //! shared scans (skipped loudly where they are absent).
+// Each test file uses some of these.
+#![allow(dead_code)]
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -25,7 +27,6 @@ pub fn ok(args: &[&str]) -> Output {
 
 /// A file under the shared data folder (ALBEDO_SHARED_DATA, else
 /// ../shared/data beside the repository), or None with a loud SKIPPED.
-#[allow(dead_code)] // not every test file reads shared scans
 pub fn shared(rel: &str) -> Option<PathBuf> {
     let dir = std::env::var_os("ALBEDO_SHARED_DATA")
         .map(PathBuf::from)
@@ -38,4 +39,22 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
         return None;
     }
     Some(dir.join(rel))
+}
+
+/// `albedo roc FILE --score SCORE --truth classification --positive 2`'s
+/// AUC: ground against the rest of an airborne scan.
+pub fn ground_auc(file: &str, score: &str) -> f64 {
+    let o = ok(&[
+        "roc",
+        file,
+        "--score",
+        score,
+        "--truth",
+        "classification",
+        "--positive",
+        "2",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("roc json");
+    v["auc"].as_f64().expect("auc")
 }

@@ -197,28 +197,8 @@ pub fn merge_and_label(
     } = limits;
     let mut fit = Misfits::of(segment, y, theta, count, signatures);
     let mut parent: Vec<usize> = (0..count).collect();
-    fn find(p: &mut [usize], mut a: usize) -> usize {
-        while p[a] != a {
-            p[a] = p[p[a]];
-            a = p[a];
-        }
-        a
-    }
     loop {
-        let mut pairs: std::collections::HashMap<(usize, usize), u32> =
-            std::collections::HashMap::new();
-        for &(a, b, e) in adjacency {
-            let (Ok(a), Ok(b)) = (usize::try_from(a), usize::try_from(b)) else {
-                continue;
-            };
-            if a >= count || b >= count {
-                continue;
-            }
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra != rb {
-                *pairs.entry((ra.min(rb), ra.max(rb))).or_insert(0) += e;
-            }
-        }
+        let pairs = super::touching_roots(adjacency, count, &mut parent);
         let mut pairs: Vec<((usize, usize), u32)> =
             pairs.into_iter().filter(|p| p.1 >= min_edges).collect();
         // The cheapest merges first: the least increase of the union's misfit.
@@ -231,7 +211,7 @@ pub fn merge_and_label(
         });
         let mut merged = false;
         for ((a, b), _) in pairs {
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            let (ra, rb) = (super::find(&mut parent, a), super::find(&mut parent, b));
             if ra == rb {
                 continue;
             }
@@ -256,19 +236,21 @@ pub fn merge_and_label(
     for &s in segment {
         if let Ok(s) = usize::try_from(s) {
             if s < count {
-                size[find(&mut parent, s)] += 1;
+                size[super::find(&mut parent, s)] += 1;
             }
         }
     }
     let mut roots: Vec<usize> = (0..count)
-        .filter(|&r| find(&mut parent, r) == r && size[r] > 0)
+        .filter(|&r| super::find(&mut parent, r) == r && size[r] > 0)
         .collect();
     roots.sort_by_key(|&r| (std::cmp::Reverse(size[r]), r));
     let mut new_id = vec![super::NO_SEGMENT; count];
     for (id, &r) in roots.iter().enumerate() {
         new_id[r] = id as i32;
     }
-    let remap: Vec<i32> = (0..count).map(|s| new_id[find(&mut parent, s)]).collect();
+    let remap: Vec<i32> = (0..count)
+        .map(|s| new_id[super::find(&mut parent, s)])
+        .collect();
     let labels = roots.iter().map(|&r| fit.label(r, max_distance)).collect();
     (remap, labels)
 }

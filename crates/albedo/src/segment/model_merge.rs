@@ -14,7 +14,7 @@
 //! about `effective` neighbours per point, so the criterion counts
 //! m / `effective` independent samples.
 
-use super::NO_SEGMENT;
+use super::{find, touching_roots, NO_SEGMENT};
 use crate::reflectance::Basis;
 
 /// The lobe shapes tried (Blinn–Phong exponents).
@@ -165,14 +165,6 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], basis: &[Bas
     sums
 }
 
-fn find(p: &mut [usize], mut a: usize) -> usize {
-    while p[a] != a {
-        p[a] = p[p[a]];
-        a = p[a];
-    }
-    a
-}
-
 /// What merging did: each old segment's new id (renumbered by size,
 /// largest first; [`NO_SEGMENT`] stays), the new segments' models, and
 /// how many merges were made.
@@ -200,19 +192,7 @@ pub fn merge_by_model(
     let mut parent: Vec<usize> = (0..count).collect();
     let mut merges = 0;
     loop {
-        let mut edges: std::collections::HashMap<(usize, usize), u32> = Default::default();
-        for &(a, b, e) in adjacency {
-            let (Ok(a), Ok(b)) = (usize::try_from(a), usize::try_from(b)) else {
-                continue;
-            };
-            if a >= count || b >= count {
-                continue;
-            }
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra != rb {
-                *edges.entry((ra.min(rb), ra.max(rb))).or_insert(0) += e;
-            }
-        }
+        let edges = touching_roots(adjacency, count, &mut parent);
         let mut gains: Vec<(f64, usize, usize)> = edges
             .into_iter()
             .filter(|&(_, e)| e >= options.min_edges)
