@@ -21,8 +21,10 @@ fn csv(dir: &Path, name: &str, header: &str, rows: &[String]) -> PathBuf {
 /// The awkward pieces: (name, file). Clouds with kd carry it for `segment`
 /// and a label for `roc`.
 fn pieces(dir: &Path) -> Vec<(String, PathBuf)> {
-    let h = "x,y,z,intensity,kd,label";
-    let row = |x: f64, y: f64, z: f64, i: f64, kd: f64, l: i32| format!("{x},{y},{z},{i},{kd},{l}");
+    let h = "x,y,z,intensity,kd,label,incidence_deg";
+    let row = |x: f64, y: f64, z: f64, i: f64, kd: f64, l: i32| {
+        format!("{x},{y},{z},{i},{kd},{l},{}", 10.0 + 5.0 * l as f64)
+    };
     let mut v = Vec::new();
     for n in [1usize, 2, 3] {
         let rows: Vec<String> = (0..n)
@@ -44,7 +46,7 @@ fn pieces(dir: &Path) -> Vec<(String, PathBuf)> {
         .collect();
     v.push(("duplicates".into(), csv(dir, "dup", h, &dup)));
     let nan: Vec<String> = (0..5)
-        .map(|_| "nan,nan,nan,0.5,nan,1".to_string())
+        .map(|_| "nan,nan,nan,0.5,nan,1,nan".to_string())
         .collect();
     v.push(("all_nan".into(), csv(dir, "nan", h, &nan)));
     let flat: Vec<String> = (0..400)
@@ -144,6 +146,30 @@ fn every_command_on_awkward_clouds_ends_cleanly() {
                 "region".into(),
                 "--segments".into(),
                 out("csv"),
+            ],
+            vec![
+                "segment".into(),
+                f.into(),
+                ply.clone(),
+                "--method".into(),
+                "region".into(),
+                "--merge-by-model".into(),
+                "--truth".into(),
+                "label".into(),
+                "--positive".into(),
+                "1".into(),
+                "--segments".into(),
+                out("json"),
+            ],
+            vec![
+                "reflectance".into(),
+                f.into(),
+                ply.clone(),
+                "--origin".into(),
+                "0,0,5".into(),
+                "--self-calibrate".into(),
+                "--by".into(),
+                "label".into(),
             ],
             vec![
                 "segment".into(),
