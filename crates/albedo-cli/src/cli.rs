@@ -40,7 +40,9 @@ pub enum Command {
     #[command(
         after_help = "Adds the fields nx ny nz curvature planarity range incidence_deg to every input field.\n\n\
 Examples:\n  albedo normals scan.e57 scan_normals.ply\n  albedo normals frame.bin frame.ply --k 30\n  \
-albedo normals edges.las out.las --method robust --origin 10,20,1.5\n  albedo normals pump.e57 out.pcd --neighbours grid --json"
+albedo normals edges.las out.las --method robust --origin 10,20,1.5\n  albedo normals pump.e57 out.pcd --neighbours grid --json\n  \
+albedo normals survey.laz n.laz --write-trajectory track.csv   airborne: the flight lines' reconstructed track\n  \
+albedo normals survey.laz n.laz --trajectory sbet.csv          airborne: a trajectory you have (time,x,y,z[,line])"
     )]
     Normals(NormalsArgs),
     /// Simulate a LiDAR scan of a scene with known materials: a cloud plus its ground truth.
@@ -85,7 +87,8 @@ warning.\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --model blinn-phong --shape 20\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json\n  \
 albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   two positions, one calibration\n  \
-albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\""
+albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\"\n  \
+albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each"
     )]
     Reflectance(ReflectanceArgs),
     /// Segment by k_d: an interval, region growing over the neighbour graph, or material labels.
@@ -98,7 +101,8 @@ with the nearest material of a materials.toml by its whole intensity-angle curve
 Examples:\n  albedo segment kd.ply seg.ply --method region --segments segments.csv\n  \
 albedo segment kd.ply seg.ply --method threshold --lo 0.35 --hi 0.45\n  \
 albedo segment kd.ply seg.ply --method threshold --train labelled.ply --truth label --positive 3\n  \
-albedo segment seg.ply mat.ply --method materials --materials materials.toml --calibration calibration.toml --match bronze"
+albedo segment seg.ply mat.ply --method materials --materials materials.toml --calibration calibration.toml --match bronze\n  \
+albedo segment kd.ply seg.ply --method region --merge-by-model --segments models.json --truth label --positive 3"
     )]
     Segment(SegmentArgs),
     /// ROC curve, AUC and TP/FP/TN/FN of a score field against a truth field.
