@@ -111,8 +111,13 @@ def reflectance(
     bilateral: bool = True,
     per_ring: bool = False,
     no_per_ring: bool = False,
+    by: Optional[str] = None,
 ) -> Dict[str, npt.NDArray[np.float64]]:
     """The k_d map, exactly as ``albedo reflectance`` computes it.
+
+    ``by="point_source_id"`` (the CLI's ``--by``): each group is a scan of its
+    own — with ``self_calibrate`` one joint calibration with a gain each, with
+    ``calibration`` each group's ``[scans]`` gain — mapped from its own points.
 
     Returns kd, kd_stderr, ks and the geometry fields it computed
     (nx ny nz curvature planarity range incidence_deg) by name.

@@ -437,7 +437,7 @@ fn normals<'py>(py: Python<'py>, cloud: &Cloud, k: Option<usize>) -> PyResult<Bo
 #[pyfunction]
 #[pyo3(signature = (cloud, *, calibration=None, self_calibrate=false, materials=None, k=20,
     k_normals=None, model="blinn-phong", shape=None, grazing_limit=80.0, bilateral=true,
-    per_ring=false, no_per_ring=false))]
+    per_ring=false, no_per_ring=false, by=None))]
 #[allow(clippy::too_many_arguments)]
 fn reflectance<'py>(
     py: Python<'py>,
@@ -453,6 +453,7 @@ fn reflectance<'py>(
     bilateral: bool,
     per_ring: bool,
     no_per_ring: bool,
+    by: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if self_calibrate && calibration.is_some() {
         return Err(UsageError::new_err(
@@ -483,6 +484,10 @@ fn reflectance<'py>(
     let mapped = run(py, move |log| {
         model_named(&job.model)?;
         let mut scan = prepare_cloud(&job, inner.clone(), path, log)?;
+        if let Some(field) = &by {
+            pipeline::survey::map_by_groups(&job, &mut scan, field, log)?;
+            return Ok(scan.cloud);
+        }
         let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
         let response = match &job.calibration {
             CalibrationSource::SelfCalibrate(o) => Some(

@@ -235,3 +235,20 @@ def test_ouster_range_and_beam_calibration_from_the_cli(tmp_path, frame):
     print(f"{frame}: Spearman with reflectivity over {ok.sum()} points: raw signal {raw:.4f}, "
           f"signal/(Z·gain) {corrected:.4f}, k_d {kd:.4f}")
     assert corrected > raw + 0.01
+
+
+def test_strips_by_point_source_id_match_the_cli(tmp_path):
+    las = shared("las_als/sample_c.las")
+    out = tmp_path / "strips.las"
+    subprocess.run([cli(), "reflectance", str(las), str(out), "--self-calibrate",
+                    "--by", "point_source_id"], check=True, capture_output=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mine = albedo.reflectance(albedo.read(las), self_calibrate=True, by="point_source_id")
+    theirs = albedo.read(out)["kd"]
+    assert mine["kd"].shape == theirs.shape
+    close = np.isclose(mine["kd"], theirs, rtol=1e-5, equal_nan=True)
+    assert close.mean() > 0.999, close.mean()
+    with pytest.raises(albedo.BadInputError, match="no field flight"):
+        albedo.reflectance(albedo.read(las), self_calibrate=True, by="flight")
+

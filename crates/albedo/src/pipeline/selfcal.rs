@@ -190,15 +190,13 @@ pub fn scan_name(path: &Path) -> String {
 }
 
 /// Self-calibrates several inputs together (one Z, one g, ring gains and a
-/// gain per input), writes `calibration` and its plots, and returns each
-/// input's response. Inputs that share no surface cannot be calibrated
-/// together: each is then calibrated on its own, with a warning.
-pub fn self_calibrate_jointly_and_write(
+/// gain per input) and returns the calibration and each input's response;
+/// writes nothing. None when no surface is seen by two of them.
+pub fn self_calibrate_jointly(
     inputs: &[JointInput],
-    calibration: &Path,
     options: &SelfCalibrateOptions,
     log: &mut Log,
-) -> Result<Vec<Response>> {
+) -> Result<Option<(JointCalibration, Vec<Response>)>> {
     let normals: Vec<[Vec<f32>; 3]> = inputs
         .iter()
         .map(|j| normals_of(j.cloud, j.input))
@@ -223,16 +221,10 @@ pub fn self_calibrate_jointly_and_write(
         )));
     };
     if joint.tie_patches == 0 {
-        log.warn(format!(
-            "{}: no surface is seen by two of these inputs (different frames, or no overlap): each is self-calibrated on its own",
-            list_of(inputs)
-        ));
-        return calibrate_one_by_one(inputs, options, log);
+        return Ok(None);
     }
-    let names: Vec<String> = inputs.iter().map(|j| j.name.clone()).collect();
-    write_joint_calibration(calibration, &joint, &names, log)?;
     let cal = &joint.calibration;
-    Ok(inputs
+    let responses = inputs
         .iter()
         .enumerate()
         .map(|(s, j)| Response {
@@ -244,9 +236,34 @@ pub fn self_calibrate_jointly_and_write(
                 cal.scan_gain.get(s).copied(),
                 j.cloud.len(),
             ),
-            written: Some(calibration.to_path_buf()),
+            written: None,
         })
-        .collect())
+        .collect();
+    Ok(Some((joint, responses)))
+}
+
+/// [`self_calibrate_jointly`], written to `calibration` with its plots.
+/// Inputs that share no surface cannot be calibrated together: each is
+/// then calibrated on its own, with a warning.
+pub fn self_calibrate_jointly_and_write(
+    inputs: &[JointInput],
+    calibration: &Path,
+    options: &SelfCalibrateOptions,
+    log: &mut Log,
+) -> Result<Vec<Response>> {
+    let Some((joint, mut responses)) = self_calibrate_jointly(inputs, options, log)? else {
+        log.warn(format!(
+            "{}: no surface is seen by two of these inputs (different frames, or no overlap): each is self-calibrated on its own",
+            list_of(inputs)
+        ));
+        return calibrate_one_by_one(inputs, options, log);
+    };
+    let names: Vec<String> = inputs.iter().map(|j| j.name.clone()).collect();
+    write_joint_calibration(calibration, &joint, &names, log)?;
+    for r in &mut responses {
+        r.written = Some(calibration.to_path_buf());
+    }
+    Ok(responses)
 }
 
 /// A joint calibration as calibration.toml (with `[scans]`: `names` are

@@ -8,8 +8,9 @@ use super::groups::{scatter_kd_fields, split_by};
 use super::reflectance::{map_kd, model_named, prepare, PreparedScan, ReflectanceJob};
 use super::reflectance::{CalibrationSource, ReflectanceSummary};
 use super::selfcal::{
-    default_calibration_path, normals_of, scan_name, self_calibrate_jointly_and_write,
-    stored_response, write_joint_calibration, JointInput, SelfCalibrateOptions,
+    default_calibration_path, normals_of, scan_name, self_calibrate_jointly,
+    self_calibrate_jointly_and_write, self_calibrate_scan, stored_response,
+    write_joint_calibration, JointInput, Response, SelfCalibrateOptions,
 };
 use super::{check_output, write_cloud, Log};
 use crate::cloud::names;
@@ -63,15 +64,20 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
         scans.push(prepare(&job.job, input, &read_options(job, k), log)?);
     }
     let (inputs, calibrations) = match &job.by {
-        None => calibrate_and_map(job, &mut scans, &outputs, calibration.as_deref(), log)?,
+        None => calibrate_and_map(&job.job, &mut scans, &outputs, calibration.as_deref(), log)?,
         Some(field) => {
             let (mut parts, members) = split_by(&scans, field)?;
             let part_outputs: Vec<PathBuf> = members
                 .iter()
                 .map(|m| outputs.get(m.scan).cloned().unwrap_or_default())
                 .collect();
-            let mapped =
-                calibrate_and_map(job, &mut parts, &part_outputs, calibration.as_deref(), log)?;
+            let mapped = calibrate_and_map(
+                &job.job,
+                &mut parts,
+                &part_outputs,
+                calibration.as_deref(),
+                log,
+            )?;
             scatter_kd_fields(&parts, &members, &mut scans);
             mapped
         }
@@ -90,17 +96,18 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
 /// Calibrates the scans (together, when self-calibrated) and maps their
 /// k_d: each scan's summary, and the calibrations written.
 fn calibrate_and_map(
-    job: &SurveyJob,
+    job: &ReflectanceJob,
     scans: &mut [PreparedScan],
     outputs: &[PathBuf],
     calibration: Option<&Path>,
     log: &mut Log,
 ) -> Result<(Vec<ReflectanceSummary>, Vec<String>)> {
-    let responses = match (&job.job.calibration, calibration) {
+    let responses = match (&job.calibration, calibration) {
         (CalibrationSource::SelfCalibrate(o), Some(path)) => {
             let inputs = joint_inputs(scans, outputs);
             Some(self_calibrate_jointly_and_write(&inputs, path, o, log)?)
         }
+        (CalibrationSource::SelfCalibrate(o), None) => Some(calibrate_in_memory(scans, o, log)?),
         (CalibrationSource::File(p), _) => Some(
             scans
                 .iter()
@@ -116,7 +123,7 @@ fn calibrate_and_map(
     for (k, scan) in scans.iter_mut().enumerate() {
         let response = responses.as_ref().and_then(|r| r.get(k));
         let out = outputs.get(k).map_or(Path::new(""), |p| p.as_path());
-        summaries.push(map_kd(&job.job, scan, response, out, log)?);
+        summaries.push(map_kd(job, scan, response, out, log)?);
     }
     let mut calibrations: Vec<String> = responses
         .iter()
@@ -125,6 +132,60 @@ fn calibrate_and_map(
         .collect();
     calibrations.dedup();
     Ok((summaries, calibrations))
+}
+
+/// The scans self-calibrated together, writing nothing (each alone, with
+/// a warning, when they share no surface): each one's response.
+fn calibrate_in_memory(
+    scans: &[PreparedScan],
+    options: &SelfCalibrateOptions,
+    log: &mut Log,
+) -> Result<Vec<Response>> {
+    let outputs = vec![PathBuf::new(); scans.len()];
+    let inputs = joint_inputs(scans, &outputs);
+    if let Some((_, responses)) = self_calibrate_jointly(&inputs, options, log)? {
+        return Ok(responses);
+    }
+    log.warn(format!(
+        "{}: no surface is seen by two of these groups: each is self-calibrated on its own",
+        scans
+            .iter()
+            .map(|s| s.label())
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    scans
+        .iter()
+        .map(|s| {
+            let geometry = (&s.geometry.range[..], &s.geometry.incidence_deg[..]);
+            self_calibrate_scan(
+                &s.cloud,
+                &s.input,
+                geometry,
+                s.ring.as_deref(),
+                options,
+                log,
+            )
+            .map(|(_, r)| r)
+        })
+        .collect()
+}
+
+/// A cloud already read and prepared, split by `field` (Python's
+/// `reflectance(by=...)`): its groups calibrated as the job says — with a
+/// self-calibration together and writing nothing — each mapped from its
+/// own points, and the k_d fields put back into `scan` in its order.
+pub fn map_by_groups(
+    job: &ReflectanceJob,
+    scan: &mut PreparedScan,
+    field: &str,
+    log: &mut Log,
+) -> Result<Vec<ReflectanceSummary>> {
+    let (mut parts, members) = split_by(std::slice::from_ref(scan), field)?;
+    let outputs = vec![PathBuf::new(); parts.len()];
+    let (summaries, _) = calibrate_and_map(job, &mut parts, &outputs, None, log)?;
+    scatter_kd_fields(&parts, &members, std::slice::from_mut(scan));
+    Ok(summaries)
 }
 
 /// Each input's read options: its own origin from `origins` when given.
