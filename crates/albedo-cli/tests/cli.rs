@@ -1,33 +1,11 @@
 //! The real `albedo` binary: bad input gives exit 2, an error naming the file
 //! and the problem, and no output; info and convert on shared data.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn albedo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_albedo"))
-        .args(args)
-        .output()
-        .expect("run albedo")
-}
-
-fn shared(rel: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("ALBEDO_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if !dir.join("README.md").is_file() {
-        eprintln!(
-            "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
-            dir.display()
-        );
-        return None;
-    }
-    Some(dir.join(rel))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{albedo, shared, stderr};
 
 /// Writes `bytes` as `name`, runs info and convert on it, and checks both fail
 /// cleanly: exit 2, the file and `problem` in the message, nothing written.

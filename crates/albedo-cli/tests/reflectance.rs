@@ -3,26 +3,11 @@
 //! names and JSON keys, and clean failures.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 mod common;
 
-fn albedo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_albedo"))
-        .args(args)
-        .output()
-        .expect("run albedo")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = albedo(args);
-    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
-    o
-}
+use common::{albedo, ok, shared, stderr};
 
 const ROC_KEYS: [&str; 14] = [
     "auc",
@@ -393,24 +378,6 @@ fn missing_inputs_fail_cleanly() {
         "99",
     ]);
     assert_eq!(o.status.code(), Some(2));
-}
-
-/// A file under the shared data folder, or None with a loud skip message.
-fn shared(relative: &str) -> Option<std::path::PathBuf> {
-    let dir = std::env::var_os("ALBEDO_SHARED_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-        });
-    let file = dir.join(relative);
-    if !file.is_file() {
-        eprintln!(
-            "\n!!!!!!!!!! SKIPPED: shared LiDAR data not found at {} !!!!!!!!!!\n",
-            file.display()
-        );
-        return None;
-    }
-    Some(file)
 }
 
 /// Issue 7's AUC target on SemanticKITTI, through the binary: the k_d map

@@ -13,6 +13,11 @@ pub fn albedo(args: &[&str]) -> Output {
         .expect("run albedo")
 }
 
+/// What the command printed on stderr.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
 /// Runs albedo and asserts it succeeded, showing its stderr if not.
 pub fn ok(args: &[&str]) -> Output {
     let o = albedo(args);
