@@ -20,7 +20,8 @@
 use super::neighbours::KnnIndex;
 use super::GeometryError;
 use crate::cloud::PointCloud;
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use moments::{Moments, Plane, Scales};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -98,15 +99,6 @@ pub struct Normals {
     pub invalid: usize,
 }
 
-/// Result of one plane fit.
-#[derive(Clone, Copy, Debug)]
-struct Plane {
-    normal: Vector3<f64>,
-    /// λ0 ≤ λ1 ≤ λ2.
-    eigenvalues: [f64; 3],
-    k: usize,
-}
-
 /// What is kept of a plane fit until it is scattered to the output arrays.
 #[derive(Clone, Copy)]
 struct Fit {
@@ -128,163 +120,11 @@ impl Fit {
     }
 }
 
-/// Running sums for a covariance.
-#[derive(Clone, Copy, Default)]
-struct Moments {
-    n: f64,
-    s: [f64; 3],
-    ss: [f64; 6],
-}
-
-impl Moments {
-    #[inline]
-    fn add(&mut self, p: [f64; 3], w: f64) {
-        self.n += w;
-        for (s, v) in self.s.iter_mut().zip(p) {
-            *s += w * v;
-        }
-        self.ss[0] += w * p[0] * p[0];
-        self.ss[1] += w * p[0] * p[1];
-        self.ss[2] += w * p[0] * p[2];
-        self.ss[3] += w * p[1] * p[1];
-        self.ss[4] += w * p[1] * p[2];
-        self.ss[5] += w * p[2] * p[2];
-    }
-
-    /// `add(p, 1)` without the multiplications by the weight.
-    #[inline]
-    fn add_unit(&mut self, p: [f64; 3]) {
-        self.n += 1.0;
-        for (s, v) in self.s.iter_mut().zip(p) {
-            *s += v;
-        }
-        self.ss[0] += p[0] * p[0];
-        self.ss[1] += p[0] * p[1];
-        self.ss[2] += p[0] * p[2];
-        self.ss[3] += p[1] * p[1];
-        self.ss[4] += p[1] * p[2];
-        self.ss[5] += p[2] * p[2];
-    }
-
-    fn centroid(&self) -> [f64; 3] {
-        let inv = 1.0 / self.n;
-        [self.s[0] * inv, self.s[1] * inv, self.s[2] * inv]
-    }
-
-    /// Covariance entries xx, xy, xz, yy, yz, zz (one division, not nine:
-    /// this runs for every point).
-    fn covariance(&self) -> [f64; 6] {
-        let inv = 1.0 / self.n;
-        let m = self.centroid();
-        [
-            self.ss[0] * inv - m[0] * m[0],
-            self.ss[1] * inv - m[0] * m[1],
-            self.ss[2] * inv - m[0] * m[2],
-            self.ss[3] * inv - m[1] * m[1],
-            self.ss[4] * inv - m[1] * m[2],
-            self.ss[5] * inv - m[2] * m[2],
-        ]
-    }
-
-    /// Eigenvalues λ0 ≤ λ1 ≤ λ2 in closed form (the trigonometric solution
-    /// for symmetric 3×3 matrices): the adaptive rule scores many candidate
-    /// sizes per point and needs no eigenvectors for them.
-    fn eigenvalues(&self) -> Option<[f64; 3]> {
-        if self.n <= 0.0 {
-            return None;
-        }
-        Some(eigenvalues_of(&self.covariance()))
-    }
-
-    fn plane(&self, k: usize) -> Option<Plane> {
-        if self.n <= 0.0 {
-            return None;
-        }
-        let cov = self.covariance();
-        let ev = eigenvalues_of(&cov);
-        // Collinear or a single point: no plane.
-        if ev[2] <= 0.0 || ev[1] <= 1e-9 * ev[2] {
-            return None;
-        }
-        let [c00, c01, c02, c11, c12, c22] = cov;
-        // The λ0 eigenvector is orthogonal to the rows of (C − λ0 I): take the
-        // largest cross product of two rows (exact for a rank-2 matrix).
-        let rows = [
-            Vector3::new(c00 - ev[0], c01, c02),
-            Vector3::new(c01, c11 - ev[0], c12),
-            Vector3::new(c02, c12, c22 - ev[0]),
-        ];
-        let crosses = [
-            rows[0].cross(&rows[1]),
-            rows[0].cross(&rows[2]),
-            rows[1].cross(&rows[2]),
-        ];
-        let best = crosses
-            .iter()
-            .max_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
-            .copied()
-            .unwrap_or_else(Vector3::zeros);
-        let scale = ev[2] * ev[2];
-        let normal = if best.norm_squared() > 1e-20 * scale * scale {
-            best.normalize()
-        } else {
-            // Nearly repeated λ0 and λ1: let the iterative solver decide.
-            let cov = Matrix3::new(c00, c01, c02, c01, c11, c12, c02, c12, c22);
-            let eig = SymmetricEigen::new(cov);
-            let i = (0..3)
-                .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
-                .unwrap_or(0);
-            eig.eigenvectors.column(i).into_owned()
-        };
-        Some(Plane {
-            normal,
-            eigenvalues: ev,
-            k,
-        })
-    }
-}
-
-/// Eigenvalues λ0 ≤ λ1 ≤ λ2 of a covariance (xx, xy, xz, yy, yz, zz) in
-/// closed form (the trigonometric solution for symmetric 3×3 matrices).
-fn eigenvalues_of(cov: &[f64; 6]) -> [f64; 3] {
-    let [a00, a01, a02, a11, a12, a22] = *cov;
-    let p1 = a01 * a01 + a02 * a02 + a12 * a12;
-    let q = (a00 + a11 + a22) / 3.0;
-    let p2 = (a00 - q).powi(2) + (a11 - q).powi(2) + (a22 - q).powi(2) + 2.0 * p1;
-    let p = (p2 / 6.0).sqrt();
-    if p <= 0.0 {
-        return [q.max(0.0); 3];
-    }
-    let inv_p = 1.0 / p;
-    let b = |x: f64, diag: bool| if diag { (x - q) * inv_p } else { x * inv_p };
-    let (b00, b01, b02, b11, b12, b22) = (
-        b(a00, true),
-        b(a01, false),
-        b(a02, false),
-        b(a11, true),
-        b(a12, false),
-        b(a22, true),
-    );
-    let det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
-        + b02 * (b01 * b12 - b11 * b02);
-    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
-    // λ2 from the trigonometric form is accurate; λ0 and λ1 from it are
-    // not when they nearly coincide (acos near 1), so take them from the
-    // trace and the principal minors instead: their sum and product.
-    let l2 = q + 2.0 * p * phi.cos();
-    let sum = (3.0 * q - l2).max(0.0);
-    let minors = a00 * a11 - a01 * a01 + a00 * a22 - a02 * a02 + a11 * a22 - a12 * a12;
-    let product = (minors - l2 * sum).clamp(0.0, sum * sum / 4.0);
-    let l1 = sum / 2.0 + (sum * sum / 4.0 - product).max(0.0).sqrt();
-    let l0 = if l1 > 0.0 { product / l1 } else { 0.0 };
-    [l0.max(0.0), l1.max(0.0), l2.max(0.0)]
-}
-
 /// Predicted angular variance of a PCA normal from k points (first-order
 /// perturbation: var θ ≈ λ0 / (k (λ1 − λ0))). It falls with k on a noisy
 /// plane, rises once the neighbourhood spans an edge or a bend, and is large
 /// for a linear neighbourhood (λ1 ≈ λ0), whose normal is undetermined.
-fn normal_variance(ev: &[f64; 3], k: usize) -> f64 {
+fn normal_variance(ev: &[f64; 2], k: usize) -> f64 {
     let gap = ev[1] - ev[0];
     if gap <= 0.0 {
         f64::INFINITY
@@ -312,8 +152,8 @@ struct Scratch {
     residuals: Vec<f64>,
 }
 
-fn fit_pca(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<Plane> {
-    fit_pca_checked(pts, ks, adaptive).map(|(p, _)| p)
+fn fit_pca(pts: &[[f64; 3]], scales: &Scales, adaptive: bool) -> Option<Plane> {
+    fit_pca_checked(pts, scales, adaptive).map(|(p, _)| p)
 }
 
 /// Neighbourhood size at which the noise-level λ0 is measured.
@@ -324,7 +164,13 @@ const EDGE_PROBE_K: usize = 20;
 const EDGE_RATIO: f64 = 4.0;
 
 /// PCA fit, and whether the neighbourhood looks like it spans an edge.
-fn fit_pca_checked(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<(Plane, bool)> {
+/// The neighbours come nearest first, so the moments of every candidate
+/// size are running sums over one pass. (Shells of a distance histogram in
+/// place of the sort were no faster once their sizes were exact; shells of
+/// radii from an assumed density were faster but moved the sizes enough
+/// to split the demo's sculpture.)
+fn fit_pca_checked(pts: &[[f64; 3]], scales: &Scales, adaptive: bool) -> Option<(Plane, bool)> {
+    let ks = &scales.ks;
     let mut m = Moments::default();
     // (score, moments at the best size, size)
     let mut best: Option<(f64, Moments, usize)> = None;
@@ -334,14 +180,14 @@ fn fit_pca_checked(pts: &[[f64; 3]], ks: &[usize], adaptive: bool) -> Option<(Pl
         m.add_unit(*p);
         let count = i + 1;
         if count == EDGE_PROBE_K {
-            probe = m.eigenvalues().map(|ev| ev[0]);
+            probe = m.low_eigenvalues().map(|ev| ev[0]);
         }
-        if next < ks.len() && count == ks[next] {
+        if ks.get(next) == Some(&count) {
             next += 1;
             if !adaptive {
                 continue;
             }
-            if let Some(ev) = m.eigenvalues() {
+            if let Some(ev) = m.low_eigenvalues() {
                 let score = normal_variance(&ev, count);
                 if score.is_finite() && best.as_ref().is_none_or(|(b, _, _)| score < *b) {
                     best = Some((score, m, count));
@@ -415,14 +261,15 @@ const HALF_DIRECTIONS: usize = 12;
 /// Candidates: the whole neighbourhood and its half-neighbourhoods,
 /// each refined; the winner is the plane the query point's own few nearest
 /// neighbours sit on (small mean residual) with a small noise scale.
-fn fit_robust(pts: &[[f64; 3]], ks: &[usize], adaptive: bool, buf: &mut Vec<f64>) -> Option<Plane> {
-    let k = *ks.last()?;
+fn fit_robust(
+    pts: &[[f64; 3]],
+    scales: &Scales,
+    adaptive: bool,
+    buf: &mut Vec<f64>,
+) -> Option<Plane> {
+    let k = *scales.ks.last()?;
     let pts = &pts[..pts.len().min(k)];
-    let first = if adaptive {
-        fit_pca(pts, ks, true)?
-    } else {
-        fit_pca(pts, &[pts.len()], false)?
-    };
+    let first = fit_pca(pts, scales, adaptive)?;
     let p0 = pts[0];
     let n = first.normal;
     let (u, v) = crate::geometry::tangent_basis(&n);
@@ -492,17 +339,18 @@ pub fn estimate_normals(
     };
     let adaptive = ks.len() > 1;
     // The robust re-fit of `auto` works on the nearest `robust_k` (or k) points.
-    let robust_ks = [options.k.unwrap_or(options.robust_k).max(3)];
+    let robust_k = options.k.unwrap_or(options.robust_k).max(3);
     let k_query = match options.method {
-        NormalMethod::Auto => (*ks.last().unwrap_or(&20)).max(robust_ks[0]),
+        NormalMethod::Auto => (*ks.last().unwrap_or(&20)).max(robust_k),
         _ => *ks.last().unwrap_or(&20),
     };
+    let (scales, robust_scales) = (Scales::new(ks), Scales::new(vec![robust_k]));
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
-        NormalMethod::Pca => fit_pca(pts, &ks, adaptive),
-        NormalMethod::Robust => fit_robust(pts, &ks, adaptive, buf),
-        NormalMethod::Auto => match fit_pca_checked(pts, &ks, adaptive)? {
+        NormalMethod::Pca => fit_pca(pts, &scales, adaptive),
+        NormalMethod::Robust => fit_robust(pts, &scales, adaptive, buf),
+        NormalMethod::Auto => match fit_pca_checked(pts, &scales, adaptive)? {
             (plane, false) => Some(plane),
-            (_, true) => fit_robust(pts, &robust_ks, false, buf),
+            (_, true) => fit_robust(pts, &robust_scales, false, buf),
         },
     };
     let valid: Vec<bool> = (0..cloud.len())
@@ -770,5 +618,6 @@ fn scatter_fits(
     out
 }
 
+mod moments;
 #[cfg(test)]
 mod tests;
