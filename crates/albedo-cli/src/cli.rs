@@ -42,7 +42,8 @@ pub enum Command {
 Examples:\n  albedo normals scan.e57 scan_normals.ply\n  albedo normals frame.bin frame.ply --k 30\n  \
 albedo normals edges.las out.las --method robust --origin 10,20,1.5\n  albedo normals pump.e57 out.pcd --neighbours grid --json\n  \
 albedo normals survey.laz n.laz --write-trajectory track.csv   airborne: the flight lines' reconstructed track\n  \
-albedo normals survey.laz n.laz --trajectory sbet.csv          airborne: a trajectory you have (time,x,y,z[,line])"
+albedo normals survey.laz n.laz --trajectory sbet.csv          airborne: a trajectory you have (time,x,y,z[,line])\n  \
+albedo normals big.laz n.laz --max-memory 1GiB                 out of core: tiles with halos, same normals"
     )]
     Normals(NormalsArgs),
     /// Simulate a LiDAR scan of a scene with known materials: a cloud plus its ground truth.
@@ -278,6 +279,12 @@ pub struct NormalsArgs {
     /// Do not orient normals toward the sensor (allowed without a known origin).
     #[arg(long)]
     pub unoriented: bool,
+    /// Work out of core within SIZE (1GiB, 512MiB, 4G): x/y tiles with halos, the
+    /// input read chunk by chunk in each pass (LAS/LAZ), the output (LAS/LAZ) written
+    /// chunk by chunk; the same normals as in memory. Default: in memory, unless a
+    /// LAS/LAZ input would not fit in half the available memory.
+    #[arg(long, value_name = "SIZE", value_parser = albedo::pipeline::tiles::parse_size)]
+    pub max_memory: Option<u64>,
     #[command(flatten)]
     pub output: OutputArgs,
     /// Print a JSON summary (counts and shares) on stdout.

@@ -31,6 +31,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
         },
         method_name: format!("{:?}", args.method).to_lowercase(),
         neighbours_name: format!("{:?}", args.neighbours).to_lowercase(),
+        max_memory: args.max_memory,
     };
     let r = with_terminal(|log| normals::run(&job, log))?;
     if args.json {
@@ -46,5 +47,10 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
         r.sensor_position,
         r.output
     );
+    if let (Some(tiles), Some(past)) = (r.tiles, r.points_past_halo) {
+        eprintln!(
+            "  out of core: {tiles} tiles, {past} points' neighbourhoods past their tile's halo"
+        );
+    }
     Ok(())
 }

@@ -283,14 +283,26 @@ fn hilbert_keys<T>(
 impl KnnIndex {
     /// Builds the index over the points for which `keep(i)` is true.
     pub fn build(cloud: &PointCloud, keep: impl Fn(usize) -> bool + Sync) -> KnnIndex {
+        Self::build_about(cloud, keep, None)
+    }
+
+    /// Like [`build`](Self::build), with the f32 frame's origin at `centre`
+    /// (default: the middle of the cloud's bounds). Tiles of one cloud given
+    /// the whole cloud's centre round their coordinates alike, so their
+    /// neighbours and fits are the whole cloud's.
+    pub fn build_about(
+        cloud: &PointCloud,
+        keep: impl Fn(usize) -> bool + Sync,
+        centre: Option<[f64; 3]>,
+    ) -> KnnIndex {
         use rayon::prelude::*;
         let n = cloud.len();
         let (lo, hi) = cloud.bounds().unwrap_or(([0.0; 3], [0.0; 3]));
-        let centre = [
+        let centre = centre.unwrap_or([
             (lo[0] + hi[0]) / 2.0,
             (lo[1] + hi[1]) / 2.0,
             (lo[2] + hi[2]) / 2.0,
-        ];
+        ]);
         let extent = (0..3)
             .map(|k| hi[k] - lo[k])
             .fold(0.0f64, f64::max)

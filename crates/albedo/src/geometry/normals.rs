@@ -62,6 +62,10 @@ pub struct NormalOptions {
     /// Grid mode: a neighbour is rejected when its range differs from the
     /// point's by more than this fraction of the point's range.
     pub depth_jump: f64,
+    /// Origin of the f32 frame the neighbour search works in (default: the
+    /// middle of the cloud's bounds); tiled runs give each tile the whole
+    /// cloud's, so that its normals are the whole cloud's.
+    pub frame_centre: Option<[f64; 3]>,
 }
 
 impl Default for NormalOptions {
@@ -78,6 +82,7 @@ impl Default for NormalOptions {
             neighbours: NeighbourMode::Knn,
             orient: true,
             depth_jump: 0.05,
+            frame_centre: None,
         }
     }
 }
@@ -93,6 +98,10 @@ pub struct Normals {
     pub planarity: Vec<f32>,
     /// Neighbourhood size used per point (0 where no normal).
     pub k_used: Vec<u16>,
+    /// Distance to the farthest neighbour searched (NaN where none, and in
+    /// grid mode): a tiled run checks with it that a point's neighbourhood
+    /// lay inside its tile and halo.
+    pub reach: Vec<f32>,
     /// Valid points whose neighbourhood had fewer than 3 distinct points or was collinear.
     pub degenerate: usize,
     /// Points skipped because their coordinates are not a measurement.
@@ -106,6 +115,7 @@ struct Fit {
     curvature: f32,
     planarity: f32,
     k: u16,
+    reach: f32,
 }
 
 impl Fit {
@@ -116,6 +126,7 @@ impl Fit {
             curvature: (l0 / (l0 + l1 + l2)) as f32,
             planarity: ((l1 - l0) / l2) as f32,
             k: p.k.min(u16::MAX as usize) as u16,
+            reach: f32::NAN,
         }
     }
 }
@@ -364,7 +375,8 @@ pub fn estimate_normals(
             // The adaptive rule and the robust method (which looks at the
             // query point's nearest few) need the neighbours ordered by distance.
             let sorted = adaptive || options.method != NormalMethod::Pca;
-            fits_over_knn(cloud, &valid, (k_query, sorted), &fit, progress)
+            let search = (k_query, sorted, options.frame_centre);
+            fits_over_knn(cloud, &valid, search, &fit, progress)
         }
         NeighbourMode::Grid => {
             let grid = cloud.grid.as_ref().ok_or(GeometryError::NoGrid)?;
@@ -390,11 +402,11 @@ impl<F: Fn(&[[f64; 3]], &mut Vec<f64>) -> Option<Plane> + Sync> PlaneFit for F {
 fn fits_over_knn(
     cloud: &PointCloud,
     valid: &[bool],
-    (k_query, sorted): (usize, bool),
+    (k_query, sorted, centre): (usize, bool, Option<[f64; 3]>),
     fit: &impl PlaneFit,
     progress: &(dyn Fn(usize) + Sync),
 ) -> (Vec<u32>, Vec<Option<Fit>>) {
-    let index = KnnIndex::build(cloud, |i| valid[i]);
+    let index = KnnIndex::build_about(cloud, |i| valid[i], centre);
     const CHUNK: usize = 4096;
     let fits = index.map_knn(
         k_query,
@@ -426,7 +438,15 @@ fn fits_over_knn(
             } else {
                 None
             };
-            plane.map(|p| Fit::new(&p))
+            let far = s
+                .pts
+                .iter()
+                .map(|q| q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+            let reach = far.fold(0.0, f64::max).sqrt() as f32;
+            plane.map(|p| Fit {
+                reach,
+                ..Fit::new(&p)
+            })
         },
     );
     crate::timing::mark("knn + fits");
@@ -562,6 +582,7 @@ fn scatter_fits(
         curvature: crate::cloud::filled(n, f32::NAN),
         planarity: crate::cloud::filled(n, f32::NAN),
         k_used: vec![0; n],
+        reach: crate::cloud::filled(n, f32::NAN),
         degenerate: 0,
         invalid: valid.iter().filter(|v| !**v).count(),
     };
@@ -588,32 +609,36 @@ fn scatter_fits(
         .zip(out.curvature.par_iter_mut())
         .zip(out.planarity.par_iter_mut())
         .zip(out.k_used.par_iter_mut())
+        .zip(out.reach.par_iter_mut())
         .enumerate()
         .with_min_len(4096)
-        .for_each(|(i, (((((nx, ny), nz), curvature), planarity), k_used))| {
-            let j = place[i].load(Relaxed);
-            if j == u32::MAX || !valid[i] {
-                return;
-            }
-            let Some(fit) = fits.get(j as usize).copied().flatten() else {
-                degenerate.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                return;
-            };
-            let mut nrm = fit.normal.map(|v| v as f64);
-            if orient {
-                if let Some(o) = cloud.origin.of_point(i) {
-                    let to_sensor = [o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]];
-                    let dot: f64 = (0..3).map(|a| nrm[a] * to_sensor[a]).sum();
-                    if dot < 0.0 {
-                        nrm = nrm.map(|v| -v);
+        .for_each(
+            |(i, ((((((nx, ny), nz), curvature), planarity), k_used), reach))| {
+                let j = place[i].load(Relaxed);
+                if j == u32::MAX || !valid[i] {
+                    return;
+                }
+                let Some(fit) = fits.get(j as usize).copied().flatten() else {
+                    degenerate.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    return;
+                };
+                let mut nrm = fit.normal.map(|v| v as f64);
+                if orient {
+                    if let Some(o) = cloud.origin.of_point(i) {
+                        let to_sensor = [o[0] - cloud.x[i], o[1] - cloud.y[i], o[2] - cloud.z[i]];
+                        let dot: f64 = (0..3).map(|a| nrm[a] * to_sensor[a]).sum();
+                        if dot < 0.0 {
+                            nrm = nrm.map(|v| -v);
+                        }
                     }
                 }
-            }
-            (*nx, *ny, *nz) = (nrm[0] as f32, nrm[1] as f32, nrm[2] as f32);
-            *curvature = fit.curvature;
-            *planarity = fit.planarity;
-            *k_used = fit.k;
-        });
+                (*nx, *ny, *nz) = (nrm[0] as f32, nrm[1] as f32, nrm[2] as f32);
+                *curvature = fit.curvature;
+                *planarity = fit.planarity;
+                *k_used = fit.k;
+                *reach = fit.reach;
+            },
+        );
     out.degenerate = degenerate.into_inner();
     out
 }

@@ -45,6 +45,9 @@ struct ExtraDescriptor {
     offset: Option<f64>,
 }
 
+mod chunks;
+pub use chunks::{point_count, read_chunks, ChunkWriter};
+
 fn descriptor_type(code: u8) -> Option<ScalarType> {
     Some(match code {
         1 => ScalarType::U8,
@@ -683,34 +686,16 @@ fn point_of(cloud: &PointCloud, i: usize, layout: &PointLayout, extras: &Extras)
 /// Writes LAS 1.2 (point formats 0–3) when that holds everything, else LAS
 /// 1.4 (formats 6–8, and extra bytes for every non-standard field).
 pub fn write(cloud: &PointCloud, compress: bool, file: std::fs::File) -> io::Result<Vec<String>> {
-    let mut lost = Vec::new();
-    let all_fields = super::flat_fields(cloud, true);
-    let extras: Extras = all_fields
+    let mut writer = ChunkWriter::new(cloud, compress, file)?;
+    writer.write(cloud)?;
+    writer.close()
+}
+
+fn extras_of<'a>(all_fields: &'a [(String, std::borrow::Cow<'a, FieldData>)]) -> Extras<'a> {
+    all_fields
         .iter()
         .filter(|(name, _)| !STANDARD_FIELDS.contains(&name.as_str()))
-        .collect();
-    let layout = PointLayout::of(cloud, &extras);
-    let header = header_of(cloud, &layout, &extras, compress, &mut lost)?;
-    let options = las::WriterOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
-    let mut writer =
-        las::Writer::with_options(io::BufWriter::with_capacity(1 << 20, file), header, options)
-            .map_err(to_las_err)?;
-    for i in 0..cloud.len() {
-        writer
-            .write_point(point_of(cloud, i, &layout, &extras))
-            .map_err(to_las_err)?;
-    }
-    writer.close().map_err(to_las_err)?;
-    let invalid = (0..cloud.len()).filter(|&i| !cloud.is_finite(i)).count();
-    if invalid > 0 {
-        lost.push(format!(
-            "{invalid} points with NaN or infinite coordinates (LAS cannot store them: written at the offset and flagged withheld)"
-        ));
-    }
-    if cloud.intensity.is_some() && !layout.raw_counts {
-        lost.push("intensity is stored as 16-bit integers (normalised value × 65535)".into());
-    }
-    Ok(lost)
+        .collect()
 }
 
 /// True when the source intensity is integral and fits LAS's u16 as it is.

@@ -394,6 +394,104 @@ pub fn atomic_write<T>(
     Ok(value)
 }
 
+/// Reads a cloud a chunk at a time: LAS and LAZ `chunk` points at a time
+/// (each chunk with every field, the file's origins and `options`
+/// applied); other formats are read whole and handed over as one chunk.
+/// Returns the format and the readers' notes.
+pub fn read_chunks(
+    path: &Path,
+    options: &ReadOptions,
+    chunk: usize,
+    f: &mut dyn FnMut(PointCloud) -> Result<()>,
+) -> Result<(Format, Vec<String>)> {
+    let format = options.format.or_else(|| Format::from_path(path));
+    if !matches!(format, Some(Format::Las | Format::Laz)) {
+        let read = read(path, options)?;
+        f(read.cloud)?;
+        return Ok((read.format, read.notes));
+    }
+    let mut notes = Vec::new();
+    let mut first_notes = true;
+    let read_notes = las::read_chunks(path, options.strict, chunk, &mut |mut cloud| {
+        let mut n = Vec::new();
+        finish_read(&mut cloud, options, &mut n).map_err(|e| Error::bad_input(path, e.0))?;
+        if first_notes {
+            notes.extend(n);
+            first_notes = false;
+        }
+        f(cloud)
+    })?;
+    notes.extend(read_notes);
+    Ok((format.unwrap_or(Format::Las), notes))
+}
+
+/// Whether [`read_chunks`] streams this file (LAS, LAZ) rather than
+/// reading it whole.
+pub fn streams(path: &Path, options: &ReadOptions) -> bool {
+    matches!(
+        options.format.or_else(|| Format::from_path(path)),
+        Some(Format::Las | Format::Laz)
+    )
+}
+
+/// The number of points of a LAS/LAZ file from its header (None for other
+/// formats, which are read whole).
+pub fn point_count(path: &Path, options: &ReadOptions) -> Result<Option<u64>> {
+    if streams(path, options) {
+        las::point_count(path).map(Some)
+    } else {
+        Ok(None)
+    }
+}
+
+/// Writes a LAS/LAZ file (by `path`'s extension or `options`) from the
+/// chunks `produce` passes to its sink, in order, atomically: nothing is
+/// left at `path` if `produce` fails.
+pub fn write_las_chunks(
+    path: &Path,
+    options: &WriteOptions,
+    produce: impl FnOnce(&mut dyn FnMut(&PointCloud) -> Result<()>) -> Result<()>,
+) -> Result<Vec<String>> {
+    let format = options.format.or_else(|| Format::from_path(path));
+    let compress = match format {
+        Some(Format::Laz) => true,
+        Some(Format::Las) => false,
+        _ => {
+            return Err(Error::Usage(format!(
+                "{}: written chunk by chunk only as LAS or LAZ",
+                path.display()
+            )))
+        }
+    };
+    let tmp = temp_beside(path)?;
+    let file = tmp.as_file().try_clone().map_err(|e| Error::io(path, e))?;
+    let mut file = Some(file);
+    let mut writer: Option<las::ChunkWriter> = None;
+    produce(&mut |chunk: &PointCloud| {
+        chunk
+            .check_lengths()
+            .map_err(|m| Error::Usage(format!("{}: {m}", path.display())))?;
+        if let Some(f) = file.take() {
+            writer =
+                Some(las::ChunkWriter::new(chunk, compress, f).map_err(|e| Error::io(path, e))?);
+        }
+        match writer.as_mut() {
+            Some(w) => w.write(chunk).map_err(|e| Error::io(path, e)),
+            None => Err(Error::io(path, std::io::Error::other("no writer"))),
+        }
+    })?;
+    let lost = match writer {
+        Some(w) => w.close().map_err(|e| Error::io(path, e))?,
+        None => return Err(Error::bad_input(path, "nothing to write: no points")),
+    };
+    if is_special(path) {
+        copy_into_special(tmp, path)?;
+    } else {
+        tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    }
+    Ok(lost)
+}
+
 /// Like [`atomic_write`], for writers that need to own a seekable file.
 pub fn atomic_write_file<T>(
     path: &Path,

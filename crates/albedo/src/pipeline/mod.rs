@@ -40,6 +40,7 @@ pub mod segment;
 pub mod selfcal;
 pub mod simulate;
 pub mod survey;
+pub mod tiles;
 pub mod trajectory;
 pub mod view;
 

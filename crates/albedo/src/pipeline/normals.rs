@@ -18,6 +18,9 @@ pub struct NormalsJob {
     /// The names of the method and the neighbour search, for the report.
     pub method_name: String,
     pub neighbours_name: String,
+    /// Work in tiles within this many bytes (`--max-memory`); None: in
+    /// memory unless the input would not fit in half the machine's memory.
+    pub max_memory: Option<u64>,
 }
 
 /// What the normals job did (the CLI's `--json`).
@@ -38,11 +41,21 @@ pub struct NormalsReport {
     /// Where the sensor positions came from: `the file`, `--origin`,
     /// `--trajectory FILE`, `reconstructed from the points` or `unknown`.
     pub sensor_position: String,
+    /// Tiles of an out-of-core run (`--max-memory`); absent in memory.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tiles: Option<usize>,
+    /// Points of a tiled run whose neighbourhood reached past their tile's
+    /// halo (their normals may differ from an in-memory run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub points_past_halo: Option<usize>,
 }
 
 pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
     crate::timing::mark("start");
     super::check_output(&job.output)?;
+    if let Some(budget) = tile_budget(job, log)? {
+        return super::tiles::run_normals(job, budget, log);
+    }
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
     crate::timing::mark("read");
     let known_before = cloud.origin.is_known();
@@ -81,11 +94,42 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
             known_before,
             cloud.origin.is_known(),
         ),
+        tiles: None,
+        points_past_halo: None,
     };
     set_geometry_fields(&mut cloud, normals, geometry.range, geometry.incidence_deg);
     write_cloud(&job.output, &cloud, &job.write, log)?;
     crate::timing::mark("write");
     Ok(report)
+}
+
+/// The memory budget of a tiled run: `--max-memory`, or half the machine's
+/// available memory when a LAS/LAZ input would not fit in it (said in a note).
+fn tile_budget(job: &NormalsJob, log: &mut Log) -> Result<Option<u64>> {
+    if job.max_memory.is_some() {
+        return Ok(job.max_memory);
+    }
+    let (Some(points), Some(budget)) = (
+        crate::io::point_count(&job.input, &job.read)?,
+        super::tiles::default_budget(),
+    ) else {
+        return Ok(None);
+    };
+    let las_out = matches!(
+        job.write
+            .format
+            .or_else(|| crate::io::Format::from_path(&job.output)),
+        Some(crate::io::Format::Las | crate::io::Format::Laz)
+    );
+    if !super::tiles::needs_tiles(points, budget) || !las_out {
+        return Ok(None);
+    }
+    log.note(format!(
+        "{}: {points} points would not fit in half the available memory: working in tiles within {} MiB (--max-memory sets it)",
+        job.input.display(),
+        budget >> 20
+    ));
+    Ok(Some(budget))
 }
 
 /// Says which points got no geometry, and why.

@@ -1,0 +1,136 @@
+//! `albedo normals --max-memory`: tiles with halos give the normals of the
+//! in-memory run, in the input's order with all its fields, and refuse what
+//! they cannot do with exit 2 and nothing written.
+
+mod common;
+use common::{albedo, ok, shared, stderr};
+use std::process::Command;
+
+fn read(path: &std::path::Path) -> albedo::PointCloud {
+    albedo::io::read(path, &Default::default())
+        .expect("read output")
+        .cloud
+}
+
+fn field(c: &albedo::PointCloud, name: &str) -> Vec<f64> {
+    c.field(name).expect(name).data.to_f64_vec()
+}
+
+/// Share of points whose normal and incidence agree within 1e-4 (relative).
+fn identical_share(a: &albedo::PointCloud, b: &albedo::PointCloud) -> f64 {
+    let same =
+        |u: f64, v: f64| (u.is_nan() && v.is_nan()) || (u - v).abs() <= 1e-4 * u.abs().max(1e-3);
+    let cols: Vec<(Vec<f64>, Vec<f64>)> = ["nx", "ny", "nz", "incidence_deg"]
+        .iter()
+        .map(|f| (field(a, f), field(b, f)))
+        .collect();
+    let n = a.len();
+    let agree = (0..n)
+        .filter(|&i| cols.iter().all(|(u, v)| same(u[i], v[i])))
+        .count();
+    agree as f64 / n as f64
+}
+
+fn tiled(args: &[&str], tile_points: &str) -> std::process::Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_albedo"))
+        .args(args)
+        .env("ALBEDO_TILE_POINTS", tile_points)
+        .output()
+        .expect("run albedo");
+    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+    o
+}
+
+#[test]
+fn tiled_normals_equal_the_in_memory_run() {
+    let Some(pump) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (mem, tile) = (dir.path().join("mem.laz"), dir.path().join("tiles.laz"));
+    let p = pump.to_str().unwrap();
+    ok(&["normals", p, mem.to_str().unwrap()]);
+    let o = tiled(
+        &[
+            "normals",
+            p,
+            tile.to_str().unwrap(),
+            "--max-memory",
+            "1GiB",
+            "--json",
+        ],
+        "40000",
+    );
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let tiles = report["tiles"].as_u64().unwrap();
+    assert!(tiles >= 4, "{report}");
+    let (a, b) = (read(&mem), read(&tile));
+    assert_eq!(a.len(), b.len());
+    assert_eq!(a.x, b.x, "point order kept");
+    let names =
+        |c: &albedo::PointCloud| c.fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b), "every field kept");
+    let share = identical_share(&a, &b);
+    eprintln!(
+        "pump room, {tiles} tiles: normals identical on {:.4} % of points",
+        100.0 * share
+    );
+    assert!(share >= 0.999, "{share}");
+}
+
+#[test]
+fn tiled_airborne_normals_follow_a_given_trajectory() {
+    let Some(autzen) = shared("las_als/autzen_trim.laz") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let track = dir.path().join("track.csv");
+    let (mem, tile) = (dir.path().join("mem.laz"), dir.path().join("tiles.laz"));
+    let a = autzen.to_str().unwrap();
+    let t = track.to_str().unwrap();
+    ok(&["normals", a, mem.to_str().unwrap(), "--write-trajectory", t]);
+    ok(&["normals", a, mem.to_str().unwrap(), "--trajectory", t]);
+    tiled(
+        &[
+            "normals",
+            a,
+            tile.to_str().unwrap(),
+            "--trajectory",
+            t,
+            "--max-memory",
+            "1GiB",
+        ],
+        "30000",
+    );
+    let share = identical_share(&read(&mem), &read(&tile));
+    eprintln!(
+        "autzen_trim, tiles of 30,000: normals identical on {:.4} % of points",
+        100.0 * share
+    );
+    assert!(share >= 0.999, "{share}");
+}
+
+#[test]
+fn what_tiles_cannot_do_is_refused_and_nothing_is_written() {
+    let Some(autzen) = shared("las_als/autzen_trim.laz") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let a = autzen.to_str().unwrap();
+    for (out, extra, says) in [
+        ("o.laz", vec!["--max-memory", "10MiB"], "at least"),
+        ("o.ply", vec!["--max-memory", "1GiB"], "LAS or LAZ"),
+        ("o.laz", vec!["--max-memory", "lots"], "not a size"),
+        ("o.laz", vec!["--max-memory", "1GiB"], "origin"),
+    ] {
+        let path = dir.path().join(out);
+        let mut args = vec!["normals", a, path.to_str().unwrap()];
+        args.extend(extra);
+        let o = albedo(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+        assert!(!path.exists(), "{args:?} wrote {out}");
+        let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert!(leftovers.is_empty(), "{args:?} left files behind");
+    }
+}
