@@ -89,7 +89,8 @@ albedo reflectance scan.ply kd.ply --calibration calibration.toml --model blinn-
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json\n  \
 albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   two positions, one calibration\n  \
 albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\"\n  \
-albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each"
+albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each\n  \
+albedo reflectance big.laz kd.laz --calibration cal.toml --max-memory 1GiB   out of core, same k_d"
     )]
     Reflectance(ReflectanceArgs),
     /// Segment by k_d: an interval, region growing over the neighbour graph, or material labels.
@@ -440,6 +441,12 @@ pub struct ReflectanceArgs {
     /// Weight neighbours by distance only.
     #[arg(long)]
     pub no_bilateral: bool,
+    /// Work out of core within SIZE (1GiB, 512MiB, 4G): x/y tiles with halos, LAS/LAZ read
+    /// and written chunk by chunk, the same k_d as in memory (the noise scale from every
+    /// tile's sample). With --calibration or none (not --self-calibrate, not --materials).
+    /// Default: in memory, unless a LAS/LAZ input would not fit in half the available memory.
+    #[arg(long, value_name = "SIZE", value_parser = albedo::pipeline::tiles::parse_size)]
+    pub max_memory: Option<u64>,
     #[command(flatten)]
     pub output: OutputArgs,
     /// Print a JSON summary.

@@ -1,6 +1,6 @@
-//! `albedo normals --max-memory`: tiles with halos give the normals of the
-//! in-memory run, in the input's order with all its fields, and refuse what
-//! they cannot do with exit 2 and nothing written.
+//! `albedo normals|reflectance --max-memory`: tiles with halos give the
+//! normals and k_d of the in-memory run, in the input's order with all its
+//! fields, and refuse what they cannot do with exit 2 and nothing written.
 
 mod common;
 use common::{albedo, ok, shared, stderr};
@@ -18,12 +18,15 @@ fn field(c: &albedo::PointCloud, name: &str) -> Vec<f64> {
 
 /// Share of points whose normal and incidence agree within 1e-4 (relative).
 fn identical_share(a: &albedo::PointCloud, b: &albedo::PointCloud) -> f64 {
+    share_of(a, b, &["nx", "ny", "nz", "incidence_deg"])
+}
+
+/// Share of points whose `fields` all agree within 1e-4 (relative).
+fn share_of(a: &albedo::PointCloud, b: &albedo::PointCloud, fields: &[&str]) -> f64 {
     let same =
         |u: f64, v: f64| (u.is_nan() && v.is_nan()) || (u - v).abs() <= 1e-4 * u.abs().max(1e-3);
-    let cols: Vec<(Vec<f64>, Vec<f64>)> = ["nx", "ny", "nz", "incidence_deg"]
-        .iter()
-        .map(|f| (field(a, f), field(b, f)))
-        .collect();
+    let cols: Vec<(Vec<f64>, Vec<f64>)> =
+        fields.iter().map(|f| (field(a, f), field(b, f))).collect();
     let n = a.len();
     let agree = (0..n)
         .filter(|&i| cols.iter().all(|(u, v)| same(u[i], v[i])))
@@ -108,6 +111,55 @@ fn tiled_airborne_normals_follow_a_given_trajectory() {
         100.0 * share
     );
     assert!(share >= 0.999, "{share}");
+}
+
+#[test]
+fn tiled_kd_equals_the_in_memory_kd() {
+    let Some(pump) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (mem, tile) = (dir.path().join("mem.laz"), dir.path().join("tiles.laz"));
+    let p = pump.to_str().unwrap();
+    ok(&["reflectance", p, mem.to_str().unwrap()]);
+    let o = tiled(
+        &[
+            "reflectance",
+            p,
+            tile.to_str().unwrap(),
+            "--max-memory",
+            "1GiB",
+            "--json",
+        ],
+        "40000",
+    );
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(report["tiles"].as_u64().unwrap() >= 4, "{report}");
+    let (a, b) = (read(&mem), read(&tile));
+    assert_eq!(a.x, b.x, "point order kept");
+    let names =
+        |c: &albedo::PointCloud| c.fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b), "every field kept, in the same order");
+    let share = share_of(&a, &b, &["kd", "kd_stderr", "ks"]);
+    eprintln!(
+        "pump room, {} tiles: kd, kd_stderr, ks identical on {:.4} % of points",
+        report["tiles"],
+        100.0 * share
+    );
+    assert!(share >= 0.999, "{share}");
+    // A self-calibration needs the whole cloud: refused, nothing written.
+    let refused = dir.path().join("self.laz");
+    let o = albedo(&[
+        "reflectance",
+        p,
+        refused.to_str().unwrap(),
+        "--self-calibrate",
+        "--max-memory",
+        "1GiB",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--calibration"), "{}", stderr(&o));
+    assert!(!refused.exists());
 }
 
 #[test]

@@ -73,7 +73,7 @@ impl PointCloud {
 }
 
 impl Intensity {
-    fn clone_without_values(&self) -> Intensity {
+    pub(crate) fn clone_without_values(&self) -> Intensity {
         Intensity {
             source_name: self.source_name.clone(),
             values: Vec::new(),

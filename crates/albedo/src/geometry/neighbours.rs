@@ -26,6 +26,13 @@ use kiddo::SquaredEuclidean;
 type Tree = kiddo::KdTree<f32, u32, kiddo::Eytzinger, kiddo::FlatVec<f32, u32, 3, 64>, 3, 64>;
 use std::num::NonZeroUsize;
 
+/// The bounds and size of the whole cloud a part (a tile) belongs to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    pub bounds: ([f64; 3], [f64; 3]),
+    pub points: usize,
+}
+
 /// A k-d tree over the valid points of a cloud, in Hilbert order.
 pub struct KnnIndex {
     tree: Tree,
@@ -286,23 +293,27 @@ impl KnnIndex {
         Self::build_about(cloud, keep, None)
     }
 
-    /// Like [`build`](Self::build), with the f32 frame's origin at `centre`
-    /// (default: the middle of the cloud's bounds). Tiles of one cloud given
-    /// the whole cloud's centre round their coordinates alike, so their
-    /// neighbours and fits are the whole cloud's.
+    /// Like [`build`](Self::build), in the frame of a larger cloud this
+    /// one is a part of (default: its own). A tile given the whole cloud's
+    /// frame rounds its coordinates to f32 alike and orders its points
+    /// alike along the curve, so that ties between equally distant
+    /// neighbours are broken alike: its neighbours are the whole cloud's.
     pub fn build_about(
         cloud: &PointCloud,
         keep: impl Fn(usize) -> bool + Sync,
-        centre: Option<[f64; 3]>,
+        frame: Option<&Frame>,
     ) -> KnnIndex {
         use rayon::prelude::*;
         let n = cloud.len();
-        let (lo, hi) = cloud.bounds().unwrap_or(([0.0; 3], [0.0; 3]));
-        let centre = centre.unwrap_or([
+        let (lo, hi) = match frame {
+            Some(f) => f.bounds,
+            None => cloud.bounds().unwrap_or(([0.0; 3], [0.0; 3])),
+        };
+        let centre = [
             (lo[0] + hi[0]) / 2.0,
             (lo[1] + hi[1]) / 2.0,
             (lo[2] + hi[2]) / 2.0,
-        ]);
+        ];
         let extent = (0..3)
             .map(|k| hi[k] - lo[k])
             .fold(0.0f64, f64::max)
@@ -311,7 +322,7 @@ impl KnnIndex {
         // bits an axis: 8192 cells across the extent, fine enough for
         // locality), which sorts about twice as fast as (u64, u32) pairs.
         const INDEX_BITS: u32 = 25;
-        let packed = n < (1usize << INDEX_BITS);
+        let packed = frame.map_or(n, |f| f.points.max(n)) < (1usize << INDEX_BITS);
         let bits = if packed { 13 } else { 21 };
         let top = ((1u64 << bits) - 1) as f64;
         let q = top / extent;

@@ -62,10 +62,10 @@ pub struct NormalOptions {
     /// Grid mode: a neighbour is rejected when its range differs from the
     /// point's by more than this fraction of the point's range.
     pub depth_jump: f64,
-    /// Origin of the f32 frame the neighbour search works in (default: the
-    /// middle of the cloud's bounds); tiled runs give each tile the whole
-    /// cloud's, so that its normals are the whole cloud's.
-    pub frame_centre: Option<[f64; 3]>,
+    /// The frame of the neighbour search (default: the cloud's own); tiled
+    /// runs give each tile the whole cloud's, so that its normals are the
+    /// whole cloud's.
+    pub frame: Option<super::neighbours::Frame>,
 }
 
 impl Default for NormalOptions {
@@ -82,7 +82,7 @@ impl Default for NormalOptions {
             neighbours: NeighbourMode::Knn,
             orient: true,
             depth_jump: 0.05,
-            frame_centre: None,
+            frame: None,
         }
     }
 }
@@ -375,7 +375,7 @@ pub fn estimate_normals(
             // The adaptive rule and the robust method (which looks at the
             // query point's nearest few) need the neighbours ordered by distance.
             let sorted = adaptive || options.method != NormalMethod::Pca;
-            let search = (k_query, sorted, options.frame_centre);
+            let search = (k_query, sorted, options.frame.as_ref());
             fits_over_knn(cloud, &valid, search, &fit, progress)
         }
         NeighbourMode::Grid => {
@@ -402,11 +402,11 @@ impl<F: Fn(&[[f64; 3]], &mut Vec<f64>) -> Option<Plane> + Sync> PlaneFit for F {
 fn fits_over_knn(
     cloud: &PointCloud,
     valid: &[bool],
-    (k_query, sorted, centre): (usize, bool, Option<[f64; 3]>),
+    (k_query, sorted, frame): (usize, bool, Option<&super::neighbours::Frame>),
     fit: &impl PlaneFit,
     progress: &(dyn Fn(usize) + Sync),
 ) -> (Vec<u32>, Vec<Option<Fit>>) {
-    let index = KnnIndex::build_about(cloud, |i| valid[i], centre);
+    let index = KnnIndex::build_about(cloud, |i| valid[i], frame);
     const CHUNK: usize = 4096;
     let fits = index.map_knn(
         k_query,

@@ -53,7 +53,12 @@ pub struct NormalsReport {
 pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
     crate::timing::mark("start");
     super::check_output(&job.output)?;
-    if let Some(budget) = tile_budget(job, log)? {
+    if let Some(budget) = tile_budget(
+        (&job.input, &job.output),
+        (&job.read, &job.write),
+        job.max_memory,
+        log,
+    )? {
         return super::tiles::run_normals(job, budget, log);
     }
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
@@ -105,20 +110,25 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
 
 /// The memory budget of a tiled run: `--max-memory`, or half the machine's
 /// available memory when a LAS/LAZ input would not fit in it (said in a note).
-fn tile_budget(job: &NormalsJob, log: &mut Log) -> Result<Option<u64>> {
-    if job.max_memory.is_some() {
-        return Ok(job.max_memory);
+pub(crate) fn tile_budget(
+    (input, output): (&std::path::Path, &std::path::Path),
+    (read, write): (&ReadOptions, &WriteOptions),
+    max_memory: Option<u64>,
+    log: &mut Log,
+) -> Result<Option<u64>> {
+    if max_memory.is_some() {
+        return Ok(max_memory);
     }
     let (Some(points), Some(budget)) = (
-        crate::io::point_count(&job.input, &job.read)?,
+        crate::io::point_count(input, read)?,
         super::tiles::default_budget(),
     ) else {
         return Ok(None);
     };
     let las_out = matches!(
-        job.write
+        write
             .format
-            .or_else(|| crate::io::Format::from_path(&job.output)),
+            .or_else(|| crate::io::Format::from_path(output)),
         Some(crate::io::Format::Las | crate::io::Format::Laz)
     );
     if !super::tiles::needs_tiles(points, budget) || !las_out {
@@ -126,7 +136,7 @@ fn tile_budget(job: &NormalsJob, log: &mut Log) -> Result<Option<u64>> {
     }
     log.note(format!(
         "{}: {points} points would not fit in half the available memory: working in tiles within {} MiB (--max-memory sets it)",
-        job.input.display(),
+        input.display(),
         budget >> 20
     ));
     Ok(Some(budget))

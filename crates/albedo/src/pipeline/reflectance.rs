@@ -48,6 +48,9 @@ pub struct ReflectanceJob {
     pub grazing_limit_deg: f64,
     /// Weight neighbours by intensity similarity as well as distance.
     pub bilateral: bool,
+    /// Work in tiles within this many bytes (`--max-memory`); None: in
+    /// memory unless a LAS/LAZ input would not fit in half the machine's memory.
+    pub max_memory: Option<u64>,
 }
 
 impl Default for ReflectanceJob {
@@ -66,6 +69,7 @@ impl Default for ReflectanceJob {
             shape: None,
             grazing_limit_deg: 80.0,
             bilateral: true,
+            max_memory: None,
         }
     }
 }
@@ -94,6 +98,13 @@ pub struct ReflectanceSummary {
     pub kd_p05: f64,
     pub kd_median: f64,
     pub kd_p95: f64,
+    /// Tiles of an out-of-core run (`--max-memory`; its percentiles then
+    /// come from every 16th point); absent in memory.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tiles: Option<usize>,
+    /// Points of a tiled run whose neighbourhoods reached past their tile's halo.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub points_past_halo: Option<usize>,
 }
 
 pub struct ReflectanceReport {
@@ -105,6 +116,14 @@ pub struct ReflectanceReport {
 pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
     model_named(&job.model)?;
     super::check_output(&job.output)?;
+    if let Some(budget) = super::normals::tile_budget(
+        (&job.input, &job.output),
+        (&job.read, &job.write),
+        job.max_memory,
+        log,
+    )? {
+        return super::tiles::run_reflectance(job, budget, log);
+    }
     if let CalibrationSource::SelfCalibrate(SelfCalibrateOptions {
         write_calibration: Some(p),
         ..
@@ -216,6 +235,25 @@ pub fn map_kd(
     output: &Path,
     log: &mut Log,
 ) -> Result<ReflectanceSummary> {
+    map_kd_with_noise(job, scan, (response, None, None), output, log)
+}
+
+/// What the k_d map of a prepared scan runs with: the attenuation (and
+/// whether it is a calibration), the signatures, the shape and the options.
+pub(crate) struct KdSetup {
+    pub attenuation: crate::reflectance::Attenuation,
+    pub calibrated: bool,
+    pub signatures: Vec<crate::reflectance::Signature>,
+    pub shape: Vec<f64>,
+    pub options: KdOptions,
+}
+
+pub(crate) fn kd_setup(
+    job: &ReflectanceJob,
+    scan: &PreparedScan,
+    response: Option<&Response>,
+    log: &mut Log,
+) -> Result<KdSetup> {
     let model = model_named(&job.model)?;
     let (attenuation, calibrated) = match response {
         Some(r) => (r.attenuation.clone(), true),
@@ -226,10 +264,8 @@ pub fn map_kd(
         None => Vec::new(),
     };
     let shape = shape_of(job.shape, model, &signatures);
-    let cloud = &scan.cloud;
-    let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
     let options = KdOptions {
-        assigned: assigned_materials(job, &scan.input, cloud, signatures.len())?,
+        assigned: assigned_materials(job, &scan.input, &scan.cloud, signatures.len())?,
         k: job.k,
         grazing_limit_deg: job.grazing_limit_deg,
         basis: Basis::new(model, &shape),
@@ -239,6 +275,40 @@ pub fn map_kd(
         gain: response.and_then(|r| r.gain.clone()),
         ..Default::default()
     };
+    Ok(KdSetup {
+        attenuation,
+        calibrated,
+        signatures,
+        shape,
+        options,
+    })
+}
+
+/// [`map_kd`] with the bilateral scale given (a tiled run's) or estimated,
+/// and the neighbour search's frame (a tile's: the whole cloud's centre).
+pub(crate) fn map_kd_with_noise(
+    job: &ReflectanceJob,
+    scan: &mut PreparedScan,
+    (response, noise, frame): (
+        Option<&Response>,
+        Option<f64>,
+        Option<crate::geometry::neighbours::Frame>,
+    ),
+    output: &Path,
+    log: &mut Log,
+) -> Result<ReflectanceSummary> {
+    let model = model_named(&job.model)?;
+    let KdSetup {
+        attenuation,
+        calibrated,
+        signatures,
+        shape,
+        mut options,
+    } = kd_setup(job, scan, response, log)?;
+    options.noise = noise;
+    options.frame = frame;
+    let cloud = &scan.cloud;
+    let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
     let map = log.with_progress("k_d", cloud.len(), |p| {
         kd_map(cloud, range, incidence, &attenuation, &options, p)
     });
@@ -263,6 +333,8 @@ pub fn map_kd(
         kd_p05: p05,
         kd_median: p50,
         kd_p95: p95,
+        tiles: None,
+        points_past_halo: None,
     };
     add_kd_fields(&mut scan.cloud, map, signatures.len());
     Ok(summary)
@@ -385,7 +457,7 @@ fn warn_of_missing_kd(input: &str, grazing_limit_deg: f64, map: &KdMap, log: &mu
 }
 
 /// The 5th, 50th and 95th percentiles of the finite k_d values.
-fn kd_percentiles(kd: &[f32]) -> (f64, f64, f64) {
+pub(crate) fn kd_percentiles(kd: &[f32]) -> (f64, f64, f64) {
     let mut sorted: Vec<f32> = kd.iter().copied().filter(|v| v.is_finite()).collect();
     sorted.sort_by(f32::total_cmp);
     let pct = |q: f64| {

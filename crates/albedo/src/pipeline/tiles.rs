@@ -1,6 +1,6 @@
-//! Out-of-core normals (`albedo normals --max-memory SIZE`): the cloud is
-//! cut into spatial tiles (x, y), each computed with a halo around it, and
-//! only one tile's geometry is held at a time. A LAS/LAZ input is read chunk
+//! Out-of-core runs (`albedo normals|reflectance --max-memory SIZE`): the
+//! cloud is cut into spatial tiles (x, y), each computed with a halo around
+//! it, and only one tile's work is held at a time. A LAS/LAZ input is read chunk
 //! by chunk in every pass and the output written chunk by chunk, in the
 //! input's order with all its fields.
 //!
@@ -15,23 +15,44 @@ use super::normals::{NormalsJob, NormalsReport};
 use super::Log;
 use crate::cloud::{PointCloud, SensorOrigin};
 use crate::error::{Error, Result};
+use crate::geometry::neighbours::Frame;
 use crate::geometry::{estimate_normals, range_and_incidence};
+use crate::io::{ReadOptions, WriteOptions};
 use std::io::{BufReader, BufWriter, Read, Write};
+
+mod reflectance;
+pub use reflectance::run_reflectance;
 use std::path::Path;
 
 /// Points per chunk read from a LAS/LAZ file.
-const CHUNK: usize = 1 << 20;
+pub(super) const CHUNK: usize = 1 << 20;
 /// Bytes a point costs while its tile's normals are computed (the light
 /// tile cloud, the k-d tree, the fits and the output columns; measured
 /// about 150 at 1M–10M points).
-const BYTES_PER_TILE_POINT: u64 = 200;
+pub(super) const BYTES_PER_TILE_POINT: u64 = 200;
 /// Memory kept aside for a chunk of the input with all its fields and the
 /// LAS/LAZ reader's and writer's buffers.
-const FIXED_BYTES: u64 = 256 << 20;
+pub(super) const FIXED_BYTES: u64 = 256 << 20;
 /// Every this-many-th point is kept to plan the tiles.
-const SAMPLE_STRIDE: usize = 16;
-/// Values written per core point: nx ny nz curvature planarity range incidence.
-const RESULT_FIELDS: usize = 7;
+pub(super) const SAMPLE_STRIDE: usize = 16;
+/// The geometry fields a tile writes per core point, in the order of
+/// `set_geometry_fields`.
+pub(super) const GEOMETRY_FIELDS: [&str; 7] = [
+    "nx",
+    "ny",
+    "nz",
+    "curvature",
+    "planarity",
+    "range",
+    "incidence_deg",
+];
+
+/// The input of a tiled run.
+#[derive(Clone, Copy)]
+pub(super) struct Source<'a> {
+    pub input: &'a Path,
+    pub read: &'a ReadOptions,
+}
 
 /// Parses a memory size: `1GiB`, `512MiB`, `4G`, `800M`, `65536` (bytes).
 pub fn parse_size(s: &str) -> std::result::Result<u64, String> {
@@ -70,9 +91,9 @@ pub fn needs_tiles(points: u64, budget: u64) -> bool {
 
 /// A tile: its core rectangle in x, y and its halo width.
 #[derive(Clone, Debug)]
-struct Tile {
-    core: [f64; 4],
-    halo: f64,
+pub(super) struct Tile {
+    pub core: [f64; 4],
+    pub halo: f64,
 }
 
 impl Tile {
@@ -99,17 +120,27 @@ impl Tile {
 }
 
 /// What the first pass learns: the point count and every 16th point's x, y.
-struct Survey {
-    points: usize,
-    valid: usize,
-    sample: Vec<[f64; 2]>,
+pub(super) struct Survey {
+    pub points: usize,
+    pub valid: usize,
+    pub sample: Vec<[f64; 2]>,
     /// Bounds of the finite points, low and high.
-    bounds: ([f64; 3], [f64; 3]),
+    pub bounds: ([f64; 3], [f64; 3]),
     /// Whether the first chunk's sensor positions are known.
-    origin_known: bool,
+    pub origin_known: bool,
 }
 
-fn survey(job: &NormalsJob, log: &mut Log) -> Result<Survey> {
+impl Survey {
+    /// The whole cloud's frame, for every tile's neighbour search.
+    pub fn frame(&self) -> Frame {
+        Frame {
+            bounds: self.bounds,
+            points: self.points,
+        }
+    }
+}
+
+pub(super) fn survey(src: Source, log: &mut Log) -> Result<Survey> {
     let mut s = Survey {
         points: 0,
         valid: 0,
@@ -118,10 +149,10 @@ fn survey(job: &NormalsJob, log: &mut Log) -> Result<Survey> {
         origin_known: false,
     };
     let mut first = true;
-    let (_, notes) = crate::io::read_chunks(&job.input, &job.read, CHUNK, &mut |mut c| {
-        if let (Some(tr), true) = (&job.read.trajectory, first) {
+    let (_, notes) = crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
+        if let (Some(tr), true) = (&src.read.trajectory, first) {
             // Said once, for the first chunk; the later passes are quiet.
-            super::trajectory::apply_given(&mut c, &job.input, tr, log)?;
+            super::trajectory::apply_given(&mut c, src.input, tr, log)?;
         }
         if first {
             s.origin_known = c.origin.is_known();
@@ -149,7 +180,7 @@ fn survey(job: &NormalsJob, log: &mut Log) -> Result<Survey> {
 /// Splits the sample at its median along the wider axis until each part
 /// holds at most `max_points` (scaled from the sample); the rectangles
 /// cover the plane (the outer ones reach to infinity).
-fn plan(sample: &mut [[f64; 2]], max_points: usize) -> Vec<[f64; 4]> {
+pub(super) fn plan(sample: &mut [[f64; 2]], max_points: usize) -> Vec<[f64; 4]> {
     let inf = f64::INFINITY;
     let mut out = Vec::new();
     split(sample, [-inf, -inf, inf, inf], max_points, &mut out);
@@ -181,26 +212,40 @@ fn split(pts: &mut [[f64; 2]], rect: [f64; 4], max_points: usize, out: &mut Vec<
     split(b, hi, max_points, out);
 }
 
-/// A tile's points: core and halo, coordinates and sensor origins only.
-struct TileCloud {
-    cloud: PointCloud,
+/// A tile's points: core and halo, coordinates and sensor origins (and,
+/// for a k_d map, intensity and rings).
+pub(super) struct TileCloud {
+    pub cloud: PointCloud,
     /// Input index of each point.
-    index: Vec<u64>,
-    core: Vec<bool>,
+    pub index: Vec<u64>,
+    pub core: Vec<bool>,
 }
 
-fn gather_tile(job: &NormalsJob, tile: &Tile, log: &mut Log) -> Result<TileCloud> {
+/// One pass over the input for a tile's points, in input order (so the
+/// same tile gathered twice lists its points alike).
+pub(super) fn gather_tile(
+    src: Source,
+    tile: &Tile,
+    with_intensity: bool,
+    log: &mut Log,
+) -> Result<TileCloud> {
     let mut t = TileCloud {
         cloud: PointCloud::default(),
         index: Vec::new(),
         core: Vec::new(),
     };
     let (mut origins, mut scans) = (Vec::<[f64; 3]>::new(), Vec::<u32>::new());
-    let mut start = 0u64;
-    crate::io::read_chunks(&job.input, &job.read, CHUNK, &mut |mut c| {
-        if let Some(tr) = &job.read.trajectory {
-            super::trajectory::apply_given(&mut c, &job.input, tr, log)?;
+    let (mut ring, mut start) = (Vec::<u32>::new(), 0u64);
+    crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
+        if let Some(tr) = &src.read.trajectory {
+            super::trajectory::apply_given(&mut c, src.input, tr, log)?;
         }
+        if with_intensity && t.cloud.intensity.is_none() {
+            t.cloud.intensity = c.intensity.as_ref().map(|i| i.clone_without_values());
+        }
+        let rings = c
+            .field(crate::cloud::names::RING)
+            .filter(|_| with_intensity);
         for i in 0..c.len() {
             let (x, y) = (c.x[i], c.y[i]);
             if !c.is_finite(i) || !tile.in_reach(x, y) {
@@ -211,15 +256,27 @@ fn gather_tile(job: &NormalsJob, tile: &Tile, log: &mut Log) -> Result<TileCloud
             t.cloud.z.push(c.z[i]);
             t.index.push(start + i as u64);
             t.core.push(tile.in_core(x, y));
-            let o = c.origin.of_point(i);
-            scans.push(match o {
+            scans.push(match c.origin.of_point(i) {
                 Some(o) => origin_slot(&mut origins, o),
                 None => u32::MAX,
             });
+            if let (Some(dst), Some(src)) = (t.cloud.intensity.as_mut(), c.intensity.as_ref()) {
+                dst.values
+                    .push(src.values.get(i).copied().unwrap_or(f32::NAN));
+            }
+            if let Some(r) = rings {
+                ring.push(r.data.get_f64(i) as u32);
+            }
         }
         start += c.len() as u64;
         Ok(())
     })?;
+    if !ring.is_empty() {
+        t.cloud.set_field(
+            crate::cloud::names::RING,
+            crate::cloud::FieldData::U32(ring),
+        );
+    }
     t.cloud.origin = if scans.iter().all(|&s| s == u32::MAX) {
         SensorOrigin::Unknown
     } else {
@@ -249,67 +306,124 @@ struct Tally {
     past_halo: usize,
 }
 
-/// Normals of one tile's core, written to `out` as (index, 7 × f32) records
-/// in input order. Returns the points whose neighbourhood reached past the
-/// halo (0 means the core's normals are the whole cloud's).
-fn compute_tile(
-    job: &NormalsJob,
+/// A tile's geometry: normals, range and incidence of every point of the
+/// tile (core and halo), and how many core points' neighbourhoods reached
+/// past the halo (`reach_factor` × the farthest neighbour's distance is
+/// checked: 2 for a k_d map, whose neighbours' normals must be exact too).
+pub(super) struct TileGeometry {
+    pub normals: crate::geometry::Normals,
+    pub range: Vec<f32>,
+    pub incidence_deg: Vec<f32>,
+    pub past_halo: usize,
+}
+
+pub(super) fn tile_geometry(
+    src: Source,
     t: &TileCloud,
-    (tile, centre): (&Tile, [f64; 3]),
-    out: &Path,
-) -> Result<Tally> {
+    (tile, frame, reach_factor): (&Tile, Frame, f64),
+    options: &crate::geometry::NormalOptions,
+) -> Result<TileGeometry> {
     let options = crate::geometry::NormalOptions {
-        frame_centre: Some(centre),
-        ..job.normals.clone()
+        frame: Some(frame),
+        ..options.clone()
     };
-    let normals =
-        super::inputs::in_file(&job.input, estimate_normals(&t.cloud, &options, &|_| {}))?;
+    let normals = super::inputs::in_file(src.input, estimate_normals(&t.cloud, &options, &|_| {}))?;
     let g = range_and_incidence(&t.cloud, &normals);
-    let file = std::fs::File::create(out).map_err(|e| Error::io(out, e))?;
-    let mut w = BufWriter::with_capacity(1 << 20, file);
-    let mut tally = Tally::default();
-    for i in (0..t.index.len()).filter(|&i| t.core[i]) {
-        let reach = normals.reach[i] as f64;
-        if reach > tile.margin(t.cloud.x[i], t.cloud.y[i]) {
-            tally.past_halo += 1;
+    let past_halo = (0..t.index.len())
+        .filter(|&i| t.core[i])
+        .filter(|&i| {
+            reach_factor * normals.reach[i] as f64 > tile.margin(t.cloud.x[i], t.cloud.y[i])
+        })
+        .count();
+    Ok(TileGeometry {
+        normals,
+        range: g.range,
+        incidence_deg: g.incidence_deg,
+        past_halo,
+    })
+}
+
+/// Per core point: its input index and a row of f32, to a spill file.
+pub(super) struct RecordWriter {
+    w: BufWriter<std::fs::File>,
+    path: std::path::PathBuf,
+}
+
+impl RecordWriter {
+    pub fn create(path: &Path) -> Result<RecordWriter> {
+        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        Ok(RecordWriter {
+            w: BufWriter::with_capacity(1 << 20, file),
+            path: path.to_path_buf(),
+        })
+    }
+
+    pub fn push(&mut self, index: u64, row: &[f32]) -> Result<()> {
+        let path = &self.path;
+        self.w
+            .write_all(&index.to_le_bytes())
+            .map_err(|e| Error::io(path, e))?;
+        for v in row {
+            self.w
+                .write_all(&v.to_le_bytes())
+                .map_err(|e| Error::io(path, e))?;
         }
-        if normals.nx[i].is_nan() {
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> Result<()> {
+        self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// The geometry fields of a tile's core points, to `out`.
+fn write_geometry(t: &TileCloud, g: &TileGeometry, out: &Path) -> Result<()> {
+    let mut w = RecordWriter::create(out)?;
+    let n = &g.normals;
+    for i in (0..t.index.len()).filter(|&i| t.core[i]) {
+        let row = [
+            n.nx[i],
+            n.ny[i],
+            n.nz[i],
+            n.curvature[i],
+            n.planarity[i],
+            g.range[i],
+            g.incidence_deg[i],
+        ];
+        w.push(t.index[i], &row)?;
+    }
+    w.finish()
+}
+
+fn tally_of(t: &TileCloud, g: &TileGeometry) -> Tally {
+    let mut tally = Tally {
+        past_halo: g.past_halo,
+        ..Default::default()
+    };
+    for i in (0..t.index.len()).filter(|&i| t.core[i]) {
+        if g.normals.nx[i].is_nan() {
             tally.degenerate += usize::from(t.cloud.is_valid(i));
         } else {
             tally.with_normal += 1;
             tally.facing_away += usize::from(g.incidence_deg[i] > 90.0);
         }
-        let values = [
-            normals.nx[i],
-            normals.ny[i],
-            normals.nz[i],
-            normals.curvature[i],
-            normals.planarity[i],
-            g.range[i],
-            g.incidence_deg[i],
-        ];
-        w.write_all(&t.index[i].to_le_bytes())
-            .map_err(|e| Error::io(out, e))?;
-        for v in values {
-            w.write_all(&v.to_le_bytes())
-                .map_err(|e| Error::io(out, e))?;
-        }
     }
-    w.flush().map_err(|e| Error::io(out, e))?;
-    Ok(tally)
+    tally
 }
 
 /// Reads one tile's records back in input order.
-struct Cursor {
+pub(super) struct Cursor {
     reader: BufReader<std::fs::File>,
-    next: Option<(u64, [f32; RESULT_FIELDS])>,
+    width: usize,
+    next: Option<(u64, Vec<f32>)>,
 }
 
 impl Cursor {
-    fn open(path: &Path) -> Result<Cursor> {
+    pub fn open(path: &Path, width: usize) -> Result<Cursor> {
         let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
         let mut c = Cursor {
             reader: BufReader::with_capacity(1 << 16, file),
+            width,
             next: None,
         };
         c.advance();
@@ -317,23 +431,28 @@ impl Cursor {
     }
 
     fn advance(&mut self) {
-        let mut buf = [0u8; 8 + 4 * RESULT_FIELDS];
+        let mut buf = vec![0u8; 8 + 4 * self.width];
         self.next = self.reader.read_exact(&mut buf).ok().map(|_| {
-            let mut idx = [0u8; 8];
-            idx.copy_from_slice(&buf[..8]);
-            let mut v = [0f32; RESULT_FIELDS];
-            for (k, slot) in v.iter_mut().enumerate() {
+            let word = |k: usize| {
                 let mut b = [0u8; 4];
                 b.copy_from_slice(&buf[8 + 4 * k..12 + 4 * k]);
-                *slot = f32::from_le_bytes(b);
-            }
-            (u64::from_le_bytes(idx), v)
+                f32::from_le_bytes(b)
+            };
+            let mut idx = [0u8; 8];
+            idx.copy_from_slice(&buf[..8]);
+            (u64::from_le_bytes(idx), (0..self.width).map(word).collect())
         });
     }
 }
 
+/// Fields written from spill files: their names, and a cursor per tile.
+pub(super) struct Group {
+    pub names: &'static [&'static str],
+    pub cursors: Vec<Cursor>,
+}
+
 /// The tiles' spill files, removed when the run ends (or fails).
-struct Spill(Vec<std::path::PathBuf>);
+pub(super) struct Spill(pub Vec<std::path::PathBuf>);
 
 impl Drop for Spill {
     fn drop(&mut self) {
@@ -343,64 +462,85 @@ impl Drop for Spill {
     }
 }
 
-fn spill_path(output: &Path, tile: usize) -> std::path::PathBuf {
+/// A spill file beside the output (hidden, removed at the end).
+pub(super) fn spill_path(output: &Path, what: &str, tile: usize) -> std::path::PathBuf {
     let name = output
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    output.with_file_name(format!(".{name}.albedo-tile-{tile}.tmp"))
+    output.with_file_name(format!(".{name}.albedo-{what}-{tile}.tmp"))
 }
 
-/// Runs the normals job in tiles within `budget` bytes (ALBEDO_TILE_POINTS
-/// sets the points a tile may hold instead, for tests on small files).
-pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<NormalsReport> {
-    check_job(job, budget)?;
-    let mut s = survey(job, log)?;
-    if job.normals.orient && !s.origin_known {
-        return Err(Error::bad_input(
-            &job.input,
-            "--max-memory: the sensor positions are not in the file, and reconstructing them from the flight lines needs the whole file: write them once with `albedo normals IN OUT --write-trajectory track.csv` (in memory), then give --trajectory track.csv; or --origin x,y,z, or --unoriented",
-        ));
-    }
-    let max_points = std::env::var("ALBEDO_TILE_POINTS")
+/// The points a tile may hold within `budget` (ALBEDO_TILE_POINTS sets it
+/// instead, for tests on small files).
+pub(super) fn tile_points(budget: u64) -> usize {
+    std::env::var("ALBEDO_TILE_POINTS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(((budget - FIXED_BYTES) / BYTES_PER_TILE_POINT) as usize);
+        .unwrap_or((budget.saturating_sub(FIXED_BYTES) / BYTES_PER_TILE_POINT) as usize)
+}
+
+/// Runs the normals job in tiles within `budget` bytes.
+pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<NormalsReport> {
+    check_budget(budget)?;
+    check_las_output(&job.output, &job.write)?;
+    check_normals(job)?;
+    let src = Source {
+        input: &job.input,
+        read: &job.read,
+    };
+    let mut s = survey(src, log)?;
+    if job.normals.orient && !s.origin_known {
+        return Err(no_positions(&job.input));
+    }
     // The halo takes a share of each tile: plan cores of two thirds.
-    let rects = plan(&mut s.sample, max_points * 2 / 3);
+    let rects = plan(&mut s.sample, tile_points(budget) * 2 / 3);
     let spill = Spill(
         (0..rects.len())
-            .map(|k| spill_path(&job.output, k))
+            .map(|k| spill_path(&job.output, "normals", k))
             .collect(),
     );
+    let k_query = job.normals.k.unwrap_or(job.normals.k_max);
     let label = format!("normals in {} tiles", rects.len());
     let tally = log.with_progress(&label, rects.len(), |p| -> Result<Tally> {
         let quiet = super::log::Quiet;
         let mut quiet = Log::new(&quiet);
         let mut tally = Tally::default();
         for (rect, path) in rects.iter().zip(&spill.0) {
-            let t = run_tile(job, rect, &s, path, &mut quiet)?;
-            tally.with_normal += t.with_normal;
-            tally.degenerate += t.degenerate;
-            tally.facing_away += t.facing_away;
-            tally.past_halo += t.past_halo;
+            let mut tile = Tile {
+                core: *rect,
+                halo: first_halo(k_query, rect, &s),
+            };
+            let mut attempt = 0;
+            let (t, g) = loop {
+                let t = gather_tile(src, &tile, false, &mut quiet)?;
+                let g = tile_geometry(src, &t, (&tile, s.frame(), 1.0), &job.normals)?;
+                attempt += 1;
+                if !redo_with_wider_halo(&mut tile, &t, (g.past_halo, attempt)) {
+                    break (t, g);
+                }
+            };
+            write_geometry(&t, &g, path)?;
+            let one = tally_of(&t, &g);
+            tally.with_normal += one.with_normal;
+            tally.degenerate += one.degenerate;
+            tally.facing_away += one.facing_away;
+            tally.past_halo += one.past_halo;
             p(1);
         }
         Ok(tally)
     })?;
-    let mut cursors = spill
+    warn_past_halo(&job.input, tally.past_halo, log);
+    let cursors = spill
         .0
         .iter()
-        .map(|p| Cursor::open(p))
+        .map(|p| Cursor::open(p, GEOMETRY_FIELDS.len()))
         .collect::<Result<Vec<_>>>()?;
-    if tally.past_halo > 0 {
-        log.warn(format!(
-            "{}: {} points' neighbourhoods reached past their tile's halo: their normals may differ from an in-memory run",
-            job.input.display(),
-            tally.past_halo
-        ));
-    }
-    let lost = write_output(job, &mut cursors)?;
+    let mut groups = [Group {
+        names: &GEOMETRY_FIELDS,
+        cursors,
+    }];
+    let lost = write_output(src, (&job.output, &job.write), &mut groups)?;
     drop(spill);
     for l in &lost {
         log.warn(format!("{}: not kept as it was: {l}", job.output.display()));
@@ -408,37 +548,40 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
     Ok(report(job, &s, &tally, rects.len()))
 }
 
-/// One tile, its halo doubled while too many neighbourhoods reach past it.
-fn run_tile(
-    job: &NormalsJob,
-    rect: &[f64; 4],
-    s: &Survey,
-    path: &Path,
-    log: &mut Log,
-) -> Result<Tally> {
-    let mut tile = Tile {
-        core: *rect,
-        halo: first_halo(job, rect, s),
-    };
-    for attempt in 0..4 {
-        let t = gather_tile(job, &tile, log)?;
-        let core = t.core.iter().filter(|c| **c).count();
-        let (lo, hi) = s.bounds;
-        let centre = [0, 1, 2].map(|a| (lo[a] + hi[a]) / 2.0);
-        let tally = compute_tile(job, &t, (&tile, centre), path)?;
-        if tally.past_halo * 10_000 <= core || attempt == 3 {
-            return Ok(tally);
-        }
-        tile.halo *= 2.0;
+/// True (and the halo doubled) while more than one core point in 10⁴ had
+/// a neighbourhood past it, for at most four attempts.
+pub(super) fn redo_with_wider_halo(
+    tile: &mut Tile,
+    t: &TileCloud,
+    (past, attempt): (usize, usize),
+) -> bool {
+    let core = t.core.iter().filter(|c| **c).count();
+    if past * 10_000 <= core || attempt >= 4 {
+        return false;
     }
-    Err(Error::Usage(
-        "tiles: no attempt ran (internal error)".into(),
-    ))
+    tile.halo *= 2.0;
+    true
+}
+
+pub(super) fn warn_past_halo(input: &Path, past: usize, log: &mut Log) {
+    if past > 0 {
+        log.warn(format!(
+            "{}: {past} points' neighbourhoods reached past their tile's halo: their results may differ from an in-memory run",
+            input.display(),
+        ));
+    }
+}
+
+pub(super) fn no_positions(input: &Path) -> Error {
+    Error::bad_input(
+        input,
+        "--max-memory: the sensor positions are not in the file, and reconstructing them from the flight lines needs the whole file: write them once with `albedo normals IN OUT --write-trajectory track.csv` (in memory), then give --trajectory track.csv; or --origin x,y,z, or --unoriented",
+    )
 }
 
 /// A first halo: four times the radius holding the largest neighbourhood
 /// at the tile's mean density in x, y.
-fn first_halo(job: &NormalsJob, rect: &[f64; 4], s: &Survey) -> f64 {
+pub(super) fn first_halo(k_query: usize, rect: &[f64; 4], s: &Survey) -> f64 {
     let inside: Vec<&[f64; 2]> = s
         .sample
         .iter()
@@ -455,8 +598,7 @@ fn first_halo(job: &NormalsJob, rect: &[f64; 4], s: &Survey) -> f64 {
     );
     let area = ((hi[0] - lo[0]) * (hi[1] - lo[1])).max(1e-6);
     let count = (inside.len() * SAMPLE_STRIDE).max(1) as f64;
-    let k = job.normals.k.unwrap_or(job.normals.k_max) as f64;
-    let h = 4.0 * (k * area / (count * std::f64::consts::PI)).sqrt();
+    let h = 4.0 * (k_query as f64 * area / (count * std::f64::consts::PI)).sqrt();
     if h.is_finite() && h > 0.0 {
         h
     } else {
@@ -464,7 +606,7 @@ fn first_halo(job: &NormalsJob, rect: &[f64; 4], s: &Survey) -> f64 {
     }
 }
 
-fn check_job(job: &NormalsJob, budget: u64) -> Result<()> {
+pub(super) fn check_budget(budget: u64) -> Result<()> {
     if budget < FIXED_BYTES + (64 << 20) {
         return Err(Error::Usage(format!(
             "--max-memory: at least {} MiB (a chunk of the input and the readers' buffers take {} MiB)",
@@ -472,6 +614,25 @@ fn check_job(job: &NormalsJob, budget: u64) -> Result<()> {
             FIXED_BYTES >> 20
         )));
     }
+    Ok(())
+}
+
+pub(super) fn check_las_output(output: &Path, write: &WriteOptions) -> Result<()> {
+    if !matches!(
+        write
+            .format
+            .or_else(|| crate::io::Format::from_path(output)),
+        Some(crate::io::Format::Las | crate::io::Format::Laz)
+    ) {
+        return Err(Error::Usage(format!(
+            "{}: --max-memory writes LAS or LAZ (chunk by chunk); give a .las or .laz output",
+            output.display()
+        )));
+    }
+    Ok(())
+}
+
+fn check_normals(job: &NormalsJob) -> Result<()> {
     if job.normals.neighbours == crate::geometry::NeighbourMode::Grid {
         return Err(Error::Usage(
             "--max-memory: grid neighbours need the whole scan's grid; use knn neighbours, or no --max-memory".into(),
@@ -482,58 +643,34 @@ fn check_job(job: &NormalsJob, budget: u64) -> Result<()> {
             "--max-memory: --write-trajectory reconstructs flight lines from the whole file; run it without --max-memory".into(),
         ));
     }
-    if !matches!(
-        job.write
-            .format
-            .or_else(|| crate::io::Format::from_path(&job.output)),
-        Some(crate::io::Format::Las | crate::io::Format::Laz)
-    ) {
-        return Err(Error::Usage(format!(
-            "{}: --max-memory writes LAS or LAZ (chunk by chunk); give a .las or .laz output",
-            job.output.display()
-        )));
-    }
     Ok(())
 }
 
-/// The last pass: every chunk of the input with its geometry fields.
-fn write_output(job: &NormalsJob, cursors: &mut [Cursor]) -> Result<Vec<String>> {
+/// The last pass: every chunk of the input with the spilled fields, group
+/// by group, in the groups' order.
+pub(super) fn write_output(
+    src: Source,
+    (output, write): (&Path, &WriteOptions),
+    groups: &mut [Group],
+) -> Result<Vec<String>> {
     let quiet = super::log::Quiet;
     let mut quiet = Log::new(&quiet);
-    crate::io::write_las_chunks(&job.output, &job.write, |sink| {
+    crate::io::write_las_chunks(output, write, |sink| {
         let mut start = 0u64;
-        crate::io::read_chunks(&job.input, &job.read, CHUNK, &mut |mut c| {
-            if let Some(tr) = &job.read.trajectory {
-                super::trajectory::apply_given(&mut c, &job.input, tr, &mut quiet)?;
+        crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
+            if let Some(tr) = &src.read.trajectory {
+                super::trajectory::apply_given(&mut c, src.input, tr, &mut quiet)?;
             }
             let end = start + c.len() as u64;
-            let mut cols = vec![crate::cloud::filled(c.len(), f32::NAN); RESULT_FIELDS];
-            for cur in cursors.iter_mut() {
-                while let Some((idx, v)) = cur.next {
-                    if idx >= end {
-                        break;
-                    }
-                    let at = idx.saturating_sub(start) as usize;
-                    for (col, value) in cols.iter_mut().zip(v) {
-                        if let Some(slot) = col.get_mut(at) {
-                            *slot = value;
-                        }
-                    }
-                    cur.advance();
+            for g in groups.iter_mut() {
+                let mut cols = vec![crate::cloud::filled(c.len(), f32::NAN); g.names.len()];
+                for cur in g.cursors.iter_mut() {
+                    drain_until(cur, (start, end), &mut cols);
+                }
+                for (name, col) in g.names.iter().zip(cols) {
+                    c.set_field(name, crate::cloud::FieldData::F32(col));
                 }
             }
-            let mut it = cols.into_iter();
-            let mut next = || it.next().unwrap_or_default();
-            let normals = crate::geometry::Normals {
-                nx: next(),
-                ny: next(),
-                nz: next(),
-                curvature: next(),
-                planarity: next(),
-                ..Default::default()
-            };
-            let (range, incidence) = (next(), next());
-            super::geometry::set_geometry_fields(&mut c, normals, range, incidence);
             start = end;
             sink(&c)
         })
@@ -541,18 +678,33 @@ fn write_output(job: &NormalsJob, cursors: &mut [Cursor]) -> Result<Vec<String>>
     })
 }
 
+/// Moves a cursor's records below `end` into the chunk's columns.
+fn drain_until(cur: &mut Cursor, (start, end): (u64, u64), cols: &mut [Vec<f32>]) {
+    while let Some((idx, row)) = &cur.next {
+        if *idx >= end {
+            break;
+        }
+        let at = idx.saturating_sub(start) as usize;
+        for (col, value) in cols.iter_mut().zip(row) {
+            if let Some(slot) = col.get_mut(at) {
+                *slot = *value;
+            }
+        }
+        cur.advance();
+    }
+}
+
 fn report(job: &NormalsJob, s: &Survey, t: &Tally, tiles: usize) -> NormalsReport {
-    let valid_points = s.valid;
     let facing = t.with_normal.saturating_sub(t.facing_away);
     NormalsReport {
         input: job.input.display().to_string(),
         output: job.output.display().to_string(),
         points: s.points,
-        valid_points,
+        valid_points: s.valid,
         with_normal: t.with_normal,
         degenerate: t.degenerate,
         facing_sensor: facing,
-        share_with_normal: t.with_normal as f64 / valid_points.max(1) as f64,
+        share_with_normal: t.with_normal as f64 / s.valid.max(1) as f64,
         share_facing_sensor: facing as f64 / t.with_normal.max(1) as f64,
         method: job.method_name.clone(),
         neighbours: job.neighbours_name.clone(),

@@ -175,6 +175,13 @@ pub struct KdOptions {
     /// from `albedo segment --method materials`); `u16::MAX` or None: chosen
     /// per point.
     pub assigned: Option<Vec<u16>>,
+    /// The bilateral scale when it is known (a tiled run's, from the noise
+    /// sample of every tile); None: estimated from the cloud's own sample.
+    pub noise: Option<f64>,
+    /// The frame of the neighbour search (default: the cloud's own); a
+    /// tiled run gives every tile the whole cloud's, so that their
+    /// neighbours are the whole cloud's.
+    pub frame: Option<crate::geometry::neighbours::Frame>,
 }
 
 impl Default for KdOptions {
@@ -190,6 +197,8 @@ impl Default for KdOptions {
             assigned: None,
             angle_response: None,
             gain: None,
+            noise: None,
+            frame: None,
         }
     }
 }
@@ -398,34 +407,25 @@ pub fn kd_map(
         out.no_geometry = n;
         return out;
     };
-    let flags = point_flags(cloud, range, incidence_deg, &intensity.values, options);
+    let Prepared {
+        flags,
+        index,
+        default_table,
+        sig_tables,
+        samples,
+    } = Prepared::new(
+        cloud,
+        (range, incidence_deg),
+        &intensity.values,
+        attenuation,
+        options,
+    );
     out.no_geometry = flags.iter().filter(|f| **f == 0).count();
     out.grazing = flags.iter().filter(|f| **f == 1).count();
-    let index = KnnIndex::build(cloud, |i| flags[i] == 2);
     if index.is_empty() {
         return out;
     }
-    let default_table = match &options.angle_response {
-        Some((deg, factor)) => Table::from_fn(|theta| {
-            (
-                super::attenuation::interpolate(deg, factor, theta.to_degrees()),
-                options.basis.terms(theta).1,
-            )
-        }),
-        None => Table::new(&options.basis),
-    };
-    let sig_tables: Vec<Table> = options
-        .signatures
-        .iter()
-        .map(|s| Table::new(&s.basis))
-        .collect();
-    let returns = Returns {
-        range,
-        incidence_deg,
-        intensity: &intensity.values,
-        attenuation,
-    };
-    let samples = samples_of(&index, &returns, options, &default_table);
+    let stride = noise_stride(n);
     let mut pass = Pass {
         index: &index,
         samples: &samples,
@@ -436,14 +436,13 @@ pub fn kd_map(
         pass1: Vec::new(),
         noise: 0.0,
     };
-    pass.pass1 = pass.first_pass(&signature_misfits(&samples, options, &sig_tables));
-    let mut rels: Vec<f32> = pass
-        .pass1
-        .iter()
-        .map(|p| p.0)
-        .filter(|v| v.is_finite())
-        .collect();
-    pass.noise = (median(&mut rels) as f64).max(1e-3);
+    let misfits = signature_misfits(&samples, options, &sig_tables);
+    let estimate = options.noise.is_none();
+    pass.pass1 = pass.first_pass(&misfits, &|i| estimate && i % stride == 0);
+    pass.noise = match options.noise {
+        Some(v) if !pass.selecting() => v,
+        _ => noise_of(&mut pass.pass1.iter().map(|p| p.0).collect()),
+    };
     out.relative_noise = pass.noise;
     const CHUNK: usize = 4096;
     let m = index.len();
@@ -627,8 +626,12 @@ impl Pass<'_> {
 
     /// Pass 1, with signatures: each point's material (the curve that fits
     /// its wider neighbourhood best) and its spread. Without, the spread of
-    /// a sample of about 50k neighbourhoods is enough for the scale.
-    fn first_pass(&self, misfit: &[u8]) -> Vec<(f32, u16)> {
+    /// the points `sampled` (by cloud index) is enough for the scale.
+    fn first_pass(
+        &self,
+        misfit: &[u8],
+        sampled: &(dyn Fn(usize) -> bool + Sync),
+    ) -> Vec<(f32, u16)> {
         let (k, m) = (self.k, self.index.len());
         if self.selecting() {
             let k1 = self.options.select_k.max(k);
@@ -641,10 +644,14 @@ impl Pass<'_> {
                     )
                 });
         }
-        let stride = (m / 50_000).max(1);
         (0..m)
             .into_par_iter()
-            .step_by(stride)
+            .filter(|&j| {
+                self.index
+                    .sorted
+                    .get(j)
+                    .is_some_and(|&i| sampled(i as usize))
+            })
             .map_init(
                 || (Vec::with_capacity(k), Vec::with_capacity(k)),
                 |(ids, tmp), j| {
@@ -730,5 +737,8 @@ fn dist(a: &[f32; 3], b: &[f32; 3]) -> f64 {
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
 }
 
+mod noise;
+use noise::Prepared;
+pub use noise::{noise_of, noise_spreads, noise_stride};
 #[cfg(test)]
 mod tests;
