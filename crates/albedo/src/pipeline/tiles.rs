@@ -21,18 +21,20 @@ use crate::io::{ReadOptions, WriteOptions};
 use std::io::{BufReader, BufWriter, Read, Write};
 
 mod reflectance;
+mod store;
 pub use reflectance::run_reflectance;
+use store::{distribute, load_tile, save_tile, TileMeta};
 use std::path::Path;
 
 /// Points per chunk read from a LAS/LAZ file.
 pub(super) const CHUNK: usize = 1 << 20;
-/// Bytes a point costs while its tile's normals are computed (the light
-/// tile cloud, the k-d tree, the fits and the output columns; measured
-/// about 150 at 1M–10M points).
+/// Bytes a point costs while its tile is computed (the light tile cloud,
+/// the k-d trees, the fits and the output columns: a 12M-point reflectance
+/// run in four tiles of 3.3M points peaked at 776 MB).
 pub(super) const BYTES_PER_TILE_POINT: u64 = 200;
 /// Memory kept aside for a chunk of the input with all its fields and the
 /// LAS/LAZ reader's and writer's buffers.
-pub(super) const FIXED_BYTES: u64 = 256 << 20;
+pub(super) const FIXED_BYTES: u64 = 128 << 20;
 /// Every this-many-th point is kept to plan the tiles.
 pub(super) const SAMPLE_STRIDE: usize = 16;
 /// The geometry fields a tile writes per core point, in the order of
@@ -493,34 +495,27 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
     if job.normals.orient && !s.origin_known {
         return Err(no_positions(&job.input));
     }
-    // The halo takes a share of each tile: plan cores of two thirds.
-    let rects = plan(&mut s.sample, tile_points(budget) * 2 / 3);
+    // The halo takes a share of each tile: plan cores of three quarters.
+    let rects = plan(&mut s.sample, tile_points(budget) * 3 / 4);
     let spill = Spill(
-        (0..rects.len())
-            .map(|k| spill_path(&job.output, "normals", k))
+        ["normals", "tile"]
+            .iter()
+            .flat_map(|what| (0..rects.len()).map(move |k| spill_path(&job.output, what, k)))
             .collect(),
     );
+    let (results, stored) = spill.0.split_at(rects.len());
     let k_query = job.normals.k.unwrap_or(job.normals.k_max);
+    let quiet = super::log::Quiet;
+    let mut quiet = Log::new(&quiet);
+    let mut tiles = first_tiles(&rects, k_query, &s);
+    let meta = distribute(src, &tiles, stored, &mut quiet)?;
     let label = format!("normals in {} tiles", rects.len());
     let tally = log.with_progress(&label, rects.len(), |p| -> Result<Tally> {
-        let quiet = super::log::Quiet;
-        let mut quiet = Log::new(&quiet);
         let mut tally = Tally::default();
-        for (rect, path) in rects.iter().zip(&spill.0) {
-            let mut tile = Tile {
-                core: *rect,
-                halo: first_halo(k_query, rect, &s),
-            };
-            let mut attempt = 0;
-            let (t, g) = loop {
-                let t = gather_tile(src, &tile, false, &mut quiet)?;
-                let g = tile_geometry(src, &t, (&tile, s.frame(), 1.0), &job.normals)?;
-                attempt += 1;
-                if !redo_with_wider_halo(&mut tile, &t, (g.past_halo, attempt)) {
-                    break (t, g);
-                }
-            };
-            write_geometry(&t, &g, path)?;
+        for (k, tile) in tiles.iter_mut().enumerate() {
+            let frame = (s.frame(), 1.0);
+            let (t, g) = tile_with_geometry(src, (tile, &stored[k], &meta), frame, &job.normals)?;
+            write_geometry(&t, &g, &results[k])?;
             let one = tally_of(&t, &g);
             tally.with_normal += one.with_normal;
             tally.degenerate += one.degenerate;
@@ -531,8 +526,7 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
         Ok(tally)
     })?;
     warn_past_halo(&job.input, tally.past_halo, log);
-    let cursors = spill
-        .0
+    let cursors = results
         .iter()
         .map(|p| Cursor::open(p, GEOMETRY_FIELDS.len()))
         .collect::<Result<Vec<_>>>()?;
@@ -546,6 +540,42 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
         log.warn(format!("{}: not kept as it was: {l}", job.output.display()));
     }
     Ok(report(job, &s, &tally, rects.len()))
+}
+
+/// The tiles of the plan, each with a first halo.
+pub(super) fn first_tiles(rects: &[[f64; 4]], k_query: usize, s: &Survey) -> Vec<Tile> {
+    rects
+        .iter()
+        .map(|r| Tile {
+            core: *r,
+            halo: first_halo(k_query, r, s),
+        })
+        .collect()
+}
+
+/// A tile read from its file and its geometry; where too many
+/// neighbourhoods reach past the halo, the tile is gathered again from the
+/// input with a wider one (and its file replaced, for a later round).
+fn tile_with_geometry(
+    src: Source,
+    (tile, stored, meta): (&mut Tile, &Path, &TileMeta),
+    (frame, reach): (Frame, f64),
+    options: &crate::geometry::NormalOptions,
+) -> Result<(TileCloud, TileGeometry)> {
+    let quiet = super::log::Quiet;
+    let mut quiet = Log::new(&quiet);
+    let mut t = load_tile(stored, tile, meta)?;
+    for attempt in 1.. {
+        let g = tile_geometry(src, &t, (tile, frame, reach), options)?;
+        if !redo_with_wider_halo(tile, &t, (g.past_halo, attempt)) {
+            if attempt > 1 {
+                save_tile(stored, &t)?;
+            }
+            return Ok((t, g));
+        }
+        t = gather_tile(src, tile, meta.intensity.is_some(), &mut quiet)?;
+    }
+    Err(Error::Usage("tiles: no attempt ran (internal error)".into()))
 }
 
 /// True (and the halo doubled) while more than one core point in 10⁴ had

@@ -54,9 +54,9 @@ pub fn run_reflectance(
     if !s.origin_known {
         return Err(no_positions(&job.input));
     }
-    let rects = plan(&mut s.sample, tile_points(budget) * 2 / 3);
+    let rects = plan(&mut s.sample, tile_points(budget) * 3 / 4);
     let spill = Spill(
-        ["geometry", "cache", "kd"]
+        ["geometry", "cache", "kd", "tile"]
             .iter()
             .flat_map(|what| (0..rects.len()).map(move |k| spill_path(&job.output, what, k)))
             .collect(),
@@ -73,33 +73,24 @@ pub fn run_reflectance(
     let reach = 1.0 + 1.5 * (job.k as f64 / k_query as f64).sqrt().max(1.0);
     let quiet = super::super::log::Quiet;
     let mut quiet = Log::new(&quiet);
+    let stored: Vec<std::path::PathBuf> = (0..rects.len()).map(|k| paths(3, k).clone()).collect();
+    let mut tiles = first_tiles(&rects, k_query, &s);
+    let meta = distribute(src, &tiles, &stored, &mut quiet)?;
     // Round 1: geometry, and the noise sample.
     let label = format!("geometry in {} tiles", rects.len());
-    let (tiles, spreads, past) = log.with_progress(&label, rects.len(), |p| -> Result<_> {
-        let (mut tiles, mut spreads, mut past) = (Vec::new(), Vec::new(), 0);
-        for (k, rect) in rects.iter().enumerate() {
-            let mut tile = Tile {
-                core: *rect,
-                halo: first_halo(k_query, rect, &s),
-            };
-            let mut attempt = 0;
-            let (t, g) = loop {
-                let t = gather_tile(src, &tile, true, &mut quiet)?;
-                let g = tile_geometry(src, &t, (&tile, s.frame(), reach), &normals)?;
-                attempt += 1;
-                if !redo_with_wider_halo(&mut tile, &t, (g.past_halo, attempt)) {
-                    break (t, g);
-                }
-            };
+    let (spreads, past) = log.with_progress(&label, rects.len(), |p| -> Result<_> {
+        let (mut spreads, mut past) = (Vec::new(), 0);
+        for (k, tile) in tiles.iter_mut().enumerate() {
+            let store = (&mut *tile, stored[k].as_path(), &meta);
+            let (t, g) = tile_with_geometry(src, store, (s.frame(), reach), &normals)?;
             past += g.past_halo;
             write_geometry(&t, &g, paths(0, k))?;
             write_cache(&g, paths(1, k))?;
             let frame = (s.points, s.frame());
             spreads.extend(tile_spreads(job, t, g, frame, &mut quiet)?);
-            tiles.push(tile);
             p(1);
         }
-        Ok((tiles, spreads, past))
+        Ok((spreads, past))
     })?;
     let noise = noise_of(&mut { spreads });
     // Round 2: k_d under the whole cloud's noise scale.
@@ -107,7 +98,7 @@ pub fn run_reflectance(
     let mut tally = log.with_progress(&label, rects.len(), |p| -> Result<KdTally> {
         let mut tally = KdTally::default();
         for (k, tile) in tiles.iter().enumerate() {
-            let t = gather_tile(src, tile, true, &mut quiet)?;
+            let t = load_tile(&stored[k], tile, &meta)?;
             let g = read_cache(paths(1, k), t.index.len())?;
             let frame = (noise, s.frame());
             kd_of_tile(job, (t, g), frame, paths(2, k), &mut tally, &mut quiet)?;
