@@ -44,35 +44,42 @@ fn tiled(args: &[&str], tile_points: &str) -> std::process::Output {
     o
 }
 
-#[test]
-fn tiled_normals_equal_the_in_memory_run() {
-    let Some(pump) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
-        return;
-    };
-    let dir = tempfile::tempdir().unwrap();
-    let (mem, tile) = (dir.path().join("mem.laz"), dir.path().join("tiles.laz"));
+/// `command` on the pump room in memory and in tiles of 40,000 points:
+/// both outputs (same order, same fields) and the number of tiles.
+fn pump_in_memory_and_tiled(
+    command: &str,
+    dir: &std::path::Path,
+) -> Option<(albedo::PointCloud, albedo::PointCloud, u64)> {
+    let pump = shared("e57_pumpA/pumpAVisualReferenceImage.e57")?;
+    let (mem, tile) = (dir.join("mem.laz"), dir.join("tiles.laz"));
     let p = pump.to_str().unwrap();
-    ok(&["normals", p, mem.to_str().unwrap()]);
-    let o = tiled(
-        &[
-            "normals",
-            p,
-            tile.to_str().unwrap(),
-            "--max-memory",
-            "1GiB",
-            "--json",
-        ],
-        "40000",
-    );
+    ok(&[command, p, mem.to_str().unwrap()]);
+    let args = [
+        command,
+        p,
+        tile.to_str().unwrap(),
+        "--max-memory",
+        "1GiB",
+        "--json",
+    ];
+    let o = tiled(&args, "40000");
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let tiles = report["tiles"].as_u64().unwrap();
     assert!(tiles >= 4, "{report}");
     let (a, b) = (read(&mem), read(&tile));
-    assert_eq!(a.len(), b.len());
     assert_eq!(a.x, b.x, "point order kept");
     let names =
         |c: &albedo::PointCloud| c.fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&a), names(&b), "every field kept");
+    assert_eq!(names(&a), names(&b), "every field kept, in the same order");
+    Some((a, b, tiles))
+}
+
+#[test]
+fn tiled_normals_equal_the_in_memory_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((a, b, tiles)) = pump_in_memory_and_tiled("normals", dir.path()) else {
+        return;
+    };
     let share = identical_share(&a, &b);
     eprintln!(
         "pump room, {tiles} tiles: normals identical on {:.4} % of points",
@@ -115,48 +122,25 @@ fn tiled_airborne_normals_follow_a_given_trajectory() {
 
 #[test]
 fn tiled_kd_equals_the_in_memory_kd() {
-    let Some(pump) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((a, b, tiles)) = pump_in_memory_and_tiled("reflectance", dir.path()) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let (mem, tile) = (dir.path().join("mem.laz"), dir.path().join("tiles.laz"));
-    let p = pump.to_str().unwrap();
-    ok(&["reflectance", p, mem.to_str().unwrap()]);
-    let o = tiled(
-        &[
-            "reflectance",
-            p,
-            tile.to_str().unwrap(),
-            "--max-memory",
-            "1GiB",
-            "--json",
-        ],
-        "40000",
-    );
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert!(report["tiles"].as_u64().unwrap() >= 4, "{report}");
-    let (a, b) = (read(&mem), read(&tile));
-    assert_eq!(a.x, b.x, "point order kept");
-    let names =
-        |c: &albedo::PointCloud| c.fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&a), names(&b), "every field kept, in the same order");
     let share = share_of(&a, &b, &["kd", "kd_stderr", "ks"]);
     eprintln!(
-        "pump room, {} tiles: kd, kd_stderr, ks identical on {:.4} % of points",
-        report["tiles"],
+        "pump room, {tiles} tiles: kd, kd_stderr, ks identical on {:.4} % of points",
         100.0 * share
     );
     assert!(share >= 0.999, "{share}");
     // A self-calibration needs the whole cloud: refused, nothing written.
+    let pump = shared("e57_pumpA/pumpAVisualReferenceImage.e57").unwrap();
     let refused = dir.path().join("self.laz");
-    let o = albedo(&[
+    let args = [
         "reflectance",
-        p,
+        pump.to_str().unwrap(),
         refused.to_str().unwrap(),
-        "--self-calibrate",
-        "--max-memory",
-        "1GiB",
-    ]);
+    ];
+    let o = albedo(&[&args[..], &["--self-calibrate", "--max-memory", "1GiB"]].concat());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--calibration"), "{}", stderr(&o));
     assert!(!refused.exists());

@@ -432,10 +432,12 @@ fn restore_normalised(c: &mut Intensity, name: &str, ty: &str, full: &str, offse
     c.offset = offset;
 }
 
-/// Reads a LAS or LAZ file, with notes on what albedo does not keep
-/// (waveform packets). A file whose header counts more points than it
-/// holds is read as far as it goes, with a note, unless `strict`.
-pub fn read(path: &Path, strict: bool) -> Result<(PointCloud, Vec<String>)> {
+/// A reader over the points the file holds, whether the header promised
+/// more (and how many it holds), and the note that says so (an error if
+/// `strict`).
+type Opened = (las::Reader, Option<(u64, u64)>, Vec<String>);
+
+fn open_reader(path: &Path, strict: bool) -> Result<Opened> {
     let (file, short) = open_checked(path)?;
     let mut notes = Vec::new();
     if let Some((promised, held)) = short {
@@ -451,8 +453,16 @@ pub fn read(path: &Path, strict: bool) -> Result<(PointCloud, Vec<String>)> {
         ));
     }
     let options = las::ReaderOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
-    let mut reader =
+    let reader =
         las::Reader::with_options(io::BufReader::new(file), options).map_err(|e| bad(path, e))?;
+    Ok((reader, short, notes))
+}
+
+/// Reads a LAS or LAZ file, with notes on what albedo does not keep
+/// (waveform packets). A file whose header counts more points than it
+/// holds is read as far as it goes, with a note, unless `strict`.
+pub fn read(path: &Path, strict: bool) -> Result<(PointCloud, Vec<String>)> {
+    let (mut reader, short, mut notes) = open_reader(path, strict)?;
     let header = reader.header().clone();
     let expected = short.map_or(header.number_of_points(), |(_, held)| held) as usize;
     let format = *header.point_format();

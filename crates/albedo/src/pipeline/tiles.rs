@@ -23,8 +23,8 @@ use std::io::{BufReader, BufWriter, Read, Write};
 mod reflectance;
 mod store;
 pub use reflectance::run_reflectance;
-use store::{distribute, load_tile, save_tile, TileMeta};
 use std::path::Path;
+use store::{distribute, load_tile, save_tile, TileMeta};
 
 /// Points per chunk read from a LAS/LAZ file.
 pub(super) const CHUNK: usize = 1 << 20;
@@ -279,15 +279,20 @@ pub(super) fn gather_tile(
             crate::cloud::FieldData::U32(ring),
         );
     }
-    t.cloud.origin = if scans.iter().all(|&s| s == u32::MAX) {
+    t.cloud.origin = origin_of(origins, scans);
+    Ok(t)
+}
+
+/// The tile's sensor origins: per point a slot of `origins` (u32::MAX: unknown).
+pub(super) fn origin_of(origins: Vec<[f64; 3]>, scans: Vec<u32>) -> SensorOrigin {
+    if scans.iter().all(|&s| s == u32::MAX) {
         SensorOrigin::Unknown
     } else {
         SensorOrigin::PerScan {
             origins,
             scan: scans,
         }
-    };
-    Ok(t)
+    }
 }
 
 /// The slot of origin `o` (scans have few origins; trajectories many, so
@@ -575,7 +580,9 @@ fn tile_with_geometry(
         }
         t = gather_tile(src, tile, meta.intensity.is_some(), &mut quiet)?;
     }
-    Err(Error::Usage("tiles: no attempt ran (internal error)".into()))
+    Err(Error::Usage(
+        "tiles: no attempt ran (internal error)".into(),
+    ))
 }
 
 /// True (and the halo doubled) while more than one core point in 10⁴ had

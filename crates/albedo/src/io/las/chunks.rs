@@ -12,23 +12,7 @@ pub fn read_chunks(
     chunk: usize,
     f: &mut dyn FnMut(PointCloud) -> Result<()>,
 ) -> Result<Vec<String>> {
-    let (file, short) = open_checked(path)?;
-    let mut notes = Vec::new();
-    if let Some((promised, held)) = short {
-        if strict {
-            return Err(Error::bad_input(
-                path,
-                format!("header says {promised} points, data holds {held}"),
-            ));
-        }
-        notes.push(format!(
-            "{}: the header says {promised} points but the file holds {held}: read the {held} present (--strict refuses such files)",
-            path.display()
-        ));
-    }
-    let options = las::ReaderOptions::default().with_laz_parallelism(las::LazParallelism::Yes);
-    let mut reader =
-        las::Reader::with_options(io::BufReader::new(file), options).map_err(|e| bad(path, e))?;
+    let (mut reader, short, mut notes) = open_reader(path, strict)?;
     let header = reader.header().clone();
     let mut left = short.map_or(header.number_of_points(), |(_, held)| held);
     let format = *header.point_format();

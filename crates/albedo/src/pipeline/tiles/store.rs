@@ -57,7 +57,9 @@ pub(super) fn distribute(
             for (k, tile) in tiles.iter().enumerate() {
                 if tile.in_reach(x, y) {
                     let path = &paths[k];
-                    files[k].write_all(&record).map_err(|e| Error::io(path, e))?;
+                    files[k]
+                        .write_all(&record)
+                        .map_err(|e| Error::io(path, e))?;
                 }
             }
         }
@@ -134,17 +136,12 @@ pub(super) fn load_tile(path: &Path, tile: &Tile, meta: &TileMeta) -> Result<Til
     }
     t.cloud.intensity = intensity;
     if meta.ring {
-        t.cloud
-            .set_field(crate::cloud::names::RING, crate::cloud::FieldData::U32(ring));
+        t.cloud.set_field(
+            crate::cloud::names::RING,
+            crate::cloud::FieldData::U32(ring),
+        );
     }
-    t.cloud.origin = if scans.iter().all(|&s| s == u32::MAX) {
-        SensorOrigin::Unknown
-    } else {
-        SensorOrigin::PerScan {
-            origins,
-            scan: scans,
-        }
-    };
+    t.cloud.origin = origin_of(origins, scans);
     Ok(t)
 }
 
