@@ -83,8 +83,10 @@ fn pieces(dir: &Path) -> Vec<(String, PathBuf)> {
 
 /// Runs one command; returns its exit code and stderr.
 fn run(args: &[&str]) -> (Option<i32>, String) {
+    // Tiles of a few points, so that `--max-memory` splits even these.
     let o = Command::new(env!("CARGO_BIN_EXE_albedo"))
         .args(args)
+        .env("ALBEDO_TILE_POINTS", "16")
         .output()
         .expect("run albedo");
     (
@@ -137,6 +139,24 @@ fn every_command_on_awkward_clouds_ends_cleanly() {
                 "--origin".into(),
                 "0,0,5".into(),
                 "--self-calibrate".into(),
+            ],
+            vec![
+                "normals".into(),
+                f.into(),
+                out("laz"),
+                "--origin".into(),
+                "0,0,5".into(),
+                "--max-memory".into(),
+                "1GiB".into(),
+            ],
+            vec![
+                "reflectance".into(),
+                f.into(),
+                out("laz"),
+                "--origin".into(),
+                "0,0,5".into(),
+                "--max-memory".into(),
+                "1GiB".into(),
             ],
             vec![
                 "segment".into(),
