@@ -417,15 +417,7 @@ fn normals<'py>(py: Python<'py>, cloud: &Cloud, k: Option<usize>) -> PyResult<Bo
         Ok(c)
     })?;
     let d = PyDict::new(py);
-    for name in [
-        "nx",
-        "ny",
-        "nz",
-        "curvature",
-        "planarity",
-        "range",
-        "incidence_deg",
-    ] {
+    for name in albedo::cloud::names::GEOMETRY {
         if let Some(f) = out.field(name) {
             d.set_item(name, field_array(py, &f.data))?;
         }

@@ -39,6 +39,9 @@ pub mod names {
     pub const INSTANCE: &str = "instance";
     /// Index of the scan a point came from, when a file holds several scans.
     pub const SCAN_INDEX: &str = "scan_index";
+    pub const PLANARITY: &str = "planarity";
+    /// The geometry stage's fields, in the order it adds them.
+    pub const GEOMETRY: [&str; 7] = [NX, NY, NZ, CURVATURE, PLANARITY, RANGE, INCIDENCE_DEG];
 }
 
 /// Names under which the grid is written as fields: `row`/`column`, or

@@ -71,7 +71,7 @@ pub fn set_geometry_fields(
         (names::NY, normals.ny),
         (names::NZ, normals.nz),
         (names::CURVATURE, normals.curvature),
-        ("planarity", normals.planarity),
+        (names::PLANARITY, normals.planarity),
         (names::RANGE, range),
         (names::INCIDENCE_DEG, incidence_deg),
     ] {

@@ -39,15 +39,7 @@ pub(super) const FIXED_BYTES: u64 = 128 << 20;
 pub(super) const SAMPLE_STRIDE: usize = 16;
 /// The geometry fields a tile writes per core point, in the order of
 /// `set_geometry_fields`.
-pub(super) const GEOMETRY_FIELDS: [&str; 7] = [
-    "nx",
-    "ny",
-    "nz",
-    "curvature",
-    "planarity",
-    "range",
-    "incidence_deg",
-];
+pub(super) const GEOMETRY_FIELDS: [&str; 7] = crate::cloud::names::GEOMETRY;
 
 /// The input of a tiled run.
 #[derive(Clone, Copy)]
