@@ -141,24 +141,6 @@ fn every_command_on_awkward_clouds_ends_cleanly() {
                 "--self-calibrate".into(),
             ],
             vec![
-                "normals".into(),
-                f.into(),
-                out("laz"),
-                "--origin".into(),
-                "0,0,5".into(),
-                "--max-memory".into(),
-                "1GiB".into(),
-            ],
-            vec![
-                "reflectance".into(),
-                f.into(),
-                out("laz"),
-                "--origin".into(),
-                "0,0,5".into(),
-                "--max-memory".into(),
-                "1GiB".into(),
-            ],
-            vec![
                 "segment".into(),
                 f.into(),
                 ply.clone(),
@@ -249,7 +231,21 @@ fn every_command_on_awkward_clouds_ends_cleanly() {
                 "0,0,5".into(),
             ],
         ];
-        for args in &commands {
+        // Both out-of-core jobs, in tiles (see `run`).
+        let tiled = ["normals", "reflectance"].map(|c| {
+            [
+                c,
+                f,
+                &out("laz"),
+                "--origin",
+                "0,0,5",
+                "--max-memory",
+                "1GiB",
+            ]
+            .map(String::from)
+            .to_vec()
+        });
+        for args in commands.iter().chain(&tiled) {
             let refs: Vec<&str> = args.iter().map(String::as_str).collect();
             let (code, err) = run(&refs);
             let clean = match code {

@@ -481,19 +481,13 @@ pub(super) fn tile_points(budget: u64) -> usize {
 
 /// Runs the normals job in tiles within `budget` bytes.
 pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<NormalsReport> {
-    check_budget(budget)?;
-    check_las_output(&job.output, &job.write)?;
     check_normals(job)?;
     let src = Source {
         input: &job.input,
         read: &job.read,
     };
-    let mut s = survey(src, log)?;
-    if job.normals.orient && !s.origin_known {
-        return Err(no_positions(&job.input));
-    }
-    // The halo takes a share of each tile: plan cores of three quarters.
-    let rects = plan(&mut s.sample, tile_points(budget) * 3 / 4);
+    let output = (job.output.as_path(), &job.write);
+    let (s, rects) = survey_and_plan(src, output, budget, job.normals.orient, log)?;
     let spill = Spill(
         ["normals", "tile"]
             .iter()
@@ -537,6 +531,27 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
         log.warn(format!("{}: not kept as it was: {l}", job.output.display()));
     }
     Ok(report(job, &s, &tally, rects.len()))
+}
+
+/// What every tiled run does first: checks the budget and the output,
+/// surveys the input (refusing one without sensor positions when they are
+/// needed) and plans the tiles' cores.
+pub(super) fn survey_and_plan(
+    src: Source,
+    (output, write): (&Path, &WriteOptions),
+    budget: u64,
+    needs_positions: bool,
+    log: &mut Log,
+) -> Result<(Survey, Vec<[f64; 4]>)> {
+    check_budget(budget)?;
+    check_las_output(output, write)?;
+    let mut s = survey(src, log)?;
+    if needs_positions && !s.origin_known {
+        return Err(no_positions(src.input));
+    }
+    // The halo takes a share of each tile: plan cores of three quarters.
+    let rects = plan(&mut s.sample, tile_points(budget) * 3 / 4);
+    Ok((s, rects))
 }
 
 /// The tiles of the plan, each with a first halo.

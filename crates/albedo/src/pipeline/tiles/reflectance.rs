@@ -43,18 +43,12 @@ pub fn run_reflectance(
     budget: u64,
     log: &mut Log,
 ) -> Result<ReflectanceReport> {
-    check_budget(budget)?;
-    check_las_output(&job.output, &job.write)?;
     check_reflectance(job)?;
     let src = Source {
         input: &job.input,
         read: &job.read,
     };
-    let mut s = survey(src, log)?;
-    if !s.origin_known {
-        return Err(no_positions(&job.input));
-    }
-    let rects = plan(&mut s.sample, tile_points(budget) * 3 / 4);
+    let (s, rects) = survey_and_plan(src, (&job.output, &job.write), budget, true, log)?;
     let spill = Spill(
         ["geometry", "cache", "kd", "tile"]
             .iter()
