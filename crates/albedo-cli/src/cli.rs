@@ -84,13 +84,16 @@ Several inputs (--out-dir): with --self-calibrate one Z(r) and one g(θ) are fit
 per input; patches of different inputs on the same surface (within three times the point spacing, normals \
 within 10°) share one reflectance, which is what tells range from angle (one scan alone sees a plane with \
 cos θ = d/r). The inputs must share a frame. Inputs that share no surface are calibrated one by one, with a \
-warning.\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
+warning.\n\nLAS/LAZ tiles of one survey (x/y bounds that meet without overlapping) are read as one cloud: each \
+point's neighbours are sought across the tiles' edges (halos from the neighbouring files), so no seam shows; \
+each file is written whole, in its order (--no-halos maps each alone).\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --model blinn-phong --shape 20\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json\n  \
 albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   two positions, one calibration\n  \
 albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\"\n  \
 albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each\n  \
-albedo reflectance big.laz kd.laz --calibration cal.toml --max-memory 1GiB   out of core, same k_d"
+albedo reflectance big.laz kd.laz --calibration cal.toml --max-memory 1GiB   out of core, same k_d\n  \
+albedo reflectance tiles/*.laz --out-dir kd/ --calibration cal.toml   tiles of one survey, no seams"
     )]
     Reflectance(ReflectanceArgs),
     /// Segment by k_d: an interval, region growing over the neighbour graph, or material labels.
@@ -380,6 +383,12 @@ pub struct ReflectanceArgs {
     /// --self-calibrate they are calibrated together into DIR/calibration.toml.
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<std::path::PathBuf>,
+    /// With --out-dir, for LAS/LAZ tiles of one survey (x/y bounds that meet without
+    /// overlapping): map each file alone. By default such tiles are read as one cloud, in
+    /// spatial tiles whose halos reach into the neighbouring files, so that no seam shows at
+    /// their edges.
+    #[arg(long, requires = "out_dir")]
+    pub no_halos: bool,
     /// With --out-dir: one sensor origin per input, in order, separated by ';'
     /// ("0,0,1.6;4,-4,1.6"), overriding what the files say.
     #[arg(long, value_name = "X,Y,Z;...", value_delimiter = ';', value_parser = parse_origin,

@@ -76,6 +76,7 @@ fn run_survey(args: &ReflectanceArgs, dir: &Path, output: Option<&PathBuf>) -> a
         job: job_of(args, PathBuf::new(), PathBuf::new()),
         by: args.by.clone(),
         output: output.cloned(),
+        no_halos: args.no_halos,
     };
     let r = with_terminal(|log| survey::run(&job, log))?;
     if args.json {

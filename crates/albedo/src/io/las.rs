@@ -46,7 +46,7 @@ struct ExtraDescriptor {
 }
 
 mod chunks;
-pub use chunks::{point_count, read_chunks, ChunkWriter};
+pub use chunks::{header_bounds, point_count, read_chunks, ChunkWriter};
 
 fn descriptor_type(code: u8) -> Option<ScalarType> {
     Some(match code {

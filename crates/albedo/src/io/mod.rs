@@ -444,6 +444,16 @@ pub fn point_count(path: &Path, options: &ReadOptions) -> Result<Option<u64>> {
     }
 }
 
+/// The x, y bounds a LAS/LAZ header states, `[x0, y0, x1, y1]` (None for
+/// other formats).
+pub fn header_bounds(path: &Path, options: &ReadOptions) -> Result<Option<[f64; 4]>> {
+    if streams(path, options) {
+        las::header_bounds(path).map(Some)
+    } else {
+        Ok(None)
+    }
+}
+
 /// Writes a LAS/LAZ file (by `path`'s extension or `options`) from the
 /// chunks `produce` passes to its sink, in order, atomically: nothing is
 /// left at `path` if `produce` fails.

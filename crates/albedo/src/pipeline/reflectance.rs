@@ -75,7 +75,7 @@ impl Default for ReflectanceJob {
 }
 
 /// The reflectance job's counts and figures (the CLI's `--json`).
-#[derive(Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct ReflectanceSummary {
     pub input: String,
     pub output: String,

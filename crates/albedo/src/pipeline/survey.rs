@@ -22,6 +22,8 @@ use crate::reflectance::selfcal::{
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+mod tiled;
+
 #[derive(Clone, Debug, Default)]
 pub struct SurveyJob {
     pub inputs: Vec<PathBuf>,
@@ -40,6 +42,9 @@ pub struct SurveyJob {
     /// With one input: the file to write (instead of `out_dir`), with the
     /// calibration beside it as `OUT_calibration.toml`.
     pub output: Option<PathBuf>,
+    /// Map each input alone even where the inputs are tiles of one survey
+    /// (by default their neighbours are then sought across the tiles' edges).
+    pub no_halos: bool,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -55,6 +60,9 @@ pub struct SurveyReport {
 pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
     model_named(&job.job.model)?;
     let outputs = outputs_of(job)?;
+    if tiled::is_tiled_survey(job, log)? {
+        return tiled::run_tiled(job, &outputs, log);
+    }
     let calibration = joint_calibration_path(job);
     if let Some(c) = &calibration {
         check_output(c)?;

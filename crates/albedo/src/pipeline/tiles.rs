@@ -17,12 +17,15 @@ use crate::cloud::{PointCloud, SensorOrigin};
 use crate::error::{Error, Result};
 use crate::geometry::neighbours::Frame;
 use crate::geometry::{estimate_normals, range_and_incidence};
-use crate::io::{ReadOptions, WriteOptions};
+use crate::io::WriteOptions;
 use std::io::{BufReader, BufWriter, Read, Write};
 
 mod reflectance;
+mod source;
 mod store;
-pub use reflectance::run_reflectance;
+pub use reflectance::{run_reflectance, run_reflectance_tiles};
+use source::Source;
+pub use source::TileInput;
 use std::path::Path;
 use store::{distribute, load_tile, save_tile, TileMeta};
 
@@ -40,13 +43,6 @@ pub(super) const SAMPLE_STRIDE: usize = 16;
 /// The geometry fields a tile writes per core point, in the order of
 /// `set_geometry_fields`.
 pub(super) const GEOMETRY_FIELDS: [&str; 7] = crate::cloud::names::GEOMETRY;
-
-/// The input of a tiled run.
-#[derive(Clone, Copy)]
-pub(super) struct Source<'a> {
-    pub input: &'a Path,
-    pub read: &'a ReadOptions,
-}
 
 /// Parses a memory size: `1GiB`, `512MiB`, `4G`, `800M`, `65536` (bytes).
 pub fn parse_size(s: &str) -> std::result::Result<u64, String> {
@@ -120,8 +116,10 @@ pub(super) struct Survey {
     pub sample: Vec<[f64; 2]>,
     /// Bounds of the finite points, low and high.
     pub bounds: ([f64; 3], [f64; 3]),
-    /// Whether the first chunk's sensor positions are known.
+    /// Whether every input's first chunk knows its sensor positions.
     pub origin_known: bool,
+    /// Points per input, in order.
+    pub counts: Vec<usize>,
 }
 
 impl Survey {
@@ -140,18 +138,15 @@ pub(super) fn survey(src: Source, log: &mut Log) -> Result<Survey> {
         valid: 0,
         sample: Vec::new(),
         bounds: ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
-        origin_known: false,
+        origin_known: true,
+        counts: vec![0; src.inputs.len()],
     };
-    let mut first = true;
-    let (_, notes) = crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
-        if let (Some(tr), true) = (&src.read.trajectory, first) {
-            // Said once, for the first chunk; the later passes are quiet.
-            super::trajectory::apply_given(&mut c, src.input, tr, log)?;
+    let mut first = vec![true; src.inputs.len()];
+    let notes = src.chunks(log, &mut |start, k, c| {
+        if let Some(f) = first.get_mut(k).filter(|f| **f) {
+            s.origin_known &= c.origin.is_known();
+            *f = false;
         }
-        if first {
-            s.origin_known = c.origin.is_known();
-        }
-        first = false;
         s.valid += (0..c.len()).filter(|&i| c.is_valid(i)).count();
         if let Some((lo, hi)) = c.bounds() {
             for a in 0..3 {
@@ -160,11 +155,14 @@ pub(super) fn survey(src: Source, log: &mut Log) -> Result<Survey> {
             }
         }
         for i in 0..c.len() {
-            if (s.points + i).is_multiple_of(SAMPLE_STRIDE) && c.is_finite(i) {
+            if (start as usize + i).is_multiple_of(SAMPLE_STRIDE) && c.is_finite(i) {
                 s.sample.push([c.x[i], c.y[i]]);
             }
         }
         s.points += c.len();
+        if let Some(n) = s.counts.get_mut(k) {
+            *n += c.len();
+        }
         Ok(())
     })?;
     notes.into_iter().for_each(|n| log.note(n));
@@ -229,11 +227,8 @@ pub(super) fn gather_tile(
         core: Vec::new(),
     };
     let (mut origins, mut scans) = (Vec::<[f64; 3]>::new(), Vec::<u32>::new());
-    let (mut ring, mut start) = (Vec::<u32>::new(), 0u64);
-    crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
-        if let Some(tr) = &src.read.trajectory {
-            super::trajectory::apply_given(&mut c, src.input, tr, log)?;
-        }
+    let mut ring = Vec::<u32>::new();
+    src.chunks(log, &mut |start, _, c| {
         if with_intensity && t.cloud.intensity.is_none() {
             t.cloud.intensity = c.intensity.as_ref().map(|i| i.clone_without_values());
         }
@@ -262,7 +257,6 @@ pub(super) fn gather_tile(
                 ring.push(r.data.get_f64(i) as u32);
             }
         }
-        start += c.len() as u64;
         Ok(())
     })?;
     if !ring.is_empty() {
@@ -326,7 +320,8 @@ pub(super) fn tile_geometry(
         frame: Some(frame),
         ..options.clone()
     };
-    let normals = super::inputs::in_file(src.input, estimate_normals(&t.cloud, &options, &|_| {}))?;
+    let normals =
+        super::inputs::in_file(src.name(), estimate_normals(&t.cloud, &options, &|_| {}))?;
     let g = range_and_incidence(&t.cloud, &normals);
     let past_halo = (0..t.index.len())
         .filter(|&i| t.core[i])
@@ -482,11 +477,12 @@ pub(super) fn tile_points(budget: u64) -> usize {
 /// Runs the normals job in tiles within `budget` bytes.
 pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<NormalsReport> {
     check_normals(job)?;
-    let src = Source {
-        input: &job.input,
-        read: &job.read,
-    };
-    let output = (job.output.as_path(), &job.write);
+    let inputs = [TileInput {
+        path: job.input.clone(),
+        read: job.read.clone(),
+    }];
+    let src = Source { inputs: &inputs };
+    let output = (std::slice::from_ref(&job.output), &job.write);
     let (s, rects) = survey_and_plan(src, output, budget, job.normals.orient, log)?;
     let spill = Spill(
         ["normals", "tile"]
@@ -525,7 +521,11 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
         names: &GEOMETRY_FIELDS,
         cursors,
     }];
-    let lost = write_output(src, (&job.output, &job.write), &mut groups)?;
+    let lost = write_output(
+        src,
+        (std::slice::from_ref(&job.output), &job.write),
+        &mut groups,
+    )?;
     drop(spill);
     for l in &lost {
         log.warn(format!("{}: not kept as it was: {l}", job.output.display()));
@@ -538,16 +538,18 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
 /// needed) and plans the tiles' cores.
 pub(super) fn survey_and_plan(
     src: Source,
-    (output, write): (&Path, &WriteOptions),
+    (outputs, write): (&[std::path::PathBuf], &WriteOptions),
     budget: u64,
     needs_positions: bool,
     log: &mut Log,
 ) -> Result<(Survey, Vec<[f64; 4]>)> {
     check_budget(budget)?;
-    check_las_output(output, write)?;
+    for output in outputs {
+        check_las_output(output, write)?;
+    }
     let mut s = survey(src, log)?;
     if needs_positions && !s.origin_known {
-        return Err(no_positions(src.input));
+        return Err(no_positions(src.name()));
     }
     // The halo takes a share of each tile: plan cores of three quarters.
     let rects = plan(&mut s.sample, tile_points(budget) * 3 / 4);
@@ -690,36 +692,40 @@ fn check_normals(job: &NormalsJob) -> Result<()> {
     Ok(())
 }
 
-/// The last pass: every chunk of the input with the spilled fields, group
-/// by group, in the groups' order.
+/// The last pass: every chunk of each input with the spilled fields,
+/// group by group, in the groups' order, to that input's output.
 pub(super) fn write_output(
     src: Source,
-    (output, write): (&Path, &WriteOptions),
+    (outputs, write): (&[std::path::PathBuf], &WriteOptions),
     groups: &mut [Group],
 ) -> Result<Vec<String>> {
     let quiet = super::log::Quiet;
     let mut quiet = Log::new(&quiet);
-    crate::io::write_las_chunks(output, write, |sink| {
-        let mut start = 0u64;
-        crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
-            if let Some(tr) = &src.read.trajectory {
-                super::trajectory::apply_given(&mut c, src.input, tr, &mut quiet)?;
-            }
-            let end = start + c.len() as u64;
-            for g in groups.iter_mut() {
-                let mut cols = vec![crate::cloud::filled(c.len(), f32::NAN); g.names.len()];
-                for cur in g.cursors.iter_mut() {
-                    drain_until(cur, (start, end), &mut cols);
+    let mut lost = Vec::new();
+    let mut start = 0u64;
+    for (input, output) in src.inputs.iter().zip(outputs) {
+        let one = Source {
+            inputs: std::slice::from_ref(input),
+        };
+        lost.extend(crate::io::write_las_chunks(output, write, |sink| {
+            one.chunks(&mut quiet, &mut |_, _, mut c| {
+                let end = start + c.len() as u64;
+                for g in groups.iter_mut() {
+                    let mut cols = vec![crate::cloud::filled(c.len(), f32::NAN); g.names.len()];
+                    for cur in g.cursors.iter_mut() {
+                        drain_until(cur, (start, end), &mut cols);
+                    }
+                    for (name, col) in g.names.iter().zip(cols) {
+                        c.set_field(name, crate::cloud::FieldData::F32(col));
+                    }
                 }
-                for (name, col) in g.names.iter().zip(cols) {
-                    c.set_field(name, crate::cloud::FieldData::F32(col));
-                }
-            }
-            start = end;
-            sink(&c)
-        })
-        .map(|_| ())
-    })
+                start = end;
+                sink(&c)
+            })
+            .map(|_| ())
+        })?);
+    }
+    Ok(lost)
 }
 
 /// Moves a cursor's records below `end` into the chunk's columns.

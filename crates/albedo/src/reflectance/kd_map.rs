@@ -438,7 +438,9 @@ pub fn kd_map(
     };
     let misfits = signature_misfits(&samples, options, &sig_tables);
     let estimate = options.noise.is_none();
-    pass.pass1 = pass.first_pass(&misfits, &|i| estimate && i % stride == 0);
+    pass.pass1 = pass.first_pass(&misfits, &|i| {
+        estimate && i < n && in_noise_sample(cloud.x[i], cloud.y[i], cloud.z[i], stride)
+    });
     pass.noise = match options.noise {
         Some(v) if !pass.selecting() => v,
         _ => noise_of(&mut pass.pass1.iter().map(|p| p.0).collect()),
@@ -739,6 +741,6 @@ fn dist(a: &[f32; 3], b: &[f32; 3]) -> f64 {
 
 mod noise;
 use noise::Prepared;
-pub use noise::{noise_of, noise_spreads, noise_stride};
+pub use noise::{in_noise_sample, noise_of, noise_spreads, noise_stride};
 #[cfg(test)]
 mod tests;

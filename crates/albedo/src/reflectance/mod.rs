@@ -19,6 +19,7 @@ pub mod selfcal;
 pub use attenuation::Attenuation;
 pub use fit::{fit_model, FitError, FitOptions, ModelFit};
 pub use kd_map::{
-    kd_map, noise_of, noise_spreads, noise_stride, returns, Basis, KdMap, KdOptions, Signature,
+    in_noise_sample, kd_map, noise_of, noise_spreads, noise_stride, returns, Basis, KdMap,
+    KdOptions, Signature,
 };
 pub use model::{model_by_name, ReflectanceModel, MODELS};

@@ -58,6 +58,15 @@ pub fn point_count(path: &Path) -> Result<u64> {
     Ok(short.map_or(reader.header().number_of_points(), |(_, held)| held))
 }
 
+/// The x, y bounds the header states: `[x0, y0, x1, y1]` (what a tiled
+/// survey's files are told apart by, without reading their points).
+pub fn header_bounds(path: &Path) -> Result<[f64; 4]> {
+    let (file, _) = open_checked(path)?;
+    let reader = las::Reader::new(io::BufReader::new(file)).map_err(|e| bad(path, e))?;
+    let b = reader.header().bounds();
+    Ok([b.min.x, b.min.y, b.max.x, b.max.y])
+}
+
 /// A LAS/LAZ file written chunk by chunk (the out-of-core runs): the
 /// layout is decided by the first chunk, and every chunk must carry the
 /// same fields. The header's counts and bounds are set on `close`.

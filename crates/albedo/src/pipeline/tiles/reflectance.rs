@@ -18,7 +18,7 @@ use crate::pipeline::reflectance::{
     kd_setup, map_kd_with_noise, CalibrationSource, PreparedScan, ReflectanceJob,
     ReflectanceReport, ReflectanceSummary,
 };
-use crate::reflectance::{noise_of, noise_spreads, noise_stride};
+use crate::reflectance::{in_noise_sample, noise_of, noise_spreads, noise_stride};
 
 /// The k_d fields a tile writes per core point.
 const KD_FIELDS: [&str; 3] = ["kd", "kd_stderr", "ks"];
@@ -43,12 +43,36 @@ pub fn run_reflectance(
     budget: u64,
     log: &mut Log,
 ) -> Result<ReflectanceReport> {
+    let inputs = [TileInput {
+        path: job.input.clone(),
+        read: job.read.clone(),
+    }];
+    let outputs = [job.output.clone()];
+    let mut summaries = run_reflectance_tiles(job, (&inputs, &outputs), budget, log)?;
+    Ok(ReflectanceReport {
+        summary: summaries.remove(0),
+        calibration_written: None,
+    })
+}
+
+/// The reflectance job over `inputs` read as one cloud (the tiles of one
+/// survey: each point's neighbours are sought across the files' edges),
+/// in tiles within `budget` bytes; each input written to its output, in
+/// its order with all its fields. One summary per input.
+pub fn run_reflectance_tiles(
+    job: &ReflectanceJob,
+    (inputs, outputs): (&[TileInput], &[std::path::PathBuf]),
+    budget: u64,
+    log: &mut Log,
+) -> Result<Vec<ReflectanceSummary>> {
     check_reflectance(job)?;
-    let src = Source {
-        input: &job.input,
-        read: &job.read,
+    let src = Source { inputs };
+    let job = &ReflectanceJob {
+        input: src.name().to_path_buf(),
+        output: outputs.first().cloned().unwrap_or_default(),
+        ..job.clone()
     };
-    let (s, rects) = survey_and_plan(src, (&job.output, &job.write), budget, true, log)?;
+    let (s, rects) = survey_and_plan(src, (outputs, &job.write), budget, true, log)?;
     let spill = Spill(
         ["geometry", "cache", "kd", "tile"]
             .iter()
@@ -89,18 +113,19 @@ pub fn run_reflectance(
     let noise = noise_of(&mut { spreads });
     // Round 2: k_d under the whole cloud's noise scale.
     let label = format!("k_d in {} tiles", rects.len());
-    let mut tally = log.with_progress(&label, rects.len(), |p| -> Result<KdTally> {
-        let mut tally = KdTally::default();
+    let starts = input_starts(&s.counts);
+    let mut tallies = log.with_progress(&label, rects.len(), |p| -> Result<Vec<KdTally>> {
+        let mut tallies: Vec<KdTally> = inputs.iter().map(|_| KdTally::default()).collect();
         for (k, tile) in tiles.iter().enumerate() {
             let t = load_tile(&stored[k], tile, &meta)?;
             let g = read_cache(paths(1, k), t.index.len())?;
             let frame = (noise, s.frame());
-            kd_of_tile(job, (t, g), frame, paths(2, k), &mut tally, &mut quiet)?;
+            let out = (paths(2, k).as_path(), &starts[..]);
+            kd_of_tile(job, (t, g), frame, out, &mut tallies, &mut quiet)?;
             p(1);
         }
-        Ok(tally)
+        Ok(tallies)
     })?;
-    tally.past_halo = past;
     warn_past_halo(&job.input, past, log);
     let open = |round: usize, width: usize| -> Result<Vec<Cursor>> {
         (0..rects.len())
@@ -117,12 +142,40 @@ pub fn run_reflectance(
             cursors: open(2, KD_FIELDS.len())?,
         },
     ];
-    let lost = write_output(src, (&job.output, &job.write), &mut groups)?;
+    let lost = write_output(src, (outputs, &job.write), &mut groups)?;
     drop(spill);
     for l in &lost {
         log.warn(format!("{}: not kept as it was: {l}", job.output.display()));
     }
-    finish_summary(job, &s, noise, tally, rects.len())
+    let template = tallies.iter_mut().find_map(|t| t.summary.take());
+    tallies
+        .into_iter()
+        .zip(inputs.iter().zip(outputs).zip(&s.counts))
+        .enumerate()
+        .map(|(k, (mut t, ((input, output), &points)))| {
+            t.past_halo = if k == 0 { past } else { 0 };
+            t.summary = template.clone();
+            let one = (input.path.as_path(), output.as_path(), points);
+            finish_summary(one, &s, noise, t, rects.len())
+        })
+        .collect()
+}
+
+/// The input index of each input's first point.
+fn input_starts(counts: &[usize]) -> Vec<u64> {
+    counts
+        .iter()
+        .scan(0u64, |at, &n| {
+            let start = *at;
+            *at += n as u64;
+            Some(start)
+        })
+        .collect()
+}
+
+/// Which input the point of input index `index` is from.
+fn input_of(starts: &[u64], index: u64) -> usize {
+    starts.partition_point(|&s| s <= index).saturating_sub(1)
 }
 
 /// What a tiled k_d map cannot do, said before any work.
@@ -186,9 +239,10 @@ fn tile_spreads(
     (points, frame): (usize, Frame),
     log: &mut Log,
 ) -> Result<Vec<f32>> {
-    let stride = noise_stride(points) as u64;
+    let stride = noise_stride(points);
+    let c = &t.cloud;
     let sampled: Vec<bool> = (0..t.index.len())
-        .map(|i| t.core[i] && t.index[i].is_multiple_of(stride))
+        .map(|i| t.core[i] && in_noise_sample(c.x[i], c.y[i], c.z[i], stride))
         .collect();
     let scan = scan_of(job, t, (g.range, g.incidence_deg), log);
     let response = response_of(job, &scan)?;
@@ -209,8 +263,8 @@ fn kd_of_tile(
     job: &ReflectanceJob,
     (t, g): (TileCloud, (Vec<f32>, Vec<f32>)),
     (noise, frame): (f64, Frame),
-    out: &Path,
-    tally: &mut KdTally,
+    (out, starts): (&Path, &[u64]),
+    tallies: &mut [KdTally],
     log: &mut Log,
 ) -> Result<()> {
     let (index, core) = (t.index.clone(), t.core.clone());
@@ -232,6 +286,9 @@ fn kd_of_tile(
             .map(|c| c.get(i).copied().unwrap_or(f64::NAN) as f32)
             .collect();
         w.push(index[i], &row)?;
+        let Some(tally) = tallies.get_mut(input_of(starts, index[i])) else {
+            continue;
+        };
         count_core_point(
             tally,
             &scan,
@@ -241,7 +298,9 @@ fn kd_of_tile(
         );
     }
     w.finish()?;
-    tally.summary.get_or_insert(summary);
+    if let Some(t) = tallies.first_mut() {
+        t.summary.get_or_insert(summary);
+    }
     Ok(())
 }
 
@@ -301,29 +360,33 @@ fn read_cache(path: &Path, n: usize) -> Result<(Vec<f32>, Vec<f32>)> {
 }
 
 fn finish_summary(
-    job: &ReflectanceJob,
+    (input, output, points): (&Path, &Path, usize),
     s: &Survey,
     noise: f64,
     mut t: KdTally,
     tiles: usize,
-) -> Result<ReflectanceReport> {
+) -> Result<ReflectanceSummary> {
     let Some(mut summary) = t.summary.take() else {
-        return Err(Error::bad_input(&job.input, "no points to map"));
+        return Err(Error::bad_input(input, "no points to map"));
     };
     let (p05, p50, p95) = crate::pipeline::reflectance::kd_percentiles(&t.kd_sample);
-    summary.input = job.input.display().to_string();
-    summary.output = job.output.display().to_string();
-    summary.points = s.points;
+    summary.input = input.display().to_string();
+    summary.output = output.display().to_string();
+    summary.points = points;
     summary.with_kd = t.with_kd;
     summary.with_ks = t.with_ks;
     summary.grazing = t.grazing;
-    summary.no_geometry = t.no_geometry + (s.points - s.valid);
+    // Invalid points are not in any tile: what the inputs' valid points
+    // leave is this input's share only when there is one input.
+    let invalid = if s.counts.len() == 1 {
+        s.points - s.valid
+    } else {
+        0
+    };
+    summary.no_geometry = t.no_geometry + invalid;
     summary.relative_noise = noise;
     (summary.kd_p05, summary.kd_median, summary.kd_p95) = (p05, p50, p95);
     summary.tiles = Some(tiles);
     summary.points_past_halo = Some(t.past_halo);
-    Ok(ReflectanceReport {
-        summary,
-        calibration_written: None,
-    })
+    Ok(summary)
 }

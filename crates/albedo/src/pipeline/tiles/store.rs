@@ -37,12 +37,8 @@ pub(super) fn distribute(
         })
         .collect::<Result<Vec<_>>>()?;
     let mut meta = TileMeta::default();
-    let mut start = 0u64;
     let mut record = [0u8; RECORD];
-    crate::io::read_chunks(src.input, src.read, CHUNK, &mut |mut c| {
-        if let Some(tr) = &src.read.trajectory {
-            super::super::trajectory::apply_given(&mut c, src.input, tr, log)?;
-        }
+    src.chunks(log, &mut |start, _, c| {
         if start == 0 {
             meta.intensity = c.intensity.as_ref().map(|i| i.clone_without_values());
             meta.ring = c.field(crate::cloud::names::RING).is_some();
@@ -63,7 +59,6 @@ pub(super) fn distribute(
                 }
             }
         }
-        start += c.len() as u64;
         Ok(())
     })?;
     for (f, p) in files.iter_mut().zip(paths) {

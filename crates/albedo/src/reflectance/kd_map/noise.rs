@@ -2,11 +2,30 @@
 
 use super::*;
 
-/// Without signatures the bilateral scale is the median spread of the
-/// points whose index in the cloud is a multiple of this (about 50k
-/// points): chosen by index, so that a tiled run picks the same points.
+/// Without signatures the bilateral scale is the median spread of about
+/// one point in this many (about 50k points), see [`in_noise_sample`].
 pub fn noise_stride(points: usize) -> usize {
     (points / 50_000).max(1)
+}
+
+/// Whether the point at (x, y, z) is in the noise sample of a cloud whose
+/// stride is `stride`: chosen by a hash of its coordinates (on a 0.1 mm
+/// grid), not by its place in the file, so that a tiled run, or a survey
+/// cut into files in any order, samples the same points.
+pub fn in_noise_sample(x: f64, y: f64, z: f64, stride: usize) -> bool {
+    if stride <= 1 {
+        return true;
+    }
+    let q = |v: f64| (v * 1e4).round() as i64 as u64;
+    // SplitMix64's finaliser over the three grid coordinates.
+    let mut h = q(x)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(q(y).rotate_left(21))
+        .wrapping_add(q(z).rotate_left(42));
+    h = (h ^ (h >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    h ^= h >> 31;
+    h.is_multiple_of(stride as u64)
 }
 
 /// What both passes work on: the points' flags, the index over the mapped
