@@ -452,7 +452,8 @@ pub struct ReflectanceArgs {
     pub no_bilateral: bool,
     /// Work out of core within SIZE (1GiB, 512MiB, 4G): x/y tiles with halos, LAS/LAZ read
     /// and written chunk by chunk, the same k_d as in memory (the noise scale from every
-    /// tile's sample). With --calibration or none (not --self-calibrate, not --materials).
+    /// tile's sample). With --calibration, none, or --self-calibrate (one solve over every
+    /// tile's surface patches: close to the in-memory response, not identical). Not --materials.
     /// Default: in memory, unless a LAS/LAZ input would not fit in half the available memory.
     #[arg(long, value_name = "SIZE", value_parser = albedo::pipeline::tiles::parse_size)]
     pub max_memory: Option<u64>,

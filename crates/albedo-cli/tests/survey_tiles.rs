@@ -169,3 +169,32 @@ fn a_missing_tile_is_refused_and_nothing_is_written() {
     assert!(stderr(&o).contains("e.laz"), "{}", stderr(&o));
     assert_eq!(std::fs::read_dir(dir.join("out")).unwrap().count(), 0);
 }
+
+#[test]
+fn tiles_of_a_survey_self_calibrate_together() {
+    let Some(pump) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let (_, tiles) = cut_into_tiles(&pump, dir);
+    let out = dir.join("out");
+    std::fs::create_dir(&out).unwrap();
+    let mut args: Vec<&str> = vec!["reflectance"];
+    args.extend(tiles.iter().map(|t| s(t)));
+    args.extend(["--out-dir", s(&out), "--self-calibrate", "--json"]);
+    let o = Command::new(env!("CARGO_BIN_EXE_albedo"))
+        .args(&args)
+        .env("ALBEDO_TILE_POINTS", "40000")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["joint"], true, "{report}");
+    assert_eq!(report["calibrations"].as_array().unwrap().len(), 1);
+    assert!(out.join("calibration.toml").is_file());
+    for input in report["inputs"].as_array().unwrap() {
+        assert_eq!(input["self_calibrated"], true, "{input}");
+        assert!(input["with_kd"].as_u64().unwrap() > 0, "{input}");
+    }
+}

@@ -132,18 +132,56 @@ fn tiled_kd_equals_the_in_memory_kd() {
         100.0 * share
     );
     assert!(share >= 0.999, "{share}");
-    // A self-calibration needs the whole cloud: refused, nothing written.
-    let pump = shared("e57_pumpA/pumpAVisualReferenceImage.e57").unwrap();
-    let refused = dir.path().join("self.laz");
+}
+
+/// Median |Δ ln kd| between two clouds of the same points, in order.
+fn median_log_difference(a: &albedo::PointCloud, b: &albedo::PointCloud) -> f64 {
+    let (u, v) = (field(a, "kd"), field(b, "kd"));
+    let mut d: Vec<f64> = u
+        .iter()
+        .zip(&v)
+        .filter(|(x, y)| **x > 0.0 && **y > 0.0)
+        .map(|(x, y)| (x.ln() - y.ln()).abs())
+        .collect();
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
+}
+
+#[test]
+fn a_self_calibration_in_tiles_pools_every_tiles_patches() {
+    let Some(pump) = shared("e57_pumpA/pumpAVisualReferenceImage.e57") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (mem, tile) = (dir.path().join("mem.laz"), dir.path().join("tiles.laz"));
+    let p = pump.to_str().unwrap();
+    ok(&["reflectance", p, mem.to_str().unwrap(), "--self-calibrate"]);
     let args = [
         "reflectance",
-        pump.to_str().unwrap(),
-        refused.to_str().unwrap(),
+        p,
+        tile.to_str().unwrap(),
+        "--self-calibrate",
+        "--max-memory",
+        "1GiB",
+        "--json",
     ];
-    let o = albedo(&[&args[..], &["--self-calibrate", "--max-memory", "1GiB"]].concat());
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("--calibration"), "{}", stderr(&o));
-    assert!(!refused.exists());
+    let o = tiled(&args, "40000");
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(report["tiles"].as_u64().unwrap() >= 4, "{report}");
+    assert_eq!(report["self_calibrated"], true, "{report}");
+    assert!(
+        stderr(&o).contains("self-calibrated over"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(dir.path().join("tiles_calibration.toml").is_file());
+    let (a, b) = (read(&mem), read(&tile));
+    assert_eq!(a.x, b.x, "point order kept");
+    // Patches are cut at the tiles' edges, so the response is close to the
+    // in-memory one, not identical.
+    let d = median_log_difference(&a, &b);
+    eprintln!("pump room self-calibrated in tiles: median |Δ ln kd| against in memory {d:.4}");
+    assert!(d < 0.02, "{d}");
 }
 
 #[test]

@@ -352,7 +352,7 @@ pub fn default_calibration_path(output: &Path) -> PathBuf {
 }
 
 /// Says which curve was held, or not pinned down, and why.
-fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Log) {
+pub(crate) fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Log) {
     if let Some((slope, r0, r1)) = cal.range_implausible {
         log.warn(format!(
             "self-calibration: fitted freely, Z_att went as r^{slope:.1} between {r0:.1} and {r1:.1} m, which no receiver does (range and what lies there were not told apart): held at the extended-target law r⁻² instead"

@@ -8,7 +8,6 @@
 
 use super::{read_options, SurveyJob, SurveyReport};
 use crate::error::Result;
-use crate::pipeline::reflectance::CalibrationSource;
 use crate::pipeline::tiles::{default_budget, run_reflectance_tiles, TileInput};
 use crate::pipeline::Log;
 use std::path::PathBuf;
@@ -24,14 +23,10 @@ const FALLBACK_BUDGET: u64 = 4 << 30;
 
 /// Whether the job's inputs are tiles of one survey to be mapped with
 /// halos: several LAS/LAZ files whose header bounds overlap by at most
-/// [`MAX_OVERLAP`], mapped with a calibration file or none.
+/// [`MAX_OVERLAP`], without materials (a self-calibration is then one
+/// over all the tiles).
 pub(super) fn is_tiled_survey(job: &SurveyJob, log: &mut Log) -> Result<bool> {
-    if job.inputs.len() < 2
-        || job.no_halos
-        || job.by.is_some()
-        || job.job.materials.is_some()
-        || matches!(job.job.calibration, CalibrationSource::SelfCalibrate(_))
-    {
+    if job.inputs.len() < 2 || job.no_halos || job.by.is_some() || job.job.materials.is_some() {
         return Ok(false);
     }
     let mut rects = Vec::with_capacity(job.inputs.len());
@@ -96,11 +91,21 @@ pub(super) fn run_tiled(
         inputs.len(),
         budget >> 20
     ));
-    let summaries = run_reflectance_tiles(&job.job, (&inputs, outputs), budget, log)?;
+    let calibration = super::joint_calibration_path(job);
+    let summaries = run_reflectance_tiles(
+        &job.job,
+        (&inputs, outputs),
+        calibration.as_deref(),
+        budget,
+        log,
+    )?;
     Ok(SurveyReport {
         inputs: summaries,
-        calibrations: Vec::new(),
-        joint: false,
+        calibrations: calibration
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
+        joint: calibration.is_some(),
     })
 }
 

@@ -12,12 +12,14 @@
 //! farthest normal neighbour, scaled for the k_d neighbourhood's size).
 
 use super::*;
+use crate::cloud::PointCloud;
 use crate::geometry::NormalOptions;
 use crate::pipeline::geometry::Geometry;
 use crate::pipeline::reflectance::{
     kd_setup, map_kd_with_noise, CalibrationSource, PreparedScan, ReflectanceJob,
     ReflectanceReport, ReflectanceSummary,
 };
+use crate::reflectance::selfcal::PooledSamples;
 use crate::reflectance::{in_noise_sample, noise_of, noise_spreads, noise_stride};
 
 /// The k_d fields a tile writes per core point.
@@ -48,38 +50,86 @@ pub fn run_reflectance(
         read: job.read.clone(),
     }];
     let outputs = [job.output.clone()];
-    let mut summaries = run_reflectance_tiles(job, (&inputs, &outputs), budget, log)?;
+    let calibration = calibration_path(job, &job.output);
+    let mut summaries = run_reflectance_tiles(
+        job,
+        (&inputs, &outputs),
+        calibration.as_deref(),
+        budget,
+        log,
+    )?;
     Ok(ReflectanceReport {
         summary: summaries.remove(0),
-        calibration_written: None,
+        calibration_written: calibration,
     })
+}
+
+/// Where a self-calibration in tiles writes its calibration.toml:
+/// `--write-calibration`, else beside `output` (None without one).
+pub fn calibration_path(job: &ReflectanceJob, output: &Path) -> Option<std::path::PathBuf> {
+    match &job.calibration {
+        CalibrationSource::SelfCalibrate(o) => Some(
+            o.write_calibration
+                .clone()
+                .unwrap_or_else(|| crate::pipeline::selfcal::default_calibration_path(output)),
+        ),
+        _ => None,
+    }
+}
+
+/// What the rounds over the tiles share.
+struct Rounds<'a> {
+    src: Source<'a>,
+    survey: Survey,
+    tiles: Vec<Tile>,
+    meta: TileMeta,
+    spill: Spill,
+    normals: NormalOptions,
+    /// The halo check's factor on the farthest normal neighbour.
+    reach: f64,
+}
+
+impl Rounds<'_> {
+    fn path(&self, round: usize, k: usize) -> &Path {
+        &self.spill.0[round * self.tiles.len() + k]
+    }
+
+    fn stored(&self, k: usize) -> &Path {
+        self.path(3, k)
+    }
 }
 
 /// The reflectance job over `inputs` read as one cloud (the tiles of one
 /// survey: each point's neighbours are sought across the files' edges),
 /// in tiles within `budget` bytes; each input written to its output, in
-/// its order with all its fields. One summary per input.
+/// its order with all its fields. With `--self-calibrate` one response is
+/// fitted to every tile's patches and written to `calibration`. One
+/// summary per input.
 pub fn run_reflectance_tiles(
     job: &ReflectanceJob,
     (inputs, outputs): (&[TileInput], &[std::path::PathBuf]),
+    calibration: Option<&Path>,
     budget: u64,
     log: &mut Log,
 ) -> Result<Vec<ReflectanceSummary>> {
     check_reflectance(job)?;
+    if let Some(c) = calibration {
+        crate::pipeline::check_output(c)?;
+    }
     let src = Source { inputs };
-    let job = &ReflectanceJob {
+    let mut job = ReflectanceJob {
         input: src.name().to_path_buf(),
         output: outputs.first().cloned().unwrap_or_default(),
         ..job.clone()
     };
-    let (s, rects) = survey_and_plan(src, (outputs, &job.write), budget, true, log)?;
+    let (survey, rects) = survey_and_plan(src, (outputs, &job.write), budget, true, log)?;
+    let first_output = job.output.as_path();
     let spill = Spill(
         ["geometry", "cache", "kd", "tile"]
             .iter()
-            .flat_map(|what| (0..rects.len()).map(move |k| spill_path(&job.output, what, k)))
+            .flat_map(|what| (0..rects.len()).map(move |k| spill_path(first_output, what, k)))
             .collect(),
     );
-    let paths = |round: usize, k: usize| &spill.0[round * rects.len() + k];
     let normals = NormalOptions {
         k: job.k_normals,
         ..Default::default()
@@ -89,47 +139,218 @@ pub fn run_reflectance_tiles(
     // √(k / k_normals) on a surface) and their normal neighbourhoods inside
     // the halo: checked with a margin of half as much again.
     let reach = 1.0 + 1.5 * (job.k as f64 / k_query as f64).sqrt().max(1.0);
+    let tiles = first_tiles(&rects, k_query, &survey);
     let quiet = super::super::log::Quiet;
     let mut quiet = Log::new(&quiet);
-    let stored: Vec<std::path::PathBuf> = (0..rects.len()).map(|k| paths(3, k).clone()).collect();
-    let mut tiles = first_tiles(&rects, k_query, &s);
+    let stored: Vec<std::path::PathBuf> = (0..rects.len())
+        .map(|k| spill.0[3 * rects.len() + k].clone())
+        .collect();
     let meta = distribute(src, &tiles, &stored, &mut quiet)?;
-    // Round 1: geometry, and the noise sample.
-    let label = format!("geometry in {} tiles", rects.len());
-    let (spreads, past) = log.with_progress(&label, rects.len(), |p| -> Result<_> {
-        let (mut spreads, mut past) = (Vec::new(), 0);
-        for (k, tile) in tiles.iter_mut().enumerate() {
-            let store = (&mut *tile, stored[k].as_path(), &meta);
-            let (t, g) = tile_with_geometry(src, store, (s.frame(), reach), &normals)?;
+    let mut r = Rounds {
+        src,
+        survey,
+        tiles,
+        meta,
+        spill,
+        normals,
+        reach,
+    };
+    let (mut spreads, past, pooled) = geometry_round(&job, &mut r, budget, log)?;
+    if let (Some(pooled), Some(path)) = (pooled, calibration) {
+        solve_and_write(&job, &r, &pooled, path, log)?;
+        job.calibration = CalibrationSource::File(path.to_path_buf());
+        spreads = spreads_round(&job, &r, log)?;
+    }
+    let noise = noise_of(&mut { spreads });
+    let tallies = kd_round(&job, &r, noise, log)?;
+    warn_past_halo(&job.input, past, log);
+    write_kd_outputs(&r, (outputs, &job.write), log)?;
+    let template = tallies.iter().find_map(|t| t.summary.clone());
+    tallies
+        .into_iter()
+        .zip(inputs.iter().zip(outputs).zip(&r.survey.counts))
+        .enumerate()
+        .map(|(k, (mut t, ((input, output), &points)))| {
+            t.past_halo = if k == 0 { past } else { 0 };
+            t.summary = template.clone();
+            let one = (input.path.as_path(), output.as_path(), points);
+            let mut summary = finish_summary(one, &r.survey, noise, t, r.tiles.len())?;
+            summary.self_calibrated = calibration.is_some();
+            Ok(summary)
+        })
+        .collect()
+}
+
+/// Round 1: each tile's geometry (to its spill files), and the spreads of
+/// the noise sample around its core points; with a self-calibration, the
+/// patched points of its core instead (the spreads wait for the response).
+fn geometry_round(
+    job: &ReflectanceJob,
+    r: &mut Rounds,
+    budget: u64,
+    log: &mut Log,
+) -> Result<(Vec<f32>, usize, Option<PooledSamples>)> {
+    let quiet = super::super::log::Quiet;
+    let mut quiet = Log::new(&quiet);
+    let selfcal = match &job.calibration {
+        CalibrationSource::SelfCalibrate(o) => Some(crate::pipeline::selfcal::solve_options(
+            o,
+            &[&ring_probe(&r.meta)],
+        )),
+        _ => None,
+    };
+    // The pooled points stay within a quarter of the budget (24 bytes each).
+    let thin = noise_stride_for(r.survey.points, (budget / 4 / 24) as usize);
+    let label = format!("geometry in {} tiles", r.tiles.len());
+    let n = r.tiles.len();
+    log.with_progress(&label, n, |p| -> Result<_> {
+        let (mut spreads, mut past, mut pooled) = (Vec::new(), 0, PooledSamples::default());
+        for k in 0..n {
+            let stored = r.stored(k).to_path_buf();
+            let store = (&mut r.tiles[k], stored.as_path(), &r.meta);
+            let (t, g) = tile_with_geometry(r.src, store, (r.survey.frame(), r.reach), &r.normals)?;
             past += g.past_halo;
-            write_geometry(&t, &g, paths(0, k))?;
-            write_cache(&g, paths(1, k))?;
-            let frame = (s.points, s.frame());
+            write_geometry(&t, &g, r.path(0, k))?;
+            write_cache(&g, r.path(1, k))?;
+            match &selfcal {
+                Some(options) => pool_tile(job, &t, &g, (thin, options), &mut pooled, &mut quiet),
+                None => {
+                    let frame = (r.survey.points, r.survey.frame());
+                    spreads.extend(tile_spreads(job, t, g, frame, &mut quiet)?);
+                }
+            }
+            p(1);
+        }
+        Ok((spreads, past, selfcal.map(|_| pooled)))
+    })
+}
+
+/// A cloud that has a ring field exactly when the tiles do (the solve's
+/// options fit ring gains by it).
+fn ring_probe(meta: &TileMeta) -> PointCloud {
+    let mut c = PointCloud::default();
+    if meta.ring {
+        c.set_field(
+            crate::cloud::names::RING,
+            crate::cloud::FieldData::U32(Vec::new()),
+        );
+    }
+    c
+}
+
+/// One in this many points so that `points` leave at most `cap`.
+fn noise_stride_for(points: usize, cap: usize) -> usize {
+    points.div_ceil(cap.max(1)).max(1)
+}
+
+/// A tile's core points in surface patches, to the pool.
+fn pool_tile(
+    job: &ReflectanceJob,
+    t: &TileCloud,
+    g: &TileGeometry,
+    (thin, options): (usize, &crate::reflectance::selfcal::SelfCalOptions),
+    pooled: &mut PooledSamples,
+    log: &mut Log,
+) {
+    let ring = crate::pipeline::reflectance::ring_ids(&t.cloud, &job.input, log);
+    let n = &g.normals;
+    let scan = crate::reflectance::selfcal::Scan {
+        cloud: &t.cloud,
+        normals: [&n.nx, &n.ny, &n.nz],
+        range: &g.range,
+        incidence_deg: &g.incidence_deg,
+        ring: ring.as_deref(),
+    };
+    let c = &t.cloud;
+    let keep = |i: usize| {
+        t.core.get(i).copied().unwrap_or(false) && in_noise_sample(c.x[i], c.y[i], c.z[i], thin)
+    };
+    pooled.add(&scan, &keep, options);
+}
+
+/// The one solve over every tile's patches, written with its plots.
+fn solve_and_write(
+    job: &ReflectanceJob,
+    r: &Rounds,
+    pooled: &PooledSamples,
+    path: &Path,
+    log: &mut Log,
+) -> Result<()> {
+    let CalibrationSource::SelfCalibrate(o) = &job.calibration else {
+        return Ok(());
+    };
+    let options = crate::pipeline::selfcal::solve_options(o, &[&ring_probe(&r.meta)]);
+    let Some(cal) = pooled.solve(&options) else {
+        return Err(Error::bad_input(
+            &job.input,
+            "too few points in surface patches to self-calibrate",
+        ));
+    };
+    log.info(format!(
+        "{}: self-calibrated over {} tiles ({} patches, {} points pooled)",
+        job.input.display(),
+        r.tiles.len(),
+        pooled.patches,
+        pooled.len()
+    ));
+    crate::pipeline::selfcal::warn_of_what_was_not_separated(&cal, log);
+    crate::pipeline::selfcal::write_self_calibration(path, &cal, log)
+}
+
+/// Round 1b (after a self-calibration): the spreads of the noise sample
+/// under the fitted response, from each tile and its cached geometry.
+fn spreads_round(job: &ReflectanceJob, r: &Rounds, log: &mut Log) -> Result<Vec<f32>> {
+    let quiet = super::super::log::Quiet;
+    let mut quiet = Log::new(&quiet);
+    let label = format!("noise in {} tiles", r.tiles.len());
+    log.with_progress(&label, r.tiles.len(), |p| -> Result<Vec<f32>> {
+        let mut spreads = Vec::new();
+        for (k, tile) in r.tiles.iter().enumerate() {
+            let t = load_tile(r.stored(k), tile, &r.meta)?;
+            let (range, incidence_deg) = read_cache(r.path(1, k), t.index.len())?;
+            let g = TileGeometry {
+                normals: Default::default(),
+                range,
+                incidence_deg,
+                past_halo: 0,
+            };
+            let frame = (r.survey.points, r.survey.frame());
             spreads.extend(tile_spreads(job, t, g, frame, &mut quiet)?);
             p(1);
         }
-        Ok((spreads, past))
-    })?;
-    let noise = noise_of(&mut { spreads });
-    // Round 2: k_d under the whole cloud's noise scale.
-    let label = format!("k_d in {} tiles", rects.len());
-    let starts = input_starts(&s.counts);
-    let mut tallies = log.with_progress(&label, rects.len(), |p| -> Result<Vec<KdTally>> {
-        let mut tallies: Vec<KdTally> = inputs.iter().map(|_| KdTally::default()).collect();
-        for (k, tile) in tiles.iter().enumerate() {
-            let t = load_tile(&stored[k], tile, &meta)?;
-            let g = read_cache(paths(1, k), t.index.len())?;
-            let frame = (noise, s.frame());
-            let out = (paths(2, k).as_path(), &starts[..]);
+        Ok(spreads)
+    })
+}
+
+/// Round 2: k_d tile by tile under the whole cloud's noise scale.
+fn kd_round(job: &ReflectanceJob, r: &Rounds, noise: f64, log: &mut Log) -> Result<Vec<KdTally>> {
+    let quiet = super::super::log::Quiet;
+    let mut quiet = Log::new(&quiet);
+    let label = format!("k_d in {} tiles", r.tiles.len());
+    let starts = input_starts(&r.survey.counts);
+    log.with_progress(&label, r.tiles.len(), |p| -> Result<Vec<KdTally>> {
+        let mut tallies: Vec<KdTally> = r.src.inputs.iter().map(|_| KdTally::default()).collect();
+        for (k, tile) in r.tiles.iter().enumerate() {
+            let t = load_tile(r.stored(k), tile, &r.meta)?;
+            let g = read_cache(r.path(1, k), t.index.len())?;
+            let frame = (noise, r.survey.frame());
+            let out = (r.path(2, k), &starts[..]);
             kd_of_tile(job, (t, g), frame, out, &mut tallies, &mut quiet)?;
             p(1);
         }
         Ok(tallies)
-    })?;
-    warn_past_halo(&job.input, past, log);
+    })
+}
+
+/// The last pass: every input with its geometry and k_d fields.
+fn write_kd_outputs(
+    r: &Rounds,
+    (outputs, write): (&[std::path::PathBuf], &WriteOptions),
+    log: &mut Log,
+) -> Result<()> {
     let open = |round: usize, width: usize| -> Result<Vec<Cursor>> {
-        (0..rects.len())
-            .map(|k| Cursor::open(paths(round, k), width))
+        (0..r.tiles.len())
+            .map(|k| Cursor::open(r.path(round, k), width))
             .collect()
     };
     let mut groups = [
@@ -142,23 +363,14 @@ pub fn run_reflectance_tiles(
             cursors: open(2, KD_FIELDS.len())?,
         },
     ];
-    let lost = write_output(src, (outputs, &job.write), &mut groups)?;
-    drop(spill);
+    let lost = write_output(r.src, (outputs, write), &mut groups)?;
     for l in &lost {
-        log.warn(format!("{}: not kept as it was: {l}", job.output.display()));
+        log.warn(format!(
+            "{}: not kept as it was: {l}",
+            r.src.name().display()
+        ));
     }
-    let template = tallies.iter_mut().find_map(|t| t.summary.take());
-    tallies
-        .into_iter()
-        .zip(inputs.iter().zip(outputs).zip(&s.counts))
-        .enumerate()
-        .map(|(k, (mut t, ((input, output), &points)))| {
-            t.past_halo = if k == 0 { past } else { 0 };
-            t.summary = template.clone();
-            let one = (input.path.as_path(), output.as_path(), points);
-            finish_summary(one, &s, noise, t, rects.len())
-        })
-        .collect()
+    Ok(())
 }
 
 /// The input index of each input's first point.
@@ -181,11 +393,6 @@ fn input_of(starts: &[u64], index: u64) -> usize {
 /// What a tiled k_d map cannot do, said before any work.
 fn check_reflectance(job: &ReflectanceJob) -> Result<()> {
     let refuse = |what: &str| Err(Error::Usage(format!("--max-memory: {what}")));
-    if matches!(job.calibration, CalibrationSource::SelfCalibrate(_)) {
-        return refuse(
-            "--self-calibrate fits one response to the whole cloud; calibrate in memory on a part of it (albedo reflectance PART.laz kd.laz --self-calibrate) and give --calibration PART_kd_calibration.toml",
-        );
-    }
     if job.materials.is_some() {
         return refuse("--materials is not supported in tiles yet; run it without --max-memory");
     }

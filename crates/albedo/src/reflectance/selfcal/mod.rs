@@ -22,6 +22,7 @@ use crate::PointCloud;
 use rayon::prelude::*;
 
 mod joint;
+mod pooled;
 mod solver;
 #[cfg(test)]
 mod tests;
@@ -29,6 +30,7 @@ mod tests;
 pub use joint::{
     scan_samples, self_calibrate_joint, solve_joint, JointCalibration, Scan, ScanSamples,
 };
+pub use pooled::PooledSamples;
 use solver::solve_with;
 pub use solver::Samples;
 
