@@ -27,7 +27,7 @@ pub use reflectance::{run_reflectance, run_reflectance_tiles};
 use source::Source;
 pub use source::TileInput;
 use std::path::Path;
-use store::{distribute, load_tile, save_tile, TileMeta};
+use store::{distribute, gather_from_store, load_tile, save_tile, TileMeta};
 
 /// Points per chunk read from a LAS/LAZ file.
 pub(super) const CHUNK: usize = 1 << 20;
@@ -211,62 +211,6 @@ pub(super) struct TileCloud {
     /// Input index of each point.
     pub index: Vec<u64>,
     pub core: Vec<bool>,
-}
-
-/// One pass over the input for a tile's points, in input order (so the
-/// same tile gathered twice lists its points alike).
-pub(super) fn gather_tile(
-    src: Source,
-    tile: &Tile,
-    with_intensity: bool,
-    log: &mut Log,
-) -> Result<TileCloud> {
-    let mut t = TileCloud {
-        cloud: PointCloud::default(),
-        index: Vec::new(),
-        core: Vec::new(),
-    };
-    let (mut origins, mut scans) = (Vec::<[f64; 3]>::new(), Vec::<u32>::new());
-    let mut ring = Vec::<u32>::new();
-    src.chunks(log, &mut |start, _, c| {
-        if with_intensity && t.cloud.intensity.is_none() {
-            t.cloud.intensity = c.intensity.as_ref().map(|i| i.clone_without_values());
-        }
-        let rings = c
-            .field(crate::cloud::names::RING)
-            .filter(|_| with_intensity);
-        for i in 0..c.len() {
-            let (x, y) = (c.x[i], c.y[i]);
-            if !c.is_finite(i) || !tile.in_reach(x, y) {
-                continue;
-            }
-            t.cloud.x.push(x);
-            t.cloud.y.push(y);
-            t.cloud.z.push(c.z[i]);
-            t.index.push(start + i as u64);
-            t.core.push(tile.in_core(x, y));
-            scans.push(match c.origin.of_point(i) {
-                Some(o) => origin_slot(&mut origins, o),
-                None => u32::MAX,
-            });
-            if let (Some(dst), Some(src)) = (t.cloud.intensity.as_mut(), c.intensity.as_ref()) {
-                dst.values
-                    .push(src.values.get(i).copied().unwrap_or(f32::NAN));
-            }
-            if let Some(r) = rings {
-                ring.push(r.data.get_f64(i) as u32);
-            }
-        }
-        Ok(())
-    })?;
-    if !ring.is_empty() {
-        t.cloud.set_field(
-            crate::cloud::names::RING,
-            crate::cloud::FieldData::U32(ring),
-        );
-    }
-    t.cloud.origin = origin_of(origins, scans);
-    Ok(t)
 }
 
 /// The tile's sensor origins: per point a slot of `origins` (u32::MAX: unknown).
@@ -499,9 +443,10 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
     let label = format!("normals in {} tiles", rects.len());
     let tally = log.with_progress(&label, rects.len(), |p| -> Result<Tally> {
         let mut tally = Tally::default();
-        for (k, tile) in tiles.iter_mut().enumerate() {
+        for k in 0..tiles.len() {
             let frame = (s.frame(), 1.0);
-            let (t, g) = tile_with_geometry(src, (tile, &stored[k], &meta), frame, &job.normals)?;
+            let store = (k, &mut tiles[..], stored, &meta);
+            let (t, g) = tile_with_geometry(src, store, frame, &job.normals)?;
             write_geometry(&t, &g, &results[k])?;
             let one = tally_of(&t, &g);
             tally.with_normal += one.with_normal;
@@ -568,26 +513,29 @@ pub(super) fn first_tiles(rects: &[[f64; 4]], k_query: usize, s: &Survey) -> Vec
 }
 
 /// A tile read from its file and its geometry; where too many
-/// neighbourhoods reach past the halo, the tile is gathered again from the
-/// input with a wider one (and its file replaced, for a later round).
+/// neighbourhoods reach past the halo, the tile is gathered again with a
+/// wider one from the tiles' files (`cores`, `stored`: every tile's core
+/// and file), and its file replaced, for a later round.
 fn tile_with_geometry(
     src: Source,
-    (tile, stored, meta): (&mut Tile, &Path, &TileMeta),
+    (k, tiles, stored, meta): (usize, &mut [Tile], &[std::path::PathBuf], &TileMeta),
     (frame, reach): (Frame, f64),
     options: &crate::geometry::NormalOptions,
 ) -> Result<(TileCloud, TileGeometry)> {
-    let quiet = super::log::Quiet;
-    let mut quiet = Log::new(&quiet);
-    let mut t = load_tile(stored, tile, meta)?;
+    let cores: Vec<[f64; 4]> = tiles.iter().map(|t| t.core).collect();
+    let (Some(tile), Some(path)) = (tiles.get_mut(k), stored.get(k)) else {
+        return Err(Error::Usage(format!("tiles: no tile {k} (internal error)")));
+    };
+    let mut t = load_tile(path, tile, meta)?;
     for attempt in 1.. {
         let g = tile_geometry(src, &t, (tile, frame, reach), options)?;
         if !redo_with_wider_halo(tile, &t, (g.past_halo, attempt)) {
             if attempt > 1 {
-                save_tile(stored, &t)?;
+                save_tile(path, &t)?;
             }
             return Ok((t, g));
         }
-        t = gather_tile(src, tile, meta.intensity.is_some(), &mut quiet)?;
+        t = gather_from_store(&cores, stored, tile, meta)?;
     }
     Err(Error::Usage(
         "tiles: no attempt ran (internal error)".into(),
@@ -625,8 +573,12 @@ pub(super) fn no_positions(input: &Path) -> Error {
     )
 }
 
-/// A first halo: four times the radius holding the largest neighbourhood
-/// at the tile's mean density in x, y.
+/// A first halo: eight times the radius holding the largest neighbourhood
+/// at the tile's mean density in x, y, at most an eighth of the tile's
+/// smaller side. (Four times was too little wherever the density in x, y
+/// is far from even — walls, far surfaces — and a tile whose halo falls
+/// short is computed twice: on room scans of 10M and 12M points every
+/// tile was; with eight times, none and three of four.)
 pub(super) fn first_halo(k_query: usize, rect: &[f64; 4], s: &Survey) -> f64 {
     let inside: Vec<&[f64; 2]> = s
         .sample
@@ -644,7 +596,8 @@ pub(super) fn first_halo(k_query: usize, rect: &[f64; 4], s: &Survey) -> f64 {
     );
     let area = ((hi[0] - lo[0]) * (hi[1] - lo[1])).max(1e-6);
     let count = (inside.len() * SAMPLE_STRIDE).max(1) as f64;
-    let h = 4.0 * (k_query as f64 * area / (count * std::f64::consts::PI)).sqrt();
+    let side = (hi[0] - lo[0]).min(hi[1] - lo[1]);
+    let h = (8.0 * (k_query as f64 * area / (count * std::f64::consts::PI)).sqrt()).min(side / 8.0);
     if h.is_finite() && h > 0.0 {
         h
     } else {

@@ -205,9 +205,9 @@ fn geometry_round(
     let n = r.tiles.len();
     log.with_progress(&label, n, |p| -> Result<_> {
         let (mut spreads, mut past, mut pooled) = (Vec::new(), 0, PooledSamples::default());
+        let stored: Vec<std::path::PathBuf> = (0..n).map(|k| r.stored(k).to_path_buf()).collect();
         for k in 0..n {
-            let stored = r.stored(k).to_path_buf();
-            let store = (&mut r.tiles[k], stored.as_path(), &r.meta);
+            let store = (k, &mut r.tiles[..], &stored[..], &r.meta);
             let (t, g) = tile_with_geometry(r.src, store, (r.survey.frame(), r.reach), &r.normals)?;
             past += g.past_halo;
             write_geometry(&t, &g, r.path(0, k))?;

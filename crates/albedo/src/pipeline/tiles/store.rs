@@ -93,7 +93,63 @@ fn encode(
 /// A tile's points from its file, in input order.
 pub(super) fn load_tile(path: &Path, tile: &Tile, meta: &TileMeta) -> Result<TileCloud> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let n = bytes.len() / RECORD;
+    Ok(tile_of_records(bytes.chunks_exact(RECORD), tile, meta))
+}
+
+/// A tile gathered again, with its wider halo, from the tiles' files
+/// rather than from another pass over the input: each point is taken from
+/// the file of the tile whose core holds it (so none twice, and a LAZ
+/// input is not decoded again), and the whole put back in input order.
+pub(super) fn gather_from_store(
+    cores: &[[f64; 4]],
+    stored: &[std::path::PathBuf],
+    tile: &Tile,
+    meta: &TileMeta,
+) -> Result<TileCloud> {
+    let mut kept: Vec<[u8; RECORD]> = Vec::new();
+    for (core, path) in cores.iter().zip(stored) {
+        let owner = Tile {
+            core: *core,
+            halo: 0.0,
+        };
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut r = BufReader::with_capacity(1 << 20, file);
+        let mut record = [0u8; RECORD];
+        loop {
+            match r.read_exact(&mut record) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+                Err(e) => return Err(Error::io(path, e)),
+            }
+            let (x, y) = (f64_at(&record, 0), f64_at(&record, 1));
+            if owner.in_core(x, y) && tile.in_reach(x, y) {
+                kept.push(record);
+            }
+        }
+    }
+    kept.sort_unstable_by_key(|r| index_of(r));
+    Ok(tile_of_records(kept.iter().map(|r| &r[..]), tile, meta))
+}
+
+fn f64_at(r: &[u8], k: usize) -> f64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&r[8 + 8 * k..16 + 8 * k]);
+    f64::from_le_bytes(b)
+}
+
+fn index_of(r: &[u8]) -> u64 {
+    let mut idx = [0u8; 8];
+    idx.copy_from_slice(&r[..8]);
+    u64::from_le_bytes(idx)
+}
+
+/// A tile's cloud from its records, in their order.
+fn tile_of_records<'a>(
+    records: impl ExactSizeIterator<Item = &'a [u8]>,
+    tile: &Tile,
+    meta: &TileMeta,
+) -> TileCloud {
+    let n = records.len();
     let mut t = TileCloud {
         cloud: PointCloud::default(),
         index: Vec::with_capacity(n),
@@ -101,17 +157,10 @@ pub(super) fn load_tile(path: &Path, tile: &Tile, meta: &TileMeta) -> Result<Til
     };
     let mut intensity = meta.intensity.clone();
     let (mut origins, mut scans, mut ring) = (Vec::new(), Vec::with_capacity(n), Vec::new());
-    let f64_at = |r: &[u8], k: usize| {
-        let mut b = [0u8; 8];
-        b.copy_from_slice(&r[8 + 8 * k..16 + 8 * k]);
-        f64::from_le_bytes(b)
-    };
     let u32_at = |r: &[u8], at: usize| u32::from_le_bytes([r[at], r[at + 1], r[at + 2], r[at + 3]]);
-    for r in bytes.chunks_exact(RECORD) {
-        let mut idx = [0u8; 8];
-        idx.copy_from_slice(&r[..8]);
+    for r in records {
         let (x, y, z) = (f64_at(r, 0), f64_at(r, 1), f64_at(r, 2));
-        t.index.push(u64::from_le_bytes(idx));
+        t.index.push(index_of(r));
         t.core.push(tile.in_core(x, y));
         t.cloud.x.push(x);
         t.cloud.y.push(y);
@@ -137,7 +186,7 @@ pub(super) fn load_tile(path: &Path, tile: &Tile, meta: &TileMeta) -> Result<Til
         );
     }
     t.cloud.origin = origin_of(origins, scans);
-    Ok(t)
+    t
 }
 
 /// Replaces a tile's file by `t` (after a wider halo was gathered), so a
