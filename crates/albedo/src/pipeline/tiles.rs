@@ -443,11 +443,11 @@ pub fn run_normals(job: &NormalsJob, budget: u64, log: &mut Log) -> Result<Norma
     let label = format!("normals in {} tiles", rects.len());
     let tally = log.with_progress(&label, rects.len(), |p| -> Result<Tally> {
         let mut tally = Tally::default();
-        for k in 0..tiles.len() {
+        for (k, result) in results.iter().enumerate() {
             let frame = (s.frame(), 1.0);
             let store = (k, &mut tiles[..], stored, &meta);
             let (t, g) = tile_with_geometry(src, store, frame, &job.normals)?;
-            write_geometry(&t, &g, &results[k])?;
+            write_geometry(&t, &g, result)?;
             let one = tally_of(&t, &g);
             tally.with_normal += one.with_normal;
             tally.degenerate += one.degenerate;
