@@ -312,7 +312,12 @@ pub(crate) fn map_kd_with_noise(
     let map = log.with_progress("k_d", cloud.len(), |p| {
         kd_map(cloud, range, incidence, &attenuation, &options, p)
     });
-    warn_of_missing_kd(&scan.label(), job.grazing_limit_deg, &map, log);
+    warn_of_missing_kd(
+        &scan.label(),
+        job.grazing_limit_deg,
+        (map.grazing, map.no_geometry),
+        log,
+    );
     let (p05, p50, p95) = kd_percentiles(&map.kd);
     let summary = ReflectanceSummary {
         input: scan.label(),
@@ -441,17 +446,21 @@ fn assigned_materials(
     ))
 }
 
-fn warn_of_missing_kd(input: &str, grazing_limit_deg: f64, map: &KdMap, log: &mut Log) {
-    if map.grazing > 0 {
+/// Says how many points got no k_d, and why: (grazing, without geometry).
+pub(crate) fn warn_of_missing_kd(
+    input: &str,
+    grazing_limit_deg: f64,
+    (grazing, no_geometry): (usize, usize),
+    log: &mut Log,
+) {
+    if grazing > 0 {
         log.warn(format!(
-            "{}: {} points are seen above {}° incidence (grazing): their kd is NaN",
-            input, map.grazing, grazing_limit_deg
+            "{input}: {grazing} points are seen above {grazing_limit_deg}° incidence (grazing): their kd is NaN"
         ));
     }
-    if map.no_geometry > 0 {
+    if no_geometry > 0 {
         log.warn(format!(
-            "{}: {} points have no range, normal or intensity: their kd is NaN",
-            input, map.no_geometry
+            "{input}: {no_geometry} points have no range, normal or intensity: their kd is NaN"
         ));
     }
 }

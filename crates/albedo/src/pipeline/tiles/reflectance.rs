@@ -178,7 +178,14 @@ pub fn run_reflectance_tiles(
             summary.self_calibrated = calibration.is_some();
             Ok(summary)
         })
-        .collect()
+        .collect::<Result<Vec<_>>>()
+        .inspect(|summaries| {
+            for s in summaries {
+                let counts = (s.grazing, s.no_geometry);
+                let grazing = job.grazing_limit_deg;
+                crate::pipeline::reflectance::warn_of_missing_kd(&s.input, grazing, counts, log);
+            }
+        })
 }
 
 /// Round 1: each tile's geometry (to its spill files), and the spreads of
