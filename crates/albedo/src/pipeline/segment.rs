@@ -132,7 +132,9 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
     if let Some(p) = &job.segments {
         super::check_output(p)?;
     }
+    crate::timing::mark("start");
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
+    crate::timing::mark("read");
     let kd = kd_of(&cloud, &job.input)?;
     if !kd.iter().any(|v| v.is_finite()) {
         return Err(Error::bad_input(
@@ -153,7 +155,9 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
             segment_by_regions(job, &mut cloud, &kd, &mut report, log)?
         }
     }
+    crate::timing::mark("segment");
     write_cloud(&job.output, &cloud, &job.write, log)?;
+    crate::timing::mark("write");
     Ok(report)
 }
 

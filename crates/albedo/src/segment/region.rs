@@ -83,6 +83,7 @@ pub fn region_grow(
         None => vec![0.0; m],
     };
     let graph = neighbour_graph(&index, k);
+    crate::timing::mark("graph");
     let tolerance = options
         .tolerance
         .unwrap_or_else(|| noise_tolerance(&graph, &kd_sorted, options.noise_factor));
@@ -105,14 +106,18 @@ pub fn region_grow(
         tolerance,
         options,
     };
+    crate::timing::mark("tolerance");
     let (region, size) = grower.grow(&agree);
+    crate::timing::mark("grow");
     let (mut seg, count) = numbered_by_size(&region, &size, options.min_size);
     let attached = if options.attach_leftovers {
         attach_leftovers(&graph, &mut seg)
     } else {
         0
     };
+    crate::timing::mark("attach");
     let adjacency = graph_adjacency(&graph, &seg);
+    crate::timing::mark("adjacency");
     let mut segment = vec![NO_SEGMENT; n];
     for (j, &s) in seg.iter().enumerate() {
         segment[index.sorted[j] as usize] = s;
