@@ -27,6 +27,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
                 NeighboursArg::Grid => NeighbourMode::Grid,
             },
             orient: !args.unoriented,
+            cells_for_large_sizes: args.fast_adaptive,
             ..Default::default()
         },
         method_name: format!("{:?}", args.method).to_lowercase(),

@@ -225,6 +225,22 @@ fn assert_targets(name: &str, e: &mut Errors) {
 
 #[test]
 fn planes_at_several_tilts_and_distances_meet_the_targets() {
+    planes_meet_the_targets(&NormalOptions::default(), "");
+}
+
+/// `albedo normals --fast-adaptive`: the adaptive sizes above 47 from
+/// cells of points.
+#[test]
+fn fast_adaptive_normals_meet_the_targets_on_planes_and_spheres() {
+    let fast = NormalOptions {
+        cells_for_large_sizes: true,
+        ..Default::default()
+    };
+    planes_meet_the_targets(&fast, " (fast adaptive)");
+    spheres_meet(&fast, " (fast adaptive)");
+}
+
+fn planes_meet_the_targets(options: &NormalOptions, tag: &str) {
     // (distance m, tilt about the vertical axis in degrees, plate half-size m)
     for (k, (dist, tilt, half)) in [
         (3.0f64, 0.0f64, 0.3f64),
@@ -245,20 +261,24 @@ fn planes_at_several_tilts_and_distances_meet_the_targets() {
             7 + k as u64,
             plate(c, n, half, 0.15),
         );
-        let mut e = measure(&cloud, &truth, &interior, &NormalOptions::default());
-        assert_targets(&format!("plane at {dist} m tilted {tilt}°"), &mut e);
+        let mut e = measure(&cloud, &truth, &interior, options);
+        assert_targets(&format!("plane at {dist} m tilted {tilt}°{tag}"), &mut e);
     }
 }
 
 #[test]
 fn spheres_meet_the_targets() {
+    spheres_meet(&NormalOptions::default(), "");
+}
+
+fn spheres_meet(options: &NormalOptions, tag: &str) {
     for (k, (dist, r)) in [(4.0f64, 0.5f64), (8.0, 1.0)].into_iter().enumerate() {
         let c = [dist, 0.0, 0.0];
         let span = f64::asin(r / dist).to_degrees() * 1.02;
         let (cloud, truth, interior) =
             scan((-span, span), (-span, span), 99 + k as u64, sphere(c, r));
-        let mut e = measure(&cloud, &truth, &interior, &NormalOptions::default());
-        assert_targets(&format!("sphere r {r} m at {dist} m"), &mut e);
+        let mut e = measure(&cloud, &truth, &interior, options);
+        assert_targets(&format!("sphere r {r} m at {dist} m{tag}"), &mut e);
     }
 }
 

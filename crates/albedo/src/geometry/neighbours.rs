@@ -42,6 +42,8 @@ pub struct KnnIndex {
     /// search once the georeferenced offset is removed).
     pub local: Vec<[f32; 3]>,
     pub centre: [f64; 3],
+    /// The curve's grid: (low corner, cells per unit, bits per axis).
+    grid: ([f64; 3], f64, u32),
 }
 
 /// Per-worker buffers for block kNN: no allocation per point.
@@ -406,7 +408,28 @@ impl KnnIndex {
             sorted,
             local,
             centre,
+            grid: (lo, q, bits),
         }
+    }
+
+    /// The Hilbert key of every indexed point, in the index's order
+    /// (ascending), on the grid the order was made on: a key's leading
+    /// 3·l bits name the octree cell of level l that holds the point.
+    pub(crate) fn keys_in_order(&self, cloud: &PointCloud) -> (Vec<u64>, u32) {
+        use rayon::prelude::*;
+        let (lo, q, bits) = self.grid;
+        let top = ((1u64 << bits) - 1) as f64;
+        let cell = |j: usize| {
+            let i = self.sorted[j] as usize;
+            let c = |v: f64, k: usize| ((v - lo[k]) * q).clamp(0.0, top) as u32;
+            [c(cloud.x[i], 0), c(cloud.y[i], 1), c(cloud.z[i], 2)]
+        };
+        const CHUNK: usize = 4096;
+        let mut keys = vec![0u64; self.len()];
+        keys.par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| hilbert_keys(&cell, bits, c * CHUNK, out, &|_, h| h));
+        (keys, bits)
     }
 
     pub fn len(&self) -> usize {

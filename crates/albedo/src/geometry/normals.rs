@@ -66,6 +66,13 @@ pub struct NormalOptions {
     /// runs give each tile the whole cloud's, so that its normals are the
     /// whole cloud's.
     pub frame: Option<super::neighbours::Frame>,
+    /// Adaptive PCA: score and fit the sizes above 47 on balls built from
+    /// small cells of points (`coarse`) instead of on exact nearest
+    /// neighbours (a 400-point search and sort per point): ~2.5× faster,
+    /// as accurate on planes and spheres, less accurate within a
+    /// neighbourhood's width of an edge (the ball's edge is soft over a
+    /// cell's width, so it reaches across edges sooner). Not the default.
+    pub cells_for_large_sizes: bool,
 }
 
 impl Default for NormalOptions {
@@ -83,6 +90,7 @@ impl Default for NormalOptions {
             orient: true,
             depth_jump: 0.05,
             frame: None,
+            cells_for_large_sizes: false,
         }
     }
 }
@@ -371,6 +379,12 @@ pub fn estimate_normals(
     // (cloud index of each fit, fits): 32 bytes a point while the tree is
     // alive, so the output arrays are allocated only after it is dropped.
     let (order, fits) = match options.neighbours {
+        NeighbourMode::Knn
+            if adaptive && options.method == NormalMethod::Pca && options.cells_for_large_sizes =>
+        {
+            let frame = options.frame.as_ref();
+            coarse::fits_over_knn_and_cells(cloud, &valid, frame, &scales, progress)
+        }
         NeighbourMode::Knn => {
             // The adaptive rule and the robust method (which looks at the
             // query point's nearest few) need the neighbours ordered by distance.
@@ -643,6 +657,7 @@ fn scatter_fits(
     out
 }
 
+mod coarse;
 mod moments;
 #[cfg(test)]
 mod tests;
