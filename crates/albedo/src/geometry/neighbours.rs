@@ -503,6 +503,57 @@ impl KnnIndex {
         out
     }
 
+    /// [`map_knn`](Self::map_knn) for the points with `need[j]` only
+    /// (the others get `T::default()`): blocks of the order without such a
+    /// point are not searched at all.
+    pub fn map_knn_where<S, T, I, F>(
+        &self,
+        (k, sorted): (usize, bool),
+        need: &[bool],
+        init: I,
+        f: F,
+    ) -> Vec<T>
+    where
+        T: Send + Clone + Default,
+        I: Fn() -> S + Sync + Send,
+        F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
+    {
+        use rayon::prelude::*;
+        const BLOCK: usize = 64;
+        let n = self.len();
+        let k = k.min(n);
+        let mut out = vec![T::default(); n];
+        out.par_chunks_mut(BLOCK)
+            .enumerate()
+            .with_min_len(16)
+            .for_each_init(
+                || (init(), BlockScratch::default()),
+                |(state, s), (b, chunk)| {
+                    let start = b * BLOCK;
+                    let end = start + chunk.len();
+                    // Each run of needed points, searched as a block of its own.
+                    let mut a = start;
+                    while a < end {
+                        if !need.get(a).copied().unwrap_or(false) {
+                            a += 1;
+                            continue;
+                        }
+                        let mut b = a + 1;
+                        while b < end && need.get(b).copied().unwrap_or(false) {
+                            b += 1;
+                        }
+                        self.block_knn(a..b, k, sorted, s, &mut |j, nb| {
+                            if let Some(o) = chunk.get_mut(j - start) {
+                                *o = f(state, j, nb);
+                            }
+                        });
+                        a = b;
+                    }
+                },
+            );
+        out
+    }
+
     fn block_knn(
         &self,
         range: std::ops::Range<usize>,

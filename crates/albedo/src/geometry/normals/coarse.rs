@@ -1,31 +1,29 @@
-//! The adaptive rule's large neighbourhoods from cells of points
-//! (`NormalOptions::cells_for_large_sizes`, `albedo normals --fast-adaptive`).
+//! The adaptive rule's largest neighbourhood from cells of points, where
+//! the surface is clean (`NormalOptions::cells_for_large_sizes`,
+//! `albedo normals --fast-adaptive`).
 //!
 //! Scoring sizes up to 400 by exact nearest neighbours means a 400-point
 //! search and sort per point (~2.6 s a million on this project's machine:
-//! the floor of that design, docs/PERFORMANCE.md). Moments add, though: a
-//! set of points is summed once into (count, centroid, scatter), and the
-//! moments of a union of such cells about any point follow by the
-//! parallel-axis rule. So the points are cut into small octree cells (at
-//! most `CELL_POINTS` each, on the Hilbert order the index already has),
-//! and each cell learns its nearest cells once. For each size above
-//! `EXACT_K`, each cell finds the radius whose ball about its centroid
-//! holds that many points, and which size scores best there; a point
-//! starts from its cell's best size and steps down while its own ball
-//! scores better, and competes with the exact small sizes.
+//! the floor of that design, docs/PERFORMANCE.md), and on a clean surface
+//! the rule takes the largest size anyway. Moments add: the points are cut
+//! into small octree cells (≤ `CELL_POINTS`, on the Hilbert keys the index
+//! already has, so from positions alone and the same in a tile), each
+//! cell's count, centroid and scatter summed once, each cell's nearest
+//! cells found once, and a ball's moments about any point follow by the
+//! parallel-axis rule: whole cells inside, cells across the boundary
+//! weighted by the share of their width inside (a kernel centred on the
+//! point; no point visited).
 //!
-//! A ball is whole cells inside it plus cells across its boundary weighted
-//! by the share of their width inside: a kernel that falls off over one
-//! cell, centred on the point. (A union of whole cells is centred only
-//! roughly, and on a curved surface a PCA normal is that of the
-//! neighbourhood's centroid: spheres' errors doubled. Cutting the boundary
-//! cells point by point was exact but took half of all the time.) The soft
-//! edge reaches across a surface's edge sooner than an exact ball does, so
-//! near edges smaller sizes win and the normals are noisier there.
-//!
-//! The cells follow from the points' positions alone (octree cells on the
-//! curve's grid), not from where a run of the order happens to start, so a
-//! tile with its halo cuts the same cells as the whole cloud.
+//! Each cell scores every size above `EXACT_K` on such balls about its
+//! centroid. Where the largest scores best for the cell and for every cell
+//! within its reach ("deep"), and for the point its exact small sizes rise
+//! to the largest of them and the cells' largest ball beats that, the
+//! point gets the cells' ball. Everywhere else (edges, bends, clutter,
+//! thin parts: 16 % of a room scan, 54 % of the sculpture scene) the
+//! exact rule runs on the point's exact nearest neighbours, searched only
+//! for those points. (Kernel balls at every size, for every point, were
+//! 2.1× faster but noisier near edges: the soft edge reaches across an
+//! edge before an exact ball does, and the demo's k_d fell apart.)
 
 use super::super::neighbours::{Frame, KnnIndex};
 use super::moments::{Moments, Scales};
@@ -60,8 +58,11 @@ pub(super) struct Cells {
     /// cells hold fewer), `sizes` a cell…
     large_radius: Vec<f32>,
     sizes: usize,
-    /// …and the size whose ball scored best about its centroid (u8::MAX: none).
-    large_best: Vec<u8>,
+    /// …whether the largest size's ball scored best about its centroid (a
+    /// clean surface, no edge within reach)…
+    clean: Vec<bool>,
+    /// …and whether the cells within reach of it are clean too.
+    deep: Vec<bool>,
     /// The largest radius among each cell's nearest cells.
     row_radius: Vec<f32>,
 }
@@ -197,7 +198,8 @@ impl Cells {
             near: near_rows.into_iter().flat_map(|r| r.0).collect(),
             large_radius: Vec::new(),
             sizes: ks.len() - ks.partition_point(|&k| k <= EXACT_K),
-            large_best: Vec::new(),
+            clean: Vec::new(),
+            deep: Vec::new(),
             row_radius: Vec::new(),
         };
         cells.row_radius = (0..cells.count.len())
@@ -212,12 +214,16 @@ impl Cells {
             .collect();
         let sizes = cells.sizes;
         let mut radii = vec![f32::NAN; cells.count.len() * sizes];
-        let best: Vec<u8> = radii
+        let clean: Vec<bool> = radii
             .par_chunks_mut(sizes.max(1))
             .enumerate()
             .map(|(c, radii)| cells.large_sizes(c, ks, radii))
             .collect();
-        (cells.large_radius, cells.large_best) = (radii, best);
+        (cells.large_radius, cells.clean) = (radii, clean);
+        cells.deep = (0..cells.count.len())
+            .into_par_iter()
+            .map(|c| cells.is_deep(c))
+            .collect();
         cells
     }
 
@@ -233,15 +239,15 @@ impl Cells {
     }
 
     /// The ball about the cell's centroid that holds each size of `ks`
-    /// above `EXACT_K`, into `radii`, and which of them the adaptive rule
-    /// scores best.
-    fn large_sizes(&self, cell: usize, ks: &[usize], radii: &mut [f32]) -> u8 {
+    /// above `EXACT_K`, into `radii`, and whether the adaptive rule scores
+    /// the largest best there.
+    fn large_sizes(&self, cell: usize, ks: &[usize], radii: &mut [f32]) -> bool {
         let Some(&centre) = self.centroid.get(cell) else {
-            return u8::MAX;
+            return false;
         };
         let first = ks.partition_point(|&k| k <= EXACT_K);
         let (mut next, mut union, mut count) = (first, Moments::default(), 0usize);
-        let (mut best, mut best_score) = (u8::MAX, f64::INFINITY);
+        let (mut best, mut last) = (f64::INFINITY, f64::INFINITY);
         for &c in self.row(cell) {
             let (n, reach) = self.add_to(&mut union, c, centre);
             count += n;
@@ -261,58 +267,56 @@ impl Cells {
                 if let Some(slot) = radii.get_mut(next - first) {
                     *slot = r as f32;
                 }
-                let score = self.ball_score(centre, cell, r);
-                if score < best_score {
-                    (best, best_score) = ((next - first) as u8, score);
-                }
+                last = self.ball_score(centre, cell, r);
+                best = best.min(last);
                 next += 1;
             }
             if next >= ks.len() {
                 break;
             }
         }
-        best
+        // The largest size scores best: the rule would take it here.
+        next >= ks.len() && last <= best
+    }
+
+    /// A clean cell whose nearest cells within its largest ball's reach
+    /// (plus its own radius, for its points off the centroid) are clean.
+    fn is_deep(&self, cell: usize) -> bool {
+        let (Some(&clean), Some(own), Some(&rho)) = (
+            self.clean.get(cell),
+            self.centroid.get(cell),
+            self.radius.get(cell),
+        ) else {
+            return false;
+        };
+        let reach = self
+            .large_radius
+            .get((cell + 1) * self.sizes - 1)
+            .map_or(0.0, |&r| r as f64)
+            + rho as f64;
+        clean
+            && self.row(cell).iter().all(|&c| {
+                let c = c as usize;
+                let d = self.centroid.get(c).map_or(f64::INFINITY, |m| {
+                    ((m[0] - own[0]).powi(2) + (m[1] - own[1]).powi(2) + (m[2] - own[2]).powi(2))
+                        .sqrt()
+                });
+                d > reach || self.clean.get(c).copied().unwrap_or(false)
+            })
     }
 
     /// The adaptive rule's score (predicted normal variance) of the ball
-    /// of `radius` about `p`, with its moments.
-    fn ball_score_and_moments(&self, p: [f64; 3], cell: usize, radius: f64) -> (f64, Moments) {
+    /// of `radius` about `p` (∞ where it has none).
+    fn ball_score(&self, p: [f64; 3], cell: usize, radius: f64) -> f64 {
         let ball = self.ball_moments(p, cell, radius);
         let score = ball
             .low_eigenvalues()
             .map_or(f64::INFINITY, |ev| normal_variance(&ev, ball.n as usize));
-        (if score.is_nan() { f64::INFINITY } else { score }, ball)
-    }
-
-    fn ball_score(&self, p: [f64; 3], cell: usize, radius: f64) -> f64 {
-        self.ball_score_and_moments(p, cell, radius).0
-    }
-
-    /// The best large size for point `p` of `cell`: from the size its cell
-    /// scored best down, while the point's own ball scores better (a point
-    /// nearer an edge than its cell's centroid wants a smaller one).
-    /// (score, moments, radius).
-    fn large_for_point(&self, p: [f64; 3], cell: usize) -> Option<(f64, Moments, f64)> {
-        let best = *self.large_best.get(cell)? as usize;
-        let radii = self
-            .large_radius
-            .get(cell * self.sizes..(cell + 1) * self.sizes)?;
-        let r = *radii.get(best)? as f64;
-        let (mut score, mut ball) = self.ball_score_and_moments(p, cell, r);
-        let mut at = (best, r);
-        while at.0 > 0 {
-            let r = radii[at.0 - 1] as f64;
-            let (s, b) = self.ball_score_and_moments(p, cell, r);
-            // (Scores are never NaN: `ball_score_and_moments` maps it to ∞.)
-            if s >= score {
-                break;
-            }
-            (score, ball, at) = (s, b, (at.0 - 1, r));
+        if score.is_nan() {
+            f64::INFINITY
+        } else {
+            score
         }
-        // A cell across the ball's boundary counts in part: its points
-        // reach up to two cell radii past it.
-        let widest = self.row_radius.get(cell).copied().unwrap_or(0.0) as f64;
-        Some((score, ball, at.1 + 2.0 * widest))
     }
 
     /// Moments of the points within `radius` of `p` (index-local) among
@@ -351,12 +355,12 @@ impl Cells {
                 self.add_to(&mut m, c as u32, p);
                 continue;
             }
+            let dd = [cen[0] - p[0], cen[1] - p[1], cen[2] - p[2]];
             // A cell across the boundary counts by the share of its
             // width inside: a kernel that falls off linearly over one cell,
             // centred on `p` as a hard cut through cells is not.
             let w = ((radius - d + rho) / (2.0 * rho)).clamp(0.0, 1.0);
             if let (Some(&n), Some(sc)) = (self.count.get(c), self.scatter.get(c)) {
-                let dd = [cen[0] - p[0], cen[1] - p[1], cen[2] - p[2]];
                 add_cell(&mut m, w * n as f64, dd, &sc.map(|v| v * w));
             }
         }
@@ -413,9 +417,13 @@ fn points_to_cells(starts: &[u32], place: &[u32], points: usize) -> Vec<u32> {
 /// adaptive rule's eight smallest, 10…47); the larger from cells.
 pub(super) const EXACT_K: usize = 47;
 
-/// Adaptive PCA fits over every valid point: exact neighbours for the
-/// small sizes, cells for the large. (cloud index of each fit, fits), in
-/// the index's order.
+/// Adaptive PCA fits over every valid point: where the surface is clean
+/// (the point's cell and the cells around it score best at the largest
+/// size, each size better than the one before, and so do the point's own
+/// exact small sizes), the largest size's ball from cells; elsewhere
+/// (edges, bends, clutter, thin parts) the exact rule on the point's exact
+/// nearest neighbours, as without cells. (cloud index of each fit, fits),
+/// in the index's order.
 pub(super) fn fits_over_knn_and_cells(
     cloud: &PointCloud,
     valid: &[bool],
@@ -428,72 +436,115 @@ pub(super) fn fits_over_knn_and_cells(
     crate::timing::mark("cells");
     let exact_k = scales.ks.last().map_or(EXACT_K, |&k| k.min(EXACT_K));
     const CHUNK: usize = 4096;
-    let fits = index.map_knn(
+    let relative = |pts: &mut Vec<[f64; 3]>, j: usize, ids: &[u32]| {
+        pts.clear();
+        let p = index.local[j];
+        for &q in ids {
+            let l = index.local[q as usize];
+            pts.push([
+                (l[0] - p[0]) as f64,
+                (l[1] - p[1]) as f64,
+                (l[2] - p[2]) as f64,
+            ]);
+        }
+        pts.iter().skip(1).any(|q| *q != pts[0])
+    };
+    // Some(fit or None for a degenerate neighbourhood); None: the exact rule is needed.
+    let mut fits: Vec<Option<Option<Fit>>> = index.map_knn(
         exact_k,
         true,
         || Vec::with_capacity(exact_k),
         |pts: &mut Vec<[f64; 3]>, j, ids| {
-            pts.clear();
-            let p = index.local[j];
-            for &q in ids {
-                let l = index.local[q as usize];
-                pts.push([
-                    (l[0] - p[0]) as f64,
-                    (l[1] - p[1]) as f64,
-                    (l[2] - p[2]) as f64,
-                ]);
-            }
             if j % CHUNK == 0 {
                 progress(CHUNK.min(index.len() - j));
             }
-            if !pts.iter().skip(1).any(|q| *q != pts[0]) {
-                return None;
+            if !relative(pts, j, ids) {
+                return Some(None);
             }
             let cell = cells.of_point.get(j).copied()? as usize;
-            fit_two_tier(pts, (&cells, p.map(|v| v as f64), cell), scales)
+            let p = index.local[j].map(|v| v as f64);
+            fit_where_clean(pts, (&cells, p, cell), scales).map(Some)
         },
     );
+    crate::timing::mark("cells' fits");
+    let k_max = scales.ks.last().copied().unwrap_or(EXACT_K);
+    let need: Vec<bool> = fits.iter().map(Option::is_none).collect();
+    let left = need.iter().filter(|&&x| x).count();
+    let exact: Vec<Option<Fit>> = index.map_knn_where(
+        (k_max, true),
+        &need,
+        || Vec::with_capacity(k_max),
+        |pts: &mut Vec<[f64; 3]>, j, ids| {
+            if !relative(pts, j, ids) {
+                return None;
+            }
+            let plane = super::fit_pca(pts, scales, true)?;
+            let reach = pts.iter().map(|q| q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+            Some(Fit {
+                reach: reach.fold(0.0, f64::max).sqrt() as f32,
+                ..Fit::new(&plane)
+            })
+        },
+    );
+    for ((slot, fit), needed) in fits.iter_mut().zip(exact).zip(&need) {
+        if *needed {
+            *slot = Some(fit);
+        }
+    }
     crate::timing::mark("knn + fits");
-    (index.into_order(), fits)
+    if std::env::var_os("ALBEDO_CELLS_DEBUG").is_some() {
+        eprintln!("cells: {} of {} points by the exact rule", left, fits.len());
+    }
+    (
+        index.into_order(),
+        fits.into_iter().map(Option::flatten).collect(),
+    )
 }
 
-/// The adaptive rule (least predicted normal variance) over the exact
-/// neighbours' sizes and the point's cell's best large size; a large size
-/// that wins is fitted on the exact ball about the point.
-fn fit_two_tier(
+/// The largest size's ball from cells where the point's exact small sizes
+/// and its cell's neighbourhood are clean; None where the exact rule is
+/// needed.
+fn fit_where_clean(
     pts: &[[f64; 3]],
     (cells, p, cell): (&Cells, [f64; 3], usize),
     scales: &Scales,
 ) -> Option<Fit> {
+    if !cells.deep.get(cell).copied().unwrap_or(false) {
+        return None;
+    }
     let ks = &scales.ks;
-    let mut best: Option<(f64, Moments, usize)> = None;
+    // The exact small sizes' scores: the largest must be the best of them.
     let mut m = Moments::default();
-    let mut next = 0;
-    let mut reach2 = 0.0f64;
+    let (mut next, mut best, mut last) = (0, f64::INFINITY, f64::INFINITY);
     for (i, q) in pts.iter().enumerate() {
         m.add_unit(*q);
-        reach2 = reach2.max(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
         if ks.get(next) == Some(&(i + 1)) {
             next += 1;
-            if let Some(ev) = m.low_eigenvalues() {
-                let score = normal_variance(&ev, i + 1);
-                if score.is_finite() && best.as_ref().is_none_or(|b| score < b.0) {
-                    best = Some((score, m, i + 1));
-                }
-            }
+            let ev = m.low_eigenvalues()?;
+            last = normal_variance(&ev, i + 1);
+            best = best.min(last);
         }
     }
-    let mut reach = reach2.sqrt();
-    let plane = match (best, cells.large_for_point(p, cell)) {
-        (b, Some((score, ball, radius))) if b.is_none_or(|b| score < b.0) => {
-            reach = reach.max(radius);
-            ball.plane(ball.n as usize)?
-        }
-        (Some((_, moments, count)), _) => moments.plane(count)?,
-        (None, _) => m.plane(pts.len())?,
-    };
+    // (NaN scores fail both tests: the exact rule then.)
+    if last.partial_cmp(&best) == Some(std::cmp::Ordering::Greater) || last.is_nan() {
+        return None;
+    }
+    let radii = cells
+        .large_radius
+        .get(cell * cells.sizes..(cell + 1) * cells.sizes)?;
+    let radius = *radii.last()? as f64;
+    let ball = cells.ball_moments(p, cell, radius);
+    let ev = ball.low_eigenvalues()?;
+    let large = normal_variance(&ev, ball.n as usize);
+    if large.is_nan() || large >= last {
+        return None;
+    }
+    // A cell across the ball's boundary counts in part: its points reach
+    // up to two cell radii past it.
+    let widest = cells.row_radius.get(cell).copied().unwrap_or(0.0) as f64;
+    let plane = ball.plane(ball.n as usize)?;
     Some(Fit {
-        reach: reach as f32,
+        reach: (radius + 2.0 * widest) as f32,
         ..Fit::new(&plane)
     })
 }
