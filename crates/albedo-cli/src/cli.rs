@@ -39,7 +39,7 @@ pub enum Command {
     /// Surface normals, curvature, range and incidence angle for every point.
     #[command(
         after_help = "Adds the fields nx ny nz curvature planarity range incidence_deg to every input field.\n\n\
-Examples:\n  albedo normals scan.e57 scan_normals.ply\n  albedo normals frame.bin frame.ply --k 30\n  albedo normals room.ply n.ply --fast-adaptive   adaptive sizes from cells of points, ~2.5x faster\n  \
+Examples:\n  albedo normals scan.e57 scan_normals.ply\n  albedo normals frame.bin frame.ply --k 30\n  albedo normals room.ply n.ply --fast-adaptive   the largest size from cells where surfaces are clean\n  \
 albedo normals edges.las out.las --method robust --origin 10,20,1.5\n  albedo normals pump.e57 out.pcd --neighbours grid --json\n  \
 albedo normals survey.laz n.laz --write-trajectory track.csv   airborne: the flight lines' reconstructed track\n  \
 albedo normals survey.laz n.laz --trajectory sbet.csv          airborne: a trajectory you have (time,x,y,z[,line])\n  \
@@ -280,7 +280,7 @@ pub struct NormalsArgs {
     /// knn: nearest neighbours in space. grid: a row/column window of an organized scan, cut at depth jumps.
     #[arg(long, value_enum, default_value_t = NeighboursArg::Knn)]
     pub neighbours: NeighboursArg,
-    /// Adaptive PCA with its sizes above 47 scored and fitted on balls built from small cells of points instead of on exact nearest neighbours: about 2.5× faster than the default, as accurate on planes and spheres, noisier within a neighbourhood's width of an edge (see the README)
+    /// Adaptive PCA, with the largest size (400) taken from cells of points where the surface is clean, and the exact rule on exact neighbours elsewhere: 1.6× faster on a 1M-point room scan (less where edges and clutter abound), the default's accuracy (see the README)
     #[arg(long, conflicts_with_all = ["k", "method", "neighbours"])]
     pub fast_adaptive: bool,
     /// Do not orient normals toward the sensor (allowed without a known origin).

@@ -66,12 +66,10 @@ pub struct NormalOptions {
     /// runs give each tile the whole cloud's, so that its normals are the
     /// whole cloud's.
     pub frame: Option<super::neighbours::Frame>,
-    /// Adaptive PCA: score and fit the sizes above 47 on balls built from
-    /// small cells of points (`coarse`) instead of on exact nearest
-    /// neighbours (a 400-point search and sort per point): ~2.5× faster,
-    /// as accurate on planes and spheres, less accurate within a
-    /// neighbourhood's width of an edge (the ball's edge is soft over a
-    /// cell's width, so it reaches across edges sooner). Not the default.
+    /// Adaptive PCA: where the surface is clean, the largest size's ball
+    /// from small cells of points (`coarse`) instead of the 400 exact
+    /// nearest neighbours; the exact rule elsewhere. ~1.6× faster on a
+    /// room scan, the same accuracy; not yet the default.
     pub cells_for_large_sizes: bool,
 }
 
