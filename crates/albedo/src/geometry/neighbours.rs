@@ -478,38 +478,36 @@ impl KnnIndex {
         I: Fn() -> S + Sync + Send,
         F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
     {
-        use rayon::prelude::*;
-        const BLOCK: usize = 64;
-        let n = self.len();
-        let k = k.min(n);
-        let mut out = vec![T::default(); n];
-        out.par_chunks_mut(BLOCK)
-            .enumerate()
-            .with_min_len(64)
-            .for_each_init(
-                || (init(), BlockScratch::default()),
-                |(state, s), (b, chunk)| {
-                    let start = b * BLOCK;
-                    let end = start + chunk.len();
-                    // block_knn visits j = start..end in order.
-                    let mut slot = chunk.iter_mut();
-                    self.block_knn(start..end, k, sorted, s, &mut |j, nb| {
-                        if let Some(o) = slot.next() {
-                            *o = f(state, j, nb);
-                        }
-                    });
-                },
-            );
-        out
+        self.map_runs((k, sorted), &|_| true, 64, init, f)
     }
 
     /// [`map_knn`](Self::map_knn) for the points with `need[j]` only
-    /// (the others get `T::default()`): blocks of the order without such a
-    /// point are not searched at all.
+    /// (the others get `T::default()`): each run of needed points is
+    /// searched as a block of its own, the rest not at all.
     pub fn map_knn_where<S, T, I, F>(
         &self,
         (k, sorted): (usize, bool),
         need: &[bool],
+        init: I,
+        f: F,
+    ) -> Vec<T>
+    where
+        T: Send + Clone + Default,
+        I: Fn() -> S + Sync + Send,
+        F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
+    {
+        let needed = |j: usize| need.get(j).copied().unwrap_or(false);
+        self.map_runs((k, sorted), &needed, 16, init, f)
+    }
+
+    /// Blocks of 64 points of the order in parallel (`min_blocks` a
+    /// worker's least share); within each, every run of points with
+    /// `need(j)` searched as one block.
+    fn map_runs<S, T, I, F>(
+        &self,
+        (k, sorted): (usize, bool),
+        need: &(dyn Fn(usize) -> bool + Sync),
+        min_blocks: usize,
         init: I,
         f: F,
     ) -> Vec<T>
@@ -525,21 +523,20 @@ impl KnnIndex {
         let mut out = vec![T::default(); n];
         out.par_chunks_mut(BLOCK)
             .enumerate()
-            .with_min_len(16)
+            .with_min_len(min_blocks)
             .for_each_init(
                 || (init(), BlockScratch::default()),
                 |(state, s), (b, chunk)| {
                     let start = b * BLOCK;
                     let end = start + chunk.len();
-                    // Each run of needed points, searched as a block of its own.
                     let mut a = start;
                     while a < end {
-                        if !need.get(a).copied().unwrap_or(false) {
+                        if !need(a) {
                             a += 1;
                             continue;
                         }
                         let mut b = a + 1;
-                        while b < end && need.get(b).copied().unwrap_or(false) {
+                        while b < end && need(b) {
                             b += 1;
                         }
                         self.block_knn(a..b, k, sorted, s, &mut |j, nb| {
