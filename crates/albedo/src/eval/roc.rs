@@ -148,10 +148,7 @@ pub fn roc(score: &[f64], class: &[Option<bool>]) -> Option<Roc> {
         .iter()
         .max_by(|a, b| (a.1 - a.0).total_cmp(&(b.1 - b.0)))
         .map_or(f64::NAN, |p| p.2);
-    let mean_pos = {
-        let v: Vec<f64> = scored.iter().filter(|s| s.1).map(|s| s.0).collect();
-        v.iter().sum::<f64>() / v.len().max(1) as f64
-    };
+    let mean_pos = mean_of_positives(&scored);
     Some(Roc {
         auc,
         direction,
@@ -164,9 +161,36 @@ pub fn roc(score: &[f64], class: &[Option<bool>]) -> Option<Roc> {
     })
 }
 
+/// The mean score of the positives, summed as offsets from the first so
+/// that positives sharing one score (a per-segment score) get exactly that
+/// score back: a plain sum of 3,851 copies of 0.0967989… divided by 3,851
+/// lands 5e-15 above it, and the rule `score ≥ mean` then predicts none of
+/// them positive.
+fn mean_of_positives(scored: &[(f64, bool)]) -> f64 {
+    let mut v = scored.iter().filter(|s| s.1).map(|s| s.0);
+    let Some(first) = v.next() else {
+        return f64::NAN;
+    };
+    let (sum, count) = v.fold((0.0, 1usize), |(s, c), x| (s + (x - first), c + 1));
+    first + sum / count as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_paper_rule_keeps_positives_that_share_one_score() {
+        // The demo's sculpture: every bronze point has its segment's score.
+        let (pos, neg) = (0.096_798_931_040_717_06, 0.05);
+        let score: Vec<f64> = (0..4000)
+            .map(|i| if i < 3851 { pos } else { neg })
+            .collect();
+        let class: Vec<Option<bool>> = (0..4000).map(|i| Some(i < 3851)).collect();
+        let r = roc(&score, &class).unwrap();
+        assert_eq!(r.paper_rule.tp, 3851);
+        assert_eq!(r.paper_rule.threshold, pos);
+    }
 
     #[test]
     fn perfect_and_random_scores() {

@@ -1,8 +1,8 @@
 //! `materials.toml`: one `[[material]]` table for each fitted (material,
 //! model) pair, with its parameters (`kd`, `ks` — k_BP for Blinn–Phong —
 //! and the shape parameter `n`, `m`, `B` or `sigma`), a matching `_stderr`
-//! for each, the fit quality (`rmse`, `r2`, `aic`, `points`) and
-//! `best = true` on the best model (by AIC) of each material.
+//! for each, the fit quality (`rmse`, `r2`, `aic`, `bic`, `points`) and
+//! `best = true` on the best model (by BIC) of each material.
 
 use super::fit::ModelFit;
 use serde::{Deserialize, Serialize};
@@ -36,6 +36,10 @@ pub struct MaterialEntry {
     pub rmse: f64,
     pub r2: f64,
     pub aic: f64,
+    /// Schwarz's criterion; files written before it was stored get it from
+    /// `aic`, `points` and the model's parameter count ([`MaterialEntry::bic`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bic: Option<f64>,
     pub points: usize,
     #[serde(default)]
     pub best: bool,
@@ -49,6 +53,7 @@ impl MaterialEntry {
             rmse: fit.rmse,
             r2: fit.r2,
             aic: fit.aic,
+            bic: Some(fit.bic),
             points: fit.points,
             ..Default::default()
         };
@@ -125,27 +130,37 @@ impl MaterialsFile {
     }
 
     /// `best = true` on one model of each material: the one with the fewest
-    /// parameters among those within 2 of the lowest AIC (Burnham and
-    /// Anderson's rule: a difference under 2 is no evidence for the extra
-    /// parameter), the lowest AIC among those.
+    /// parameters among those within 2 of the lowest BIC, the lowest BIC
+    /// among those. BIC, not AIC: a material is fitted to thousands of
+    /// returns, and AIC's penalty of 2 per parameter is exactly what a
+    /// parameter that explains nothing costs, so a model with one
+    /// parameter too many sits on the edge of the rule and the choice flips
+    /// with the noise. (Concrete, a true Oren–Nayar surface: Beckmann's
+    /// k_d + a lobe as wide as the diffuse term fits it as well, AIC lower
+    /// by 1.9 in one run and 2.4 in another, k_d 0.35 split into 0.21 +
+    /// 0.21. BIC's ln n ≈ 9.6 per parameter keeps Oren–Nayar by 5 or more.)
     pub fn mark_best(&mut self) {
         let names: Vec<String> = self.materials.iter().map(|e| e.name.clone()).collect();
         let size = |e: &MaterialEntry| {
             super::model_by_name(&e.model).map_or(usize::MAX, |m| m.parameter_count())
         };
         for name in names {
-            let min_aic = self
+            let min_bic = self
                 .materials
                 .iter()
                 .filter(|e| e.name == name)
-                .map(|e| e.aic)
+                .map(MaterialEntry::bic)
                 .fold(f64::INFINITY, f64::min);
             let best = self
                 .materials
                 .iter()
                 .enumerate()
-                .filter(|(_, e)| e.name == name && e.aic <= min_aic + 2.0)
-                .min_by(|a, b| size(a.1).cmp(&size(b.1)).then(a.1.aic.total_cmp(&b.1.aic)))
+                .filter(|(_, e)| e.name == name && e.bic() <= min_bic + 2.0)
+                .min_by(|a, b| {
+                    size(a.1)
+                        .cmp(&size(b.1))
+                        .then(a.1.bic().total_cmp(&b.1.bic()))
+                })
                 .map(|(i, _)| i);
             for (i, e) in self.materials.iter_mut().enumerate() {
                 if e.name == name {
@@ -153,6 +168,19 @@ impl MaterialsFile {
                 }
             }
         }
+    }
+}
+
+impl MaterialEntry {
+    /// BIC as stored, or from AIC where the file predates it: both are
+    /// `n ln σ̂² + penalty`, with penalties 2k and k ln n.
+    pub fn bic(&self) -> f64 {
+        if let Some(b) = self.bic.filter(|b| b.is_finite()) {
+            return b;
+        }
+        let k = super::model_by_name(&self.model).map_or(0, |m| m.parameter_count()) as f64;
+        let n = (self.points.max(1)) as f64;
+        self.aic + k * (n.ln() - 2.0)
     }
 }
 
@@ -166,6 +194,7 @@ mod tests {
             name: name.into(),
             model: model.into(),
             aic,
+            points: 14_105,
             ..Default::default()
         };
         let mut a = MaterialsFile {
@@ -176,7 +205,7 @@ mod tests {
         };
         a.merge(MaterialsFile {
             materials: vec![
-                entry("foam", "gaussian", -20.0),
+                entry("foam", "gaussian", -40.0),
                 entry("steel", "beckmann", 1.0),
             ],
         });
@@ -188,7 +217,7 @@ mod tests {
             .map(|e| (e.name.as_str(), e.model.as_str()))
             .collect();
         assert_eq!(best, vec![("foam", "gaussian"), ("steel", "beckmann")]);
-        // Within 2 of the lowest AIC, the model with fewer parameters wins.
+        // Within 2 of the lowest BIC, the model with fewer parameters wins.
         let mut c = MaterialsFile {
             materials: vec![
                 entry("stone", "beckmann", -100.0),
@@ -197,6 +226,20 @@ mod tests {
         };
         c.mark_best();
         assert!(c.materials[1].best && !c.materials[0].best);
+        // By BIC: a parameter that buys AIC 2.4 over thousands of returns
+        // is still no evidence (the demo's concrete flipped on that edge).
+        let mut d = MaterialsFile {
+            materials: vec![
+                entry("concrete", "beckmann", -127_049.7),
+                entry("concrete", "oren-nayar", -127_047.3),
+            ],
+        };
+        d.mark_best();
+        assert!(d.materials[1].best && !d.materials[0].best);
+        // A stored BIC is used as it is.
+        d.materials[0].bic = Some(-200_000.0);
+        d.mark_best();
+        assert!(d.materials[0].best);
         let text = a.to_toml();
         assert!(
             text.contains("[[material]]") && text.contains("best = true"),
