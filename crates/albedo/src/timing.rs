@@ -3,7 +3,9 @@
 //! time since the first mark and (on Linux) the CPU time the process has
 //! used so far, so that a phase's wall and CPU time can be read off the
 //! differences: a phase whose CPU time grows no faster than its wall time
-//! ran on one core.
+//! ran on one core. On Linux each mark also prints the resident memory
+//! now and at its peak so far (VmRSS, VmHWM), so that a phase's memory can
+//! be read off the same way.
 
 use std::sync::OnceLock;
 use std::time::Instant;
@@ -20,10 +22,21 @@ pub fn mark(label: &str) {
     }
     static START: OnceLock<Instant> = OnceLock::new();
     let wall = START.get_or_init(Instant::now).elapsed().as_secs_f64();
-    match cpu_seconds() {
-        Some(cpu) => eprintln!("timing {label:<12} wall {wall:7.3} s  cpu {cpu:7.2} s"),
-        None => eprintln!("timing {label:<12} wall {wall:7.3} s"),
-    }
+    let cpu = cpu_seconds().map_or(String::new(), |c| format!("  cpu {c:7.2} s"));
+    let memory = resident_mib().map_or(String::new(), |(now, peak)| {
+        format!("  rss {now:6.0} MiB  peak {peak:6.0} MiB")
+    });
+    eprintln!("timing {label:<12} wall {wall:7.3} s{cpu}{memory}");
+}
+
+/// Resident memory now and at its peak (MiB), from /proc/self/status.
+fn resident_mib() -> Option<(f64, f64)> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib = |key: &str| -> Option<f64> {
+        let line = status.lines().find(|l| l.starts_with(key))?;
+        line.split_whitespace().nth(1)?.parse::<f64>().ok()
+    };
+    Some((kib("VmRSS:")? / 1024.0, kib("VmHWM:")? / 1024.0))
 }
 
 /// User + system time of this process (from /proc/self/stat, in clock ticks
