@@ -364,8 +364,18 @@ pub(crate) fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Lo
             cal.range.last().copied().unwrap_or(f64::NAN)
         ));
     } else if !cal.unpinned_ranges.is_empty() {
+        let held = match cal.held_ends {
+            (Some(lo), Some(hi)) => {
+                format!("; held flat below {lo:.1} m and at the extended-target law r⁻² beyond {hi:.1} m, not extrapolated")
+            }
+            (Some(lo), None) => format!("; held flat below {lo:.1} m, not extrapolated"),
+            (None, Some(hi)) => {
+                format!("; held at the extended-target law r⁻² beyond {hi:.1} m, not extrapolated")
+            }
+            (None, None) => String::new(),
+        };
         log.warn(format!(
-            "self-calibration: Z_att is not pinned down near {} m (too few points there)",
+            "self-calibration: Z_att is not pinned down near {} m (too few points there){held}",
             cal.unpinned_ranges
                 .iter()
                 .map(|r| format!("{r:.1}"))
@@ -414,6 +424,8 @@ fn calibration_file(cal: &SelfCalibration, joint: Option<(&[String], usize)>) ->
             reference_range: cal.reference_range,
             residual_sigma: cal.residual_sigma,
             unpinned_ranges: cal.unpinned_ranges.clone(),
+            held_flat_below: cal.held_ends.0,
+            held_inverse_square_above: cal.held_ends.1,
             unpinned_angles: cal.unpinned_angles.iter().map(|a| a.0).collect(),
             tie_patches: joint.map_or(0, |j| j.1),
         }),

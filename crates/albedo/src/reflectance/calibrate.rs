@@ -362,6 +362,12 @@ pub struct SelfCalibrationReport {
     pub residual_sigma: f64,
     /// Range knots (m) with too few points to be pinned down.
     pub unpinned_ranges: Vec<f64>,
+    /// Z_att held flat below this range (m): no pinned knot below it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_flat_below: Option<f64>,
+    /// Z_att held at r⁻² above this range (m): no pinned knot above it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_inverse_square_above: Option<f64>,
     /// Angle knots (degrees) that could not be told from range.
     pub unpinned_angles: Vec<f64>,
     /// Joint calibration: patches of one input tied to the same surface in another.

@@ -154,6 +154,10 @@ pub struct SelfCalibration {
     pub range_smoothness_cv: Vec<(f64, f64)>,
     /// Range knots with too few points near them to be pinned down.
     pub unpinned_ranges: Vec<f64>,
+    /// Where the pinned ranges end: Z held flat below the first (m) and at
+    /// r⁻² above the last (m), instead of extrapolated; None where the
+    /// data reach the end of the range grid.
+    pub held_ends: (Option<f64>, Option<f64>),
     /// Angle knots with too few points, or whose points all come at about
     /// one range (so Z and g cannot be told apart there), or where g was
     /// held at the Lambertian fall.
@@ -368,7 +372,7 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
     let fit =
         |patch: &[u32], lambda: f64| solve_with(&Samples { patch, ..*samples }, options, lambda);
     if let Some(lambda) = options.range_smoothness {
-        return fit(samples.patch, lambda);
+        return fit(samples.patch, lambda).map(hold_unpinned_ends);
     }
     let folds: [Vec<u32>; 2] = [0u32, 1].map(|f| {
         samples
@@ -385,18 +389,7 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
     });
     let scores: Vec<(f64, f64)> = RANGE_SMOOTHNESS_GRID
         .par_iter()
-        .map(|&lambda| {
-            let mut sigma = 0.0;
-            for f in 0..2 {
-                let held_out = Samples {
-                    patch: &folds[1 - f],
-                    ..*samples
-                };
-                let score = fit(&folds[f], lambda).map(|cal| held_out_sigma(&cal, &held_out));
-                sigma += score.unwrap_or(f64::INFINITY) / 2.0;
-            }
-            (lambda, sigma)
-        })
+        .map(|&lambda| (lambda, cross_validated(samples, &folds, options, lambda)))
         .collect();
     let best = scores
         .iter()
@@ -415,7 +408,74 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
         refit.range_implausible = Some(steep);
         return Some(refit);
     }
-    Some(cal)
+    Some(hold_unpinned_ends(cal))
+}
+
+/// Z beyond the ranges the data pin down is not extrapolated: the
+/// smoothness penalty alone would carry the last fitted slope on (OS2-128:
+/// r^−1.05 from 59 to 108 m, where the sensor's own calibration falls as
+/// r⁻²). Beyond the last pinned knot Z follows the extended-target law
+/// r⁻² (eq. 1: a surface filling the beam returns ∝ r⁻²); below the first
+/// it is held flat, since there the receiver's near field (overlap, gain)
+/// may do anything. Applied to the chosen fit only, not inside the
+/// cross-validation: the penalty is chosen on the ranges the data cover.
+fn hold_unpinned_ends(mut cal: SelfCalibration) -> SelfCalibration {
+    if cal.range_held_flat {
+        return cal;
+    }
+    let pinned = |k: usize| {
+        let r = cal.range[k];
+        !cal.unpinned_ranges
+            .iter()
+            .any(|u| (u - r).abs() <= 1e-9 * r.abs())
+    };
+    let n = cal.range.len().min(cal.range_factor.len());
+    let (Some(first), Some(last)) = (
+        (0..n).find(|&k| pinned(k)),
+        (0..n).rev().find(|&k| pinned(k)),
+    ) else {
+        return cal;
+    };
+    let (z_first, z_last, r_last) = (
+        cal.range_factor[first],
+        cal.range_factor[last],
+        cal.range[last],
+    );
+    for k in 0..first {
+        cal.range_factor[k] = z_first;
+    }
+    for k in last + 1..n {
+        cal.range_factor[k] = z_last * (cal.range[k] / r_last).powf(HELD_RANGE_EXPONENT);
+    }
+    cal.held_ends = (
+        (first > 0).then(|| cal.range[first]),
+        (last + 1 < n).then_some(r_last),
+    );
+    cal
+}
+
+/// The two-fold held-out error of the curves fitted with Z's penalty
+/// `lambda` (each half of the patches fitted, scored on the other).
+fn cross_validated(
+    samples: &Samples,
+    folds: &[Vec<u32>; 2],
+    options: &SelfCalOptions,
+    lambda: f64,
+) -> f64 {
+    let mut sigma = 0.0;
+    for f in 0..2 {
+        let train = Samples {
+            patch: &folds[f],
+            ..*samples
+        };
+        let held_out = Samples {
+            patch: &folds[1 - f],
+            ..*samples
+        };
+        let score = solve_with(&train, options, lambda).map(|cal| held_out_sigma(&cal, &held_out));
+        sigma += score.unwrap_or(f64::INFINITY) / 2.0;
+    }
+    sigma
 }
 
 /// The steepest slope of a freely fitted Z between two pinned knots, and

@@ -16,6 +16,39 @@ mod helpers {
     }
 
     #[test]
+    fn z_is_held_beyond_the_pinned_ranges_not_extrapolated() {
+        // A fit pinned from 2 to 8 m whose penalty carried r^-1 on to 32 m
+        // and a rise on below 2 m.
+        let range = vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0];
+        let cal = SelfCalibration {
+            range_factor: range.iter().map(|r: &f64| 4.0 / r).collect(),
+            unpinned_ranges: vec![1.0, 16.0, 32.0],
+            range,
+            ..Default::default()
+        };
+        let held = hold_unpinned_ends(cal);
+        let z = &held.range_factor;
+        assert_eq!(z[0], z[1], "flat below the nearest pinned knot");
+        assert_eq!(&z[1..4], &[2.0, 1.0, 0.5], "pinned knots untouched");
+        assert!(
+            (z[4] - 0.125).abs() < 1e-12 && (z[5] - 0.03125).abs() < 1e-12,
+            "{z:?}"
+        );
+        assert_eq!(held.held_ends, (Some(2.0), Some(8.0)));
+        // Nothing to hold where every knot is pinned.
+        let all = SelfCalibration {
+            range: vec![1.0, 2.0],
+            range_factor: vec![1.0, 0.5],
+            ..Default::default()
+        };
+        let same = hold_unpinned_ends(all);
+        assert_eq!(
+            (same.range_factor, same.held_ends),
+            (vec![1.0, 0.5], (None, None))
+        );
+    }
+
+    #[test]
     fn spearman_of_monotone_pairs_is_one() {
         let a = [1.0, 2.0, 3.0, 4.0, f64::NAN];
         let b = [10.0, 20.0, 25.0, 100.0, 1.0];
