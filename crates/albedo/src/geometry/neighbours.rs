@@ -46,6 +46,12 @@ pub struct KnnIndex {
     grid: ([f64; 3], f64, u32),
 }
 
+/// Points searched together with one tree query.
+const BLOCK: usize = 64;
+/// Blocks done in turn by one worker (the unit of parallel work): a
+/// block's search margin comes from the block before it within a group.
+const GROUP: usize = 64;
+
 /// Per-worker buffers for block kNN: no allocation per point.
 #[derive(Default)]
 struct BlockScratch {
@@ -60,6 +66,15 @@ struct BlockScratch {
     ids: Vec<u32>,
     /// (end of the last block, k-th distance of its last point).
     last_dk: Option<(usize, f32)>,
+}
+
+impl BlockScratch {
+    /// Forgets the previous block: at the start of each group of blocks,
+    /// so that results do not depend on which groups a worker took.
+    fn forget(&mut self) {
+        self.hint = 0.0;
+        self.last_dk = None;
+    }
 }
 
 /// Candidate neighbours of a block, as a struct of arrays.
@@ -478,7 +493,7 @@ impl KnnIndex {
         I: Fn() -> S + Sync + Send,
         F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
     {
-        self.map_runs((k, sorted), &|_| true, 64, init, f)
+        self.map_runs((k, sorted), &|_| true, GROUP, init, f)
     }
 
     /// [`map_knn`](Self::map_knn) for the points with `need[j]` only
@@ -500,14 +515,44 @@ impl KnnIndex {
         self.map_runs((k, sorted), &needed, 16, init, f)
     }
 
-    /// Blocks of 64 points of the order in parallel (`min_blocks` a
-    /// worker's least share); within each, every run of points with
-    /// `need(j)` searched as one block.
+    /// Every sorted point's `k` nearest others (itself left out), as sorted
+    /// positions in one flat table of `len() × k` (row j at `j·k`), padded
+    /// with `u32::MAX` where the cloud has fewer points: a neighbour graph
+    /// at 4k bytes per point, with no per-row allocation.
+    pub fn knn_table(&self, k: usize) -> Vec<u32> {
+        use rayon::prelude::*;
+        let (n, k) = (self.len(), k.max(1));
+        let mut out = vec![u32::MAX; n * k];
+        let search = (k + 1).min(n);
+        out.par_chunks_mut(GROUP * BLOCK * k)
+            .enumerate()
+            .for_each_init(BlockScratch::default, |s, (g, group)| {
+                s.forget();
+                for (b, chunk) in group.chunks_mut(BLOCK * k).enumerate() {
+                    let start = (g * GROUP + b) * BLOCK;
+                    let end = start + chunk.len() / k;
+                    self.block_knn(start..end, search, false, s, &mut |j, nb| {
+                        let at = (j - start) * k;
+                        if let Some(row) = chunk.get_mut(at..at + k) {
+                            let others = nb.iter().filter(|&&q| q as usize != j);
+                            for (slot, &q) in row.iter_mut().zip(others) {
+                                *slot = q;
+                            }
+                        }
+                    });
+                }
+            });
+        out
+    }
+
+    /// Groups of `group` blocks of 64 points of the order in parallel,
+    /// each group's blocks in turn on one worker; within each block, every
+    /// run of points with `need(j)` searched as one block.
     fn map_runs<S, T, I, F>(
         &self,
         (k, sorted): (usize, bool),
         need: &(dyn Fn(usize) -> bool + Sync),
-        min_blocks: usize,
+        group: usize,
         init: I,
         f: F,
     ) -> Vec<T>
@@ -517,34 +562,36 @@ impl KnnIndex {
         F: Fn(&mut S, usize, &[u32]) -> T + Sync + Send,
     {
         use rayon::prelude::*;
-        const BLOCK: usize = 64;
         let n = self.len();
         let k = k.min(n);
         let mut out = vec![T::default(); n];
-        out.par_chunks_mut(BLOCK)
+        out.par_chunks_mut(BLOCK * group.max(1))
             .enumerate()
-            .with_min_len(min_blocks)
             .for_each_init(
                 || (init(), BlockScratch::default()),
-                |(state, s), (b, chunk)| {
-                    let start = b * BLOCK;
-                    let end = start + chunk.len();
-                    let mut a = start;
-                    while a < end {
-                        if !need(a) {
-                            a += 1;
-                            continue;
-                        }
-                        let mut b = a + 1;
-                        while b < end && need(b) {
-                            b += 1;
-                        }
-                        self.block_knn(a..b, k, sorted, s, &mut |j, nb| {
-                            if let Some(o) = chunk.get_mut(j - start) {
-                                *o = f(state, j, nb);
+                |(state, s), (g, points)| {
+                    s.forget();
+                    let first = g * BLOCK * group.max(1);
+                    for (b, chunk) in points.chunks_mut(BLOCK).enumerate() {
+                        let start = first + b * BLOCK;
+                        let end = start + chunk.len();
+                        let mut a = start;
+                        while a < end {
+                            if !need(a) {
+                                a += 1;
+                                continue;
                             }
-                        });
-                        a = b;
+                            let mut b = a + 1;
+                            while b < end && need(b) {
+                                b += 1;
+                            }
+                            self.block_knn(a..b, k, sorted, s, &mut |j, nb| {
+                                if let Some(o) = chunk.get_mut(j - start) {
+                                    *o = f(state, j, nb);
+                                }
+                            });
+                            a = b;
+                        }
                     }
                 },
             );
@@ -563,7 +610,10 @@ impl KnnIndex {
         let (c, rho) = ball(pts);
         // The search margin is the k-th distance of the block's first point:
         // measured with one tree query, or taken from the previous block of
-        // this worker when that lay next to this one (the usual case).
+        // the same group when that lay next to this one (the usual case).
+        // The margin and the previous point's k-th distance (`hint`) decide
+        // the order in which the k nearest come out, so they never come
+        // from outside the group (see `BlockScratch::forget`).
         let dk = match s.last_dk {
             Some((end, d)) if end == range.start => d,
             _ => {
@@ -704,93 +754,4 @@ impl KnnIndex {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::cloud::PointCloud;
-
-    /// A clustered cloud: dense patches far apart, so curve runs jump.
-    fn cloud(n: usize) -> PointCloud {
-        let mut state = 12345u64;
-        let mut u = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let mut c = PointCloud::default();
-        for i in 0..n {
-            let cluster = (i % 7) as f64 * 10.0;
-            c.x.push(cluster + u());
-            c.y.push(u() * 0.5);
-            c.z.push(if i % 3 == 0 { u() * 0.01 } else { u() });
-        }
-        c
-    }
-
-    fn brute(idx: &KnnIndex, j: usize, k: usize) -> Vec<u32> {
-        let p = idx.local[j];
-        let mut all: Vec<(f32, u32)> = (0..idx.len() as u32)
-            .map(|q| (dist2(&p, &idx.local[q as usize]), q))
-            .collect();
-        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        all.truncate(k);
-        all.into_iter().map(|t| t.1).collect()
-    }
-
-    #[test]
-    fn block_knn_matches_brute_force() {
-        let c = cloud(3000);
-        let idx = KnnIndex::build(&c, |_| true);
-        for (k, sorted) in [(1, true), (8, false), (16, true), (30, false), (100, true)] {
-            let got: Vec<Vec<u32>> = idx.map_knn(k, sorted, || (), |_, _, nb| nb.to_vec());
-            for (j, nb) in got.iter().enumerate() {
-                assert_eq!(nb.len(), k);
-                assert_eq!(nb[0] as usize, j, "query point first");
-                let want = brute(&idx, j, k);
-                let kth = |v: &[u32]| {
-                    v.iter()
-                        .map(|&q| dist2(&idx.local[j], &idx.local[q as usize]))
-                        .fold(0.0f32, f32::max)
-                };
-                // Same k-th distance (the sets agree up to ties at that distance).
-                assert_eq!(kth(nb), kth(&want), "point {j}, k {k}");
-                if sorted {
-                    let d: Vec<f32> = nb
-                        .iter()
-                        .map(|&q| dist2(&idx.local[j], &idx.local[q as usize]))
-                        .collect();
-                    assert!(
-                        d.windows(2).all(|w| w[0] <= w[1]) || d[0] == 0.0,
-                        "point {j}: not sorted"
-                    );
-                }
-            }
-        }
-    }
-
-    /// The curve visits every cell of a 16³ grid once, each step to a face
-    /// neighbour; eight lanes at a time give the same keys as one.
-    #[test]
-    fn hilbert_steps_between_face_neighbours() {
-        let bits = 4;
-        let side = 1u32 << bits;
-        let mut cells: Vec<(u64, [u32; 3])> = Vec::new();
-        for x in 0..side {
-            for y in 0..side {
-                for z in 0..side {
-                    let one = hilbert_lanes([[x], [y], [z]], bits)[0];
-                    let eight = hilbert_lanes([[x; 8], [y; 8], [z; 8]], bits);
-                    assert!(eight.iter().all(|&h| h == one));
-                    cells.push((one, [x, y, z]));
-                }
-            }
-        }
-        cells.sort();
-        let keys: Vec<u64> = cells.iter().map(|c| c.0).collect();
-        assert_eq!(keys, (0..(side as u64).pow(3)).collect::<Vec<_>>());
-        for w in cells.windows(2) {
-            let step: u32 = (0..3).map(|a| w[0].1[a].abs_diff(w[1].1[a])).sum();
-            assert_eq!(step, 1, "{:?} -> {:?}", w[0], w[1]);
-        }
-    }
-}
+mod tests;
