@@ -413,12 +413,15 @@ fn grow_regions(
     report: &mut SegmentReport,
     log: &mut Log,
 ) -> Result<(Vec<i32>, usize, Option<Adjacency>)> {
-    let normals = match (
-        field_f32(cloud, names::NX),
-        field_f32(cloud, names::NY),
-        field_f32(cloud, names::NZ),
-    ) {
-        (Some(a), Some(b), Some(c)) => Some((a, b, c)),
+    // Copied only when asked for: 12 bytes a point otherwise unused.
+    let normals = match job.region.max_normal_angle_deg.map(|_| {
+        (
+            field_f32(cloud, names::NX),
+            field_f32(cloud, names::NY),
+            field_f32(cloud, names::NZ),
+        )
+    }) {
+        Some((Some(a), Some(b), Some(c))) => Some((a, b, c)),
         _ => None,
     };
     if job.region.max_normal_angle_deg.is_some() && normals.is_none() {

@@ -82,7 +82,7 @@ pub fn region_grow(
         Some(se) => index.sorted.iter().map(|&i| se[i as usize]).collect(),
         None => vec![0.0; m],
     };
-    let graph = neighbour_graph(&index, k);
+    let graph = Graph::new(&index, k);
     crate::timing::mark("graph");
     let tolerance = options
         .tolerance
@@ -136,20 +136,33 @@ pub fn region_grow(
 /// No neighbour in a row of the graph.
 const NONE: u32 = u32::MAX;
 
-/// The k nearest of every point (itself left out), as sorted positions.
-fn neighbour_graph(index: &KnnIndex, k: usize) -> Vec<[u32; MAX_K]> {
-    index.map_knn(
-        k + 1,
-        false,
-        || (),
-        |_, _, ids| {
-            let mut row = [NONE; MAX_K];
-            for (slot, &q) in row.iter_mut().zip(ids.iter().skip(1)) {
-                *slot = q;
-            }
-            row
-        },
-    )
+/// The k nearest of every point (itself left out), as sorted positions:
+/// one flat table (4k bytes a point), rows padded with [`NONE`].
+struct Graph {
+    k: usize,
+    ids: Vec<u32>,
+}
+
+impl Graph {
+    fn new(index: &KnnIndex, k: usize) -> Graph {
+        Graph {
+            k,
+            ids: index.knn_table(k),
+        }
+    }
+
+    /// Point j's neighbours (empty past the end).
+    fn row(&self, j: usize) -> &[u32] {
+        self.ids.get(j * self.k..(j + 1) * self.k).unwrap_or(&[])
+    }
+
+    fn rows(&self) -> std::slice::Chunks<'_, u32> {
+        self.ids.chunks(self.k)
+    }
+
+    fn neighbours(&self, j: usize) -> impl Iterator<Item = &u32> {
+        self.row(j).iter().take_while(|&&q| q != NONE)
+    }
 }
 
 fn relative(a: f32, b: f32) -> f64 {
@@ -159,9 +172,10 @@ fn relative(a: f32, b: f32) -> f64 {
 /// Noise: the median relative difference across edges (most edges lie
 /// inside a surface, so the median is the within-surface spread), times
 /// `factor`.
-fn noise_tolerance(graph: &[[u32; MAX_K]], kd: &[f32], factor: f64) -> f64 {
+fn noise_tolerance(graph: &Graph, kd: &[f32], factor: f64) -> f64 {
     let mut d: Vec<f64> = graph
-        .par_iter()
+        .ids
+        .par_chunks(graph.k)
         .enumerate()
         .step_by(7)
         .filter_map(|(j, row)| {
@@ -180,7 +194,7 @@ fn noise_tolerance(graph: &[[u32; MAX_K]], kd: &[f32], factor: f64) -> f64 {
 
 /// Seeded growing over the graph, on k_d in the index's order.
 struct Grower<'a> {
-    graph: &'a [[u32; MAX_K]],
+    graph: &'a Graph,
     kd: &'a [f32],
     se: &'a [f32],
     tolerance: f64,
@@ -235,7 +249,7 @@ impl Grower<'_> {
             queue.clear();
             queue.push_back(seed);
             while let Some(j) = queue.pop_front() {
-                for &q in self.graph[j as usize].iter().take_while(|&&q| q != NONE) {
+                for &q in self.graph.neighbours(j as usize) {
                     let qi = q as usize;
                     let b = self.kd[qi];
                     if region[qi] != NONE || !b.is_finite() {
@@ -282,7 +296,7 @@ fn numbered_by_size(region: &[u32], size: &[u32], min_size: usize) -> (Vec<i32>,
 /// Sweeps until nothing changes: each leftover takes the segment most of
 /// its segmented neighbours have (two at least), so leftovers fill in from
 /// the segments around them. Returns how many were attached.
-fn attach_leftovers(graph: &[[u32; MAX_K]], seg: &mut [i32]) -> usize {
+fn attach_leftovers(graph: &Graph, seg: &mut [i32]) -> usize {
     let mut attached = 0;
     let mut left: Vec<u32> = (0..seg.len() as u32)
         .filter(|&j| seg[j as usize] == NO_SEGMENT)
@@ -290,7 +304,7 @@ fn attach_leftovers(graph: &[[u32; MAX_K]], seg: &mut [i32]) -> usize {
     while !left.is_empty() {
         let decided: Vec<(u32, i32)> = left
             .par_iter()
-            .map(|&j| (j, majority_of_neighbours(&graph[j as usize], seg)))
+            .map(|&j| (j, majority_of_neighbours(graph.row(j as usize), seg)))
             .collect();
         let before = left.len();
         for &(j, s) in &decided {
@@ -307,7 +321,7 @@ fn attach_leftovers(graph: &[[u32; MAX_K]], seg: &mut [i32]) -> usize {
 
 /// The segment most of a point's segmented neighbours have, when two at
 /// least are segmented.
-fn majority_of_neighbours(row: &[u32; MAX_K], seg: &[i32]) -> i32 {
+fn majority_of_neighbours(row: &[u32], seg: &[i32]) -> i32 {
     let mut votes: [(i32, u8); MAX_K] = [(NO_SEGMENT, 0); MAX_K];
     let mut segmented = 0u8;
     for &q in row.iter().take_while(|&&q| q != NONE) {
@@ -329,9 +343,9 @@ fn majority_of_neighbours(row: &[u32; MAX_K], seg: &[i32]) -> i32 {
 
 /// Edges between segments: which segments touch, and how strongly, as
 /// (a, b, edges) with a < b, sorted.
-fn graph_adjacency(graph: &[[u32; MAX_K]], seg: &[i32]) -> Vec<(i32, i32, u32)> {
+fn graph_adjacency(graph: &Graph, seg: &[i32]) -> Vec<(i32, i32, u32)> {
     let mut touching: std::collections::HashMap<(i32, i32), u32> = std::collections::HashMap::new();
-    for (j, row) in graph.iter().enumerate() {
+    for (j, row) in graph.rows().enumerate() {
         let a = seg[j];
         if a == NO_SEGMENT {
             continue;
