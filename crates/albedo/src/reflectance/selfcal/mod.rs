@@ -88,7 +88,8 @@ pub struct SelfCalOptions {
 }
 
 /// Z where it cannot be fitted: an extended target (ground, walls) that
-/// fills the beam returns as 1/r² (eq. 2's inverse-square law).
+/// fills the beam returns as 1/r² (the lidar equation's inverse-square law;
+/// the paper measures Z_att, eq. 1, and gives no law for it).
 pub const HELD_RANGE_EXPONENT: f64 = -2.0;
 
 /// A free fit whose Z falls or rises faster than this between two pinned
@@ -415,7 +416,8 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
 /// smoothness penalty alone would carry the last fitted slope on (OS2-128:
 /// r^−1.05 from 59 to 108 m, where the sensor's own calibration falls as
 /// r⁻²). Beyond the last pinned knot Z follows the extended-target law
-/// r⁻² (eq. 1: a surface filling the beam returns ∝ r⁻²); below the first
+/// r⁻² (the lidar equation for a surface that fills the beam; the paper
+/// measures Z_att, eq. 1, and gives no law for it); below the first
 /// it is held flat, since there the receiver's near field (overlap, gain)
 /// may do anything. Applied to the chosen fit only, not inside the
 /// cross-validation: the penalty is chosen on the ranges the data cover.
