@@ -77,6 +77,28 @@ impl BlockScratch {
     }
 }
 
+/// The maximal runs of consecutive positions in `range` with `need`.
+fn runs<'a>(
+    range: std::ops::Range<usize>,
+    need: &'a (dyn Fn(usize) -> bool + Sync),
+) -> impl Iterator<Item = std::ops::Range<usize>> + 'a {
+    let end = range.end;
+    let mut a = range.start;
+    std::iter::from_fn(move || {
+        while a < end && !need(a) {
+            a += 1;
+        }
+        if a >= end {
+            return None;
+        }
+        let start = a;
+        while a < end && need(a) {
+            a += 1;
+        }
+        Some(start..a)
+    })
+}
+
 /// Candidate neighbours of a block, as a struct of arrays.
 #[derive(Default)]
 struct Candidates {
@@ -574,23 +596,12 @@ impl KnnIndex {
                     let first = g * BLOCK * group.max(1);
                     for (b, chunk) in points.chunks_mut(BLOCK).enumerate() {
                         let start = first + b * BLOCK;
-                        let end = start + chunk.len();
-                        let mut a = start;
-                        while a < end {
-                            if !need(a) {
-                                a += 1;
-                                continue;
-                            }
-                            let mut b = a + 1;
-                            while b < end && need(b) {
-                                b += 1;
-                            }
-                            self.block_knn(a..b, k, sorted, s, &mut |j, nb| {
+                        for run in runs(start..start + chunk.len(), need) {
+                            self.block_knn(run, k, sorted, s, &mut |j, nb| {
                                 if let Some(o) = chunk.get_mut(j - start) {
                                     *o = f(state, j, nb);
                                 }
                             });
-                            a = b;
                         }
                     }
                 },

@@ -125,3 +125,11 @@ fn neighbours_come_out_the_same_on_every_run() {
         assert!(idx.map_knn(11, false, || (), rows) == listed);
     }
 }
+
+#[test]
+fn runs_are_the_maximal_stretches_of_needed_points() {
+    let need = |j: usize| ![0, 3, 4, 8].contains(&j);
+    let got: Vec<_> = runs(0..10, &need).collect();
+    assert_eq!(got, vec![1..3, 5..8, 9..10]);
+    assert_eq!(runs(3..5, &need).count(), 0);
+}

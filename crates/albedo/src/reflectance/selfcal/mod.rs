@@ -172,6 +172,14 @@ pub struct SelfCalibration {
 }
 
 impl SelfCalibration {
+    /// Whether the data pin Z down at range knot `r` (m).
+    pub fn is_pinned(&self, r: f64) -> bool {
+        !self
+            .unpinned_ranges
+            .iter()
+            .any(|u| (u - r).abs() <= 1e-9 * r.abs())
+    }
+
     /// Z as a calibration.toml table.
     pub fn attenuation(&self) -> Attenuation {
         Attenuation::Table {
@@ -425,12 +433,7 @@ fn hold_unpinned_ends(mut cal: SelfCalibration) -> SelfCalibration {
     if cal.range_held_flat {
         return cal;
     }
-    let pinned = |k: usize| {
-        let r = cal.range[k];
-        !cal.unpinned_ranges
-            .iter()
-            .any(|u| (u - r).abs() <= 1e-9 * r.abs())
-    };
+    let pinned = |k: usize| cal.is_pinned(cal.range[k]);
     let n = cal.range.len().min(cal.range_factor.len());
     let (Some(first), Some(last)) = (
         (0..n).find(|&k| pinned(k)),
@@ -486,11 +489,7 @@ fn implausible_range(cal: &SelfCalibration) -> Option<(f64, f64, f64)> {
     if cal.range_held_flat {
         return None;
     }
-    let pinned = |r: f64| {
-        !cal.unpinned_ranges
-            .iter()
-            .any(|u| (u - r).abs() <= 1e-9 * r.abs())
-    };
+    let pinned = |r: f64| cal.is_pinned(r);
     let (lo, hi) = PLAUSIBLE_RANGE_SLOPE;
     cal.range
         .windows(2)
