@@ -281,8 +281,16 @@ pub struct NormalsArgs {
     #[arg(long, value_enum, default_value_t = NeighboursArg::Knn)]
     pub neighbours: NeighboursArg,
     /// Adaptive PCA, with the largest size (400) taken from cells of points where the surface is clean, and the exact rule on exact neighbours elsewhere: 1.6× faster on a 1M-point room scan (less where edges and clutter abound), the default's accuracy (see the README)
-    #[arg(long, conflicts_with_all = ["k", "method", "neighbours"])]
+    #[arg(long, conflicts_with_all = ["k", "method", "neighbours", "jet"])]
     pub fast_adaptive: bool,
+    /// Where the surface bends more than its noise over the neighbourhood, take the normal at
+    /// the point itself from a quadric fitted to the same neighbours (a jet), not the PCA
+    /// plane's (the neighbourhood's mean): on curved surfaces near their limb the plane leans
+    /// towards the scanner (a 0.6 m column at 60–70°: incidence 3–12° low); flat surfaces keep
+    /// the PCA normal. Costs 1–14 % on a 1M-point room scan; not with --fast-adaptive. Opt-in: see the
+    /// README for what it changes and why it is not yet the default.
+    #[arg(long)]
+    pub jet: bool,
     /// Do not orient normals toward the sensor (allowed without a known origin).
     #[arg(long)]
     pub unoriented: bool,

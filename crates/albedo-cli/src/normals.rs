@@ -28,6 +28,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
             },
             orient: !args.unoriented,
             cells_for_large_sizes: args.fast_adaptive,
+            jet: args.jet,
             ..Default::default()
         },
         method_name: format!("{:?}", args.method).to_lowercase(),

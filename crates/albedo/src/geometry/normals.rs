@@ -71,6 +71,14 @@ pub struct NormalOptions {
     /// nearest neighbours; the exact rule elsewhere. ~1.6× faster on a
     /// room scan, the same accuracy; not yet the default.
     pub cells_for_large_sizes: bool,
+    /// PCA normals taken at the point itself from a quadric over the
+    /// chosen neighbourhood ([`jet`]) where the surface bends more than its
+    /// noise, not from the plane through the neighbourhood's centroid (on
+    /// curved surfaces near a limb that plane leans towards the scanner).
+    /// Not in the cells of `cells_for_large_sizes`. Opt-in (`--jet`): as a
+    /// default it moved the self-calibration of KITTI frames to another,
+    /// equally good split of Z(r) from g(θ) (see the README).
+    pub jet: bool,
 }
 
 impl Default for NormalOptions {
@@ -89,6 +97,7 @@ impl Default for NormalOptions {
             depth_jump: 0.05,
             frame: None,
             cells_for_large_sizes: false,
+            jet: false,
         }
     }
 }
@@ -173,6 +182,13 @@ fn fit_pca(pts: &[[f64; 3]], scales: &Scales, adaptive: bool) -> Option<Plane> {
     fit_pca_checked(pts, scales, adaptive).map(|(p, _)| p)
 }
 
+/// λ0 at the chosen size over λ0 at the probe size, above which the
+/// surface bends more than its noise over the neighbourhood and the PCA
+/// normal (the patch's mean) is replaced by the normal at the point.
+/// Below it the two differ by less than the noise, so flat surfaces keep
+/// their PCA normal and skip the quadric's cost.
+const JET_RATIO: f64 = 1.5;
+
 /// Neighbourhood size at which the noise-level λ0 is measured.
 const EDGE_PROBE_K: usize = 20;
 /// λ0 at the chosen size over λ0 at the probe size beyond which a
@@ -180,13 +196,19 @@ const EDGE_PROBE_K: usize = 20;
 /// σ² at every size; across an edge it grows with the size.
 const EDGE_RATIO: f64 = 4.0;
 
-/// PCA fit, and whether the neighbourhood looks like it spans an edge.
+/// PCA fit, and how much λ0 grew from the probe size to the chosen one
+/// (None below the probe size): on a noisy plane it stays near 1; across
+/// a bend or an edge it grows.
 /// The neighbours come nearest first, so the moments of every candidate
 /// size are running sums over one pass. (Shells of a distance histogram in
 /// place of the sort were no faster once their sizes were exact; shells of
 /// radii from an assumed density were faster but moved the sizes enough
 /// to split the demo's sculpture.)
-fn fit_pca_checked(pts: &[[f64; 3]], scales: &Scales, adaptive: bool) -> Option<(Plane, bool)> {
+fn fit_pca_checked(
+    pts: &[[f64; 3]],
+    scales: &Scales,
+    adaptive: bool,
+) -> Option<(Plane, Option<f64>)> {
     let ks = &scales.ks;
     let mut m = Moments::default();
     // (score, moments at the best size, size)
@@ -217,8 +239,8 @@ fn fit_pca_checked(pts: &[[f64; 3]], scales: &Scales, adaptive: bool) -> Option<
         // Fixed k, or fewer neighbours than the smallest candidate: use them all.
         None => m.plane(pts.len())?,
     };
-    let edge = probe.is_some_and(|l0| plane.eigenvalues[0] > EDGE_RATIO * l0.max(1e-30));
-    Some((plane, edge))
+    let growth = probe.map(|l0| plane.eigenvalues[0] / l0.max(1e-30));
+    Some((plane, growth))
 }
 
 /// Plane through `centre` with unit `normal`: signed distance of `p`.
@@ -362,12 +384,29 @@ pub fn estimate_normals(
         _ => *ks.last().unwrap_or(&20),
     };
     let (scales, robust_scales) = (Scales::new(ks), Scales::new(vec![robust_k]));
+    // The jet moves only PCA normals: the robust fit's plane is one side of
+    // an edge, which a quadric over every neighbour would bend across.
+    let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<f64>)| {
+        let bent = growth.is_none_or(|g| g > JET_RATIO);
+        match options.jet && bent {
+            true => {
+                // λ0 at the probe size: the noise, before the bend adds to it.
+                let noise = growth.map(|g| plane.eigenvalues[0] / g.max(1e-300));
+                Plane {
+                    normal: jet::jet_normal(pts, &plane, noise).unwrap_or(plane.normal),
+                    ..plane
+                }
+            }
+            false => plane,
+        }
+    };
+    let edge = |growth: Option<f64>| growth.is_some_and(|g| g > EDGE_RATIO);
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
-        NormalMethod::Pca => fit_pca(pts, &scales, adaptive),
+        NormalMethod::Pca => fit_pca_checked(pts, &scales, adaptive).map(|f| at_point(pts, f)),
         NormalMethod::Robust => fit_robust(pts, &scales, adaptive, buf),
         NormalMethod::Auto => match fit_pca_checked(pts, &scales, adaptive)? {
-            (plane, false) => Some(plane),
-            (_, true) => fit_robust(pts, &robust_scales, false, buf),
+            (_, g) if edge(g) => fit_robust(pts, &robust_scales, false, buf),
+            f => Some(at_point(pts, f)),
         },
     };
     let valid: Vec<bool> = (0..cloud.len())
@@ -656,6 +695,7 @@ fn scatter_fits(
 }
 
 mod coarse;
+mod jet;
 mod moments;
 #[cfg(test)]
 mod tests;
