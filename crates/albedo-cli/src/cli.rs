@@ -50,8 +50,13 @@ albedo normals big.laz n.laz --max-memory 1GiB                 out of core: tile
     #[command(
         after_help = "Writes x y z intensity plus the truth fields label material kd_true ks_true \
 nx_true ny_true nz_true incidence_true_deg range_true, and NAME.materials.json (material ids to names) \
-beside the output. The same --seed gives the same file, byte for byte.\n\n\
+beside the output, with the truth in albedo's own formats: NAME.true_calibration.toml (the receiver's Z_att) \
+and NAME.true_materials.toml (every material, exact) for `reflectance --calibration ... --materials ...` \
+(in a preset's folder: true_calibration.toml, true_materials.toml). The same --seed gives the same file, \
+byte for byte.\n\n\
 Examples:\n  albedo simulate scene.toml scan.ply --seed 7\n  albedo simulate --preset sculpture sculpture.ply\n  \
+albedo simulate --preset two-positions tp/ && albedo reflectance tp/station1.ply kd1.ply \\\n      \
+--calibration tp/true_calibration.toml --materials tp/true_materials.toml   (the true calibration)\n  \
 albedo simulate --preset setup1 setup1/   (a folder: one file per material and distance)\n  \
 albedo simulate --preset setup2 setup2/ --to csv\n  albedo simulate --preset sculpture --write-scene sculpture.toml sculpture.ply"
     )]

@@ -560,6 +560,12 @@ fn simulate_is_reproducible_and_writes_truth_and_a_sidecar() {
     let mats = side["materials"].as_array().unwrap();
     assert!(mats.iter().any(|m| m["name"] == "bronze"));
     assert_eq!(mats[0]["id"], 0);
+    // The same truth as calibration.toml and materials.toml, beside it.
+    let truth = std::fs::read_to_string(d.path().join("a.true_materials.toml")).unwrap();
+    assert_eq!(truth.matches("[[material]]").count(), mats.len(), "{truth}");
+    assert!(truth.contains("name = \"bronze\""), "{truth}");
+    let cal = std::fs::read_to_string(d.path().join("a.true_calibration.toml")).unwrap();
+    assert!(cal.contains("[attenuation]"), "{cal}");
     // A preset written as a scene file scans to the same bytes.
     let (scene, from_file) = (
         d.path().join("sculpture.toml"),
@@ -609,8 +615,15 @@ fn simulate_presets_write_folders_and_bad_scenes_fail_cleanly() {
         .collect();
     assert_eq!(
         files.len(),
-        8 * 6 + 1,
-        "one file per material and position, plus materials.json"
+        8 * 6 + 3,
+        "one file per material and position, plus materials.json and the true calibration and materials"
+    );
+    let truth = std::fs::read_to_string(folder.join("true_materials.toml")).unwrap();
+    assert_eq!(truth.matches("[[material]]").count(), 8, "{truth}");
+    assert!(
+        std::fs::read_to_string(folder.join("true_calibration.toml"))
+            .unwrap()
+            .contains("[attenuation]")
     );
     assert!(folder.join("black_foam_45deg.csv").is_file());
     let scene = d.path().join("bad.toml");

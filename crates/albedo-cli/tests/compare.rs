@@ -238,6 +238,64 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
     assert!(median_of(&again) < 1e-6, "{again}");
 }
 
+/// The first target, as a user gets it: the simulator writes its
+/// truth in albedo's formats, and with it (Z_att and each material's
+/// model), on normals taken at the point (`--jet`), every surface of the
+/// two stations agrees within 0.05; with the PCA plane's normals the glossy
+/// column does not (its incidence leans towards the scanner at its limbs).
+#[test]
+fn with_the_true_calibration_every_surface_agrees_between_the_stations() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = two_stations(d.path());
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let (cal, mat) = (s("tp/true_calibration.toml"), s("tp/true_materials.toml"));
+    let text = std::fs::read_to_string(&mat).unwrap();
+    assert!(
+        text.contains("\"painted metal\"") && text.contains("oren-nayar"),
+        "{text}"
+    );
+    let per_surface = |jet: bool| -> Vec<f64> {
+        for (input, n) in [(&a, "1"), (&b, "2")] {
+            let normals = s(&format!("n{n}.ply"));
+            let mut args = vec!["normals", input.as_str(), &normals];
+            if jet {
+                args.push("--jet");
+            }
+            ok(&args);
+            let out = s(&format!("t{n}.ply"));
+            ok(&[
+                "reflectance",
+                &normals,
+                &out,
+                "--calibration",
+                &cal,
+                "--materials",
+                &mat,
+            ]);
+        }
+        let v = compare_json(&s("t1.ply"), &s("t2.ply"));
+        let groups = v["pairs"][0]["groups"].as_array().unwrap().clone();
+        assert_eq!(groups.len(), 5, "{v}");
+        let m: Vec<f64> = groups
+            .iter()
+            .map(|g| g["field"]["median_abs_log_diff"].as_f64().unwrap())
+            .collect();
+        eprintln!(
+            "two stations, true calibration and materials{}: overall {:.3}, by label {m:.3?}",
+            if jet { ", --jet" } else { "" },
+            median_of(&v)
+        );
+        m
+    };
+    let jet = per_surface(true);
+    assert!(jet.iter().all(|&m| m <= 0.05), "{jet:?}");
+    let pca = per_surface(false);
+    assert!(
+        pca[3] > 2.0 * jet[3],
+        "the column: PCA {pca:?}, jet {jet:?}"
+    );
+}
+
 #[test]
 fn several_inputs_fail_cleanly_and_write_nothing() {
     let d = tempfile::tempdir().unwrap();

@@ -4,6 +4,7 @@
 use super::{write_cloud, write_text, Log};
 use crate::error::{Error, Result};
 use crate::io::{Format, WriteOptions};
+use crate::reflectance::materials::{MaterialEntry, MaterialsFile};
 use crate::simulate::presets::{preset, PresetScan, PRESETS};
 use crate::simulate::{scan, LoadedScene, SceneFile};
 use serde::Serialize;
@@ -77,12 +78,14 @@ pub fn run(job: &SimulateJob, log: &mut Log) -> Result<SimulateReport> {
         write_cloud(&path, &sim.cloud, &job.write, log)?;
         if !folder {
             write_sidecar(&sidecar_path(&path), l, seed)?;
+            write_truth(&path.with_file_name(format!("{}.", stem_of(&path))), l)?;
         }
         files.push(path.display().to_string());
     }
     if let (true, Some((_, l))) = (folder, loaded.first()) {
         let seed = job.seed.or(l.seed).unwrap_or(1);
         write_sidecar(&job.output.join("materials.json"), l, seed)?;
+        write_truth(&job.output.join(""), l)?;
     }
     let seconds = t0.elapsed().as_secs_f64();
     Ok(SimulateReport {
@@ -131,11 +134,46 @@ fn scans_of(job: &SimulateJob) -> Result<(Vec<PresetScan>, bool, PathBuf)> {
 
 /// `scan.ply` → `scan.materials.json`.
 fn sidecar_path(out: &Path) -> PathBuf {
+    out.with_file_name(format!("{}.materials.json", stem_of(out)))
+}
+
+fn stem_of(out: &Path) -> String {
     let stem = out
         .file_stem()
         .map_or("scan".into(), |s| s.to_string_lossy().into_owned());
-    let stem = stem.strip_suffix(".pcd").unwrap_or(&stem).to_string();
-    out.with_file_name(format!("{stem}.materials.json"))
+    stem.strip_suffix(".pcd").unwrap_or(&stem).to_string()
+}
+
+/// The scan's truth in albedo's own formats, for `albedo reflectance
+/// --calibration … --materials …`: the receiver's Z_att as
+/// `true_calibration.toml` and the scene's materials, exact, as
+/// `true_materials.toml` — beside a file as `STEM.true_*.toml`, in a
+/// preset's folder as they are. `prefix` is the path the names follow
+/// (`dir/STEM.` or `dir/`).
+fn write_truth(prefix: &Path, l: &LoadedScene) -> Result<()> {
+    let name = |what: &str| PathBuf::from(format!("{}true_{what}.toml", prefix.display()));
+    // Only [attenuation]: what a hand-written calibration.toml holds.
+    #[derive(Serialize)]
+    struct TrueCalibration<'a> {
+        attenuation: &'a crate::reflectance::Attenuation,
+    }
+    let calibration = TrueCalibration {
+        attenuation: &l.receiver.attenuation,
+    };
+    let text = toml::to_string(&calibration).unwrap_or_default();
+    write_text(
+        &name("calibration"),
+        &format!("# The simulated receiver's Z_att (albedo simulate)\n{text}"),
+    )?;
+    let materials = MaterialsFile {
+        materials: l
+            .scene
+            .materials
+            .iter()
+            .map(|m| MaterialEntry::exact(&m.name, m.model, &m.params))
+            .collect(),
+    };
+    write_text(&name("materials"), &materials.to_toml())
 }
 
 /// The table of material ids (the `material` field) with names, models,

@@ -5,6 +5,7 @@
 //! `best = true` on the best model (by BIC) of each material.
 
 use super::fit::ModelFit;
+use super::ReflectanceModel;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -57,13 +58,27 @@ impl MaterialEntry {
             points: fit.points,
             ..Default::default()
         };
-        for ((p, v), s) in fit
-            .model
-            .parameter_names()
-            .iter()
-            .zip(&fit.params)
-            .zip(&fit.stderr)
-        {
+        e.set_params(fit.model, &fit.params, &fit.stderr);
+        e
+    }
+
+    /// A material known exactly (a simulator's truth): its parameters with
+    /// zero standard errors, a perfect fit, `best`.
+    pub fn exact(name: &str, model: &dyn ReflectanceModel, params: &[f64]) -> MaterialEntry {
+        let mut e = MaterialEntry {
+            name: name.to_string(),
+            model: model.name().to_string(),
+            r2: 1.0,
+            best: true,
+            ..Default::default()
+        };
+        e.set_params(model, params, &vec![0.0; params.len()]);
+        e
+    }
+
+    fn set_params(&mut self, model: &dyn ReflectanceModel, params: &[f64], stderr: &[f64]) {
+        let e = self;
+        for ((p, v), s) in model.parameter_names().iter().zip(params).zip(stderr) {
             let (v, s) = (*v, *s);
             match *p {
                 "kd" => (e.kd, e.kd_stderr) = (v, s),
@@ -75,7 +90,6 @@ impl MaterialEntry {
                 _ => {}
             }
         }
-        e
     }
 
     /// The parameters in the order of its model's `parameter_names`, or None
