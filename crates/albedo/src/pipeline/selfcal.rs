@@ -351,6 +351,9 @@ pub fn default_calibration_path(output: &Path) -> PathBuf {
     output.with_file_name(format!("{stem}_calibration.toml"))
 }
 
+/// Penalties of Z's roughness at or below this count as the rough end.
+const RANGE_GRID_MIDDLE: f64 = 1e-6;
+
 /// Says which curve was held, or not pinned down, and why.
 pub(crate) fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Log) {
     if let Some((slope, r0, r1)) = cal.range_implausible {
@@ -381,6 +384,13 @@ pub(crate) fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Lo
                 .map(|r| format!("{r:.1}"))
                 .collect::<Vec<_>>()
                 .join(", ")
+        ));
+    }
+    if let Some((spread, factor)) = cal.range_undecided {
+        log.warn(format!(
+            "self-calibration: the data do not choose Z_att's shape: held-out patches are predicted within {:.1} % as well by the roughest Z as by the smoothest, and the two differ by up to {factor:.2}× over the ranges pinned down; k_d compared across ranges rests on that choice (the {} was taken)",
+            100.0 * spread,
+            if cal.range_smoothness <= RANGE_GRID_MIDDLE { "rougher" } else { "smoother" }
         ));
     }
     let tied: Vec<String> = cal
@@ -427,6 +437,8 @@ fn calibration_file(cal: &SelfCalibration, joint: Option<(&[String], usize)>) ->
             held_flat_below: cal.held_ends.0,
             held_inverse_square_above: cal.held_ends.1,
             unpinned_angles: cal.unpinned_angles.iter().map(|a| a.0).collect(),
+            range_undecided_cv_spread: cal.range_undecided.map(|u| u.0),
+            range_undecided_factor: cal.range_undecided.map(|u| u.1),
             tie_patches: joint.map_or(0, |j| j.1),
         }),
     }

@@ -370,6 +370,14 @@ pub struct SelfCalibrationReport {
     pub held_inverse_square_above: Option<f64>,
     /// Angle knots (degrees) that could not be told from range.
     pub unpinned_angles: Vec<f64>,
+    /// The held-out error changed by less than 1 % (this share) from the
+    /// roughest Z to the smoothest: the data did not choose Z's shape.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range_undecided_cv_spread: Option<f64>,
+    /// Then the largest factor between the roughest and the smoothest Z over
+    /// the pinned ranges: how far k_d across ranges rests on that choice.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range_undecided_factor: Option<f64>,
     /// Joint calibration: patches of one input tied to the same surface in another.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub tie_patches: usize,

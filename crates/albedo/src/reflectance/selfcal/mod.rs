@@ -166,6 +166,11 @@ pub struct SelfCalibration {
     /// Z was held at r^HELD_RANGE_EXPONENT (not fitted): the ranges span
     /// too little to fit it, or the free fit was implausible.
     pub range_held_flat: bool,
+    /// The held-out error hardly changed across the penalty grid: (its
+    /// relative spread, the largest factor between Z at the two ends of
+    /// the grid over the pinned ranges). Z's shape is then a choice the
+    /// data did not make.
+    pub range_undecided: Option<(f64, f64)>,
     /// The free fit set aside as implausible: its steepest slope
     /// d ln Z / d ln r and the ranges (m) between which it came.
     pub range_implausible: Option<(f64, f64, f64)>,
@@ -406,6 +411,7 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map_or(RANGE_SMOOTHNESS_GRID[3], |s| s.0);
     let mut cal = fit(samples.patch, best)?;
+    cal.range_undecided = undecided_shape(&cal, &scores, |lambda| fit(samples.patch, lambda));
     cal.range_smoothness_cv = scores;
     if let Some(steep) = implausible_range(&cal) {
         let held = SelfCalOptions {
@@ -418,6 +424,50 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
         return Some(refit);
     }
     Some(hold_unpinned_ends(cal))
+}
+
+/// Held-out errors that differ by less than this (relative) across the
+/// whole penalty grid do not choose Z's shape.
+const CV_UNDECIDED: f64 = 0.01;
+
+/// Where the held-out error is flat across the penalty grid, the data do
+/// not choose Z's shape, and the choice follows perturbations as small as
+/// tenths of a degree in the normals (SemanticKITTI 000000: 0.8 % from the
+/// roughest Z to the smoothest, and the roughest won with one set of
+/// normals, the smoothest with another; the AUCs then moved by up to
+/// 0.07). Returns (the held-out error's relative spread, the largest
+/// factor between Z under the chosen penalty and under the other end of
+/// the grid over the pinned knots), or None where the data decide.
+fn undecided_shape(
+    cal: &SelfCalibration,
+    scores: &[(f64, f64)],
+    refit: impl Fn(f64) -> Option<SelfCalibration>,
+) -> Option<(f64, f64)> {
+    let finite = || scores.iter().map(|s| s.1).filter(|v| v.is_finite());
+    let lo = finite().fold(f64::INFINITY, f64::min);
+    let hi = finite().fold(f64::NEG_INFINITY, f64::max);
+    let spread = hi / lo - 1.0;
+    if !(spread.is_finite() && spread < CV_UNDECIDED) {
+        return None;
+    }
+    let (first, last) = (scores.first()?.0, scores.last()?.0);
+    // The end of the grid farther from the choice, in log λ.
+    let chosen = cal.range_smoothness;
+    let other = if (chosen / first).ln().abs() > (last / chosen).ln().abs() {
+        first
+    } else {
+        last
+    };
+    let alt = refit(other)?;
+    let apart = cal
+        .range
+        .iter()
+        .zip(cal.range_factor.iter().zip(&alt.range_factor))
+        .filter(|(r, _)| cal.is_pinned(**r))
+        .map(|(_, (a, b))| (a.ln() - b.ln()).abs())
+        .filter(|d| d.is_finite())
+        .fold(0.0, f64::max);
+    Some((spread, apart.exp()))
 }
 
 /// Z beyond the ranges the data pin down is not extrapolated: the

@@ -506,6 +506,7 @@ pub(super) fn solve_with(
         range_smoothness_cv: Vec::new(),
         range_held_flat: d.range_held_flat,
         range_implausible: None,
+        range_undecided: None,
         held_ends: (None, None),
         unpinned_ranges,
         unpinned_angles,
