@@ -401,6 +401,16 @@ fn self_calibrated_kd_separates_kitti_classes_better_than_raw_intensity() {
             "--grazing-limit",
             "89.9",
         ]);
+        // One frame cannot choose Z's shape (held-out error within 1 % over
+        // the whole penalty grid), and the calibration says so.
+        let cal = std::fs::read_to_string(d.path().join("kd_calibration.toml")).unwrap();
+        let factor: f64 = cal
+            .lines()
+            .find_map(|l| l.strip_prefix("range_undecided_factor = "))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{frame}: no range_undecided_factor in {cal}"));
+        eprintln!("{frame}: Z's shape undecided, the two ends {factor:.2}x apart");
+        assert!(factor > 1.5, "{frame}: {factor}");
         let auc = |score: &str, task: &[&str]| -> f64 {
             let mut args = vec!["roc", out, "--score", score, "--truth", "label", "--json"];
             args.extend_from_slice(task);
