@@ -403,17 +403,25 @@ fn all_fields<'py>(py: Python<'py>, cloud: &PointCloud) -> PyResult<Bound<'py, P
     Ok(out)
 }
 
-/// Normals, curvature, range and incidence (the geometry stage).
+/// Normals, curvature, range and incidence (the geometry stage);
+/// `jet=True` is `albedo normals --jet`.
 #[pyfunction]
-#[pyo3(signature = (cloud, *, k=None))]
-fn normals<'py>(py: Python<'py>, cloud: &Cloud, k: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (cloud, *, k=None, jet=false))]
+fn normals<'py>(
+    py: Python<'py>,
+    cloud: &Cloud,
+    k: Option<usize>,
+    jet: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     let (inner, path) = (&cloud.inner, &cloud.path);
     let out = run(py, move |log| {
         let mut c = inner.clone();
-        // Recomputed, not taken from the file.
-        c.fields
-            .retain(|f| !["range", "incidence_deg"].contains(&f.name.as_str()));
-        pipeline::geometry::ensure_geometry(&mut c, path, (k, None), log)?;
+        let options = albedo::geometry::NormalOptions {
+            k,
+            jet,
+            ..Default::default()
+        };
+        pipeline::geometry::compute_geometry(&mut c, path, &options, None, log)?;
         Ok(c)
     })?;
     let d = PyDict::new(py);

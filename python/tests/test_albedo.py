@@ -104,6 +104,23 @@ def test_normals_segment_roc_and_write(tmp_path):
     assert len(albedo.read(tmp_path / "copy.laz")) == len(cloud)
 
 
+def test_jet_normals_are_the_cli_s_and_closer_to_the_truth_on_the_bronze(tmp_path):
+    scan = tmp_path / "scan.ply"
+    albedo.simulate(scan, preset="sculpture")
+    cloud = albedo.read(scan)
+    jet, plain = albedo.normals(cloud, jet=True), albedo.normals(cloud)
+    out = tmp_path / "n.ply"
+    subprocess.run([cli(), "normals", str(scan), str(out), "--jet"], check=True, capture_output=True)
+    assert np.allclose(albedo.read(out)["nx"], jet["nx"], atol=1e-6, equal_nan=True)
+
+    def error_deg(g):
+        dot = np.abs(g["nx"] * cloud["nx_true"] + g["ny"] * cloud["ny_true"] + g["nz"] * cloud["nz_true"])
+        e = np.degrees(np.arccos(np.clip(dot, 0.0, 1.0)))
+        return np.nanmedian(e[cloud["label"] == 3])
+
+    assert error_deg(jet) < 0.5 * error_deg(plain), (error_deg(jet), error_deg(plain))
+
+
 def test_compare_two_stations_calibrated_together(tmp_path):
     albedo.simulate(tmp_path / "tp", preset="two-positions")
     (tmp_path / "joint").mkdir()

@@ -35,13 +35,25 @@ pub fn ensure_geometry(
             computed: false,
         });
     }
-    super::trajectory::ensure_origin(cloud, path, write_trajectory, log)?;
     let options = NormalOptions {
         k,
         ..Default::default()
     };
+    compute_geometry(cloud, path, &options, write_trajectory, log)
+}
+
+/// The geometry stage with the given normal options, its fields added to
+/// the cloud (whatever it carried).
+pub fn compute_geometry(
+    cloud: &mut PointCloud,
+    path: &Path,
+    options: &NormalOptions,
+    write_trajectory: Option<&Path>,
+    log: &mut Log,
+) -> Result<Geometry> {
+    super::trajectory::ensure_origin(cloud, path, write_trajectory, log)?;
     let normals = log.with_progress("normals", cloud.len(), |p| {
-        in_file(path, estimate_normals(cloud, &options, p))
+        in_file(path, estimate_normals(cloud, options, p))
     })?;
     if normals.degenerate > 0 {
         log.warn(format!(
