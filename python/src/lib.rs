@@ -464,6 +464,7 @@ fn reflectance<'py>(
         per_ring,
         no_per_ring,
         write_calibration: None,
+        range_smoothness: None,
     };
     let job = ReflectanceJob {
         calibration: match (&calibration, self_calibrate) {

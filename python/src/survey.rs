@@ -125,6 +125,7 @@ pub(crate) fn survey_solve(
         per_ring,
         no_per_ring,
         write_calibration: None,
+        range_smoothness: None,
     };
     let joint = run(py, move |log| {
         pipeline::survey::solve_samples(&all, (&names, any_ring), &calibration, &options, log)

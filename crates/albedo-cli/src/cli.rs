@@ -463,6 +463,11 @@ pub struct ReflectanceArgs {
     /// OUT_calibration.toml; with --out-dir, DIR/calibration.toml).
     #[arg(long, value_name = "FILE", requires = "self_calibrate")]
     pub write_calibration: Option<std::path::PathBuf>,
+    /// With --self-calibrate: Z_att's roughness penalty (1e-7 rough … 1e-4 smooth) instead of
+    /// the cross-validated choice. Where one frame cannot choose (a warning says so, and by how
+    /// much the two ends differ), this is the choice a user makes.
+    #[arg(long, value_name = "LAMBDA", requires = "self_calibrate", value_parser = positive_f64)]
+    pub range_smoothness: Option<f64>,
     /// Weight neighbours by distance only.
     #[arg(long)]
     pub no_bilateral: bool,
@@ -726,6 +731,13 @@ pub fn parse_encoding(s: &str) -> Result<Encoding, String> {
     Encoding::from_name(s).ok_or_else(|| {
         format!("unknown encoding '{s}' (ascii, binary, binary_big_endian, binary_compressed)")
     })
+}
+
+pub fn positive_f64(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a positive number")),
+    }
 }
 
 pub fn parse_origin(s: &str) -> Result<[f64; 3], String> {

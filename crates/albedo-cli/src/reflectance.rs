@@ -14,6 +14,7 @@ fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> Reflectanc
             per_ring: args.per_ring,
             no_per_ring: args.no_per_ring,
             write_calibration: args.write_calibration.clone(),
+            range_smoothness: args.range_smoothness,
         }),
         (Some(p), false) => CalibrationSource::File(p.clone()),
         (None, false) => CalibrationSource::None,

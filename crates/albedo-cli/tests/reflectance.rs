@@ -544,3 +544,55 @@ fn self_calibration_writes_a_reusable_calibration() {
     };
     assert_eq!(stats(&a), stats(&b));
 }
+
+/// Where one frame cannot choose Z's shape, `--range-smoothness` makes the
+/// choice: the two ends of the grid give different Z (no cross-validation,
+/// so no "undecided" note), and a penalty that is not positive is refused.
+#[test]
+fn range_smoothness_chooses_z_s_shape_where_the_frame_cannot() {
+    let Some(path) = shared("semantickitti_seq00/velodyne/000000.bin") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let z_of = |lambda: &str| -> Vec<f64> {
+        let out = d.path().join(format!("kd_{lambda}.ply"));
+        let out = out.to_str().unwrap();
+        let args = [path.to_str().unwrap(), out, "--self-calibrate"];
+        ok(&[&["reflectance"][..], &args, &["--range-smoothness", lambda]].concat());
+        let cal = std::fs::read_to_string(d.path().join(format!("kd_{lambda}_calibration.toml")))
+            .unwrap();
+        assert!(!cal.contains("range_undecided"), "{cal}");
+        let table: toml::Table = cal.parse().unwrap();
+        table["attenuation"]["factor"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect()
+    };
+    let (rough, smooth) = (z_of("1e-7"), z_of("1e-4"));
+    let apart = rough
+        .iter()
+        .zip(&smooth)
+        .map(|(a, b)| (a.ln() - b.ln()).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "KITTI 000000: Z at the two ends of the grid up to {:.2}x apart",
+        apart.exp()
+    );
+    assert!(apart.exp() > 1.5, "{rough:?} {smooth:?}");
+    let o = albedo(&[
+        "reflectance",
+        path.to_str().unwrap(),
+        "x.ply",
+        "--self-calibrate",
+        "--range-smoothness",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not a positive number"),
+        "{}",
+        stderr(&o)
+    );
+}

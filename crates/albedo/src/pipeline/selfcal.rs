@@ -23,6 +23,9 @@ pub struct SelfCalibrateOptions {
     pub no_per_ring: bool,
     /// Where to write the calibration (default: OUT_calibration.toml).
     pub write_calibration: Option<PathBuf>,
+    /// Z's roughness penalty, instead of the cross-validated choice (for
+    /// where the data do not make one: see the warning).
+    pub range_smoothness: Option<f64>,
 }
 
 /// A calibration to apply beyond Z_att: g(θ) and per-point gains.
@@ -161,6 +164,7 @@ pub fn solve_options(options: &SelfCalibrateOptions, clouds: &[&PointCloud]) -> 
     let has_ring_field = clouds.iter().any(|c| c.field(names::RING).is_some());
     SelfCalOptions {
         per_ring: !options.no_per_ring && (options.per_ring || has_ring_field),
+        range_smoothness: options.range_smoothness,
         ..Default::default()
     }
 }
@@ -388,7 +392,7 @@ pub(crate) fn warn_of_what_was_not_separated(cal: &SelfCalibration, log: &mut Lo
     }
     if let Some((spread, factor)) = cal.range_undecided {
         log.warn(format!(
-            "self-calibration: the data do not choose Z_att's shape: held-out patches are predicted within {:.1} % as well by the roughest Z as by the smoothest, and the two differ by up to {factor:.2}× over the ranges pinned down; k_d compared across ranges rests on that choice (the {} was taken)",
+            "self-calibration: the data do not choose Z_att's shape: held-out patches are predicted within {:.1} % as well by the roughest Z as by the smoothest, and the two differ by up to {factor:.2}× over the ranges pinned down; k_d compared across ranges rests on that choice (the {} was taken; --range-smoothness 1e-7 or 1e-4 takes either end)",
             100.0 * spread,
             if cal.range_smoothness <= RANGE_GRID_MIDDLE { "rougher" } else { "smoother" }
         ));

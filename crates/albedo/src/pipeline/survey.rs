@@ -361,6 +361,7 @@ pub fn solve_samples(
     check_output(calibration)?;
     let solve = SelfCalOptions {
         per_ring: !options.no_per_ring && (options.per_ring || any_ring_field),
+        range_smoothness: options.range_smoothness,
         ..Default::default()
     };
     let Some(joint) = solve_joint(samples, &solve) else {
