@@ -437,7 +437,7 @@ fn normals<'py>(
 #[pyfunction]
 #[pyo3(signature = (cloud, *, calibration=None, self_calibrate=false, materials=None, k=20,
     k_normals=None, model="blinn-phong", shape=None, grazing_limit=80.0, bilateral=true,
-    per_ring=false, no_per_ring=false, by=None))]
+    per_ring=false, no_per_ring=false, by=None, range_smoothness=None))]
 #[allow(clippy::too_many_arguments)]
 fn reflectance<'py>(
     py: Python<'py>,
@@ -454,6 +454,7 @@ fn reflectance<'py>(
     per_ring: bool,
     no_per_ring: bool,
     by: Option<String>,
+    range_smoothness: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if self_calibrate && calibration.is_some() {
         return Err(UsageError::new_err(
@@ -464,8 +465,13 @@ fn reflectance<'py>(
         per_ring,
         no_per_ring,
         write_calibration: None,
-        range_smoothness: None,
+        range_smoothness,
     };
+    if range_smoothness.is_some_and(|l| !(l.is_finite() && l > 0.0)) {
+        return Err(UsageError::new_err(
+            "range_smoothness must be a positive number",
+        ));
+    }
     let job = ReflectanceJob {
         calibration: match (&calibration, self_calibrate) {
             (_, true) => CalibrationSource::SelfCalibrate(options.clone()),

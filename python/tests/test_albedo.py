@@ -254,6 +254,23 @@ def test_ouster_range_and_beam_calibration_from_the_cli(tmp_path, frame):
     assert corrected > raw + 0.01
 
 
+def test_range_smoothness_is_the_cli_s(tmp_path):
+    frame = shared("semantickitti_seq00/velodyne/000000.bin")
+    out = tmp_path / "kd.ply"
+    subprocess.run([cli(), "reflectance", str(frame), str(out), "--self-calibrate",
+                    "--range-smoothness", "1e-4"], check=True, capture_output=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cloud = albedo.read(frame)
+        mine = albedo.reflectance(cloud, self_calibrate=True, range_smoothness=1e-4)["kd"]
+        rough = albedo.reflectance(cloud, self_calibrate=True, range_smoothness=1e-7)["kd"]
+    theirs = albedo.read(out)["kd"]
+    assert np.isclose(mine, theirs, rtol=1e-5, equal_nan=True).mean() > 0.999
+    assert np.nanmedian(np.abs(np.log(rough / mine))) > 0.01
+    with pytest.raises(albedo.UsageError, match="positive"):
+        albedo.reflectance(cloud, self_calibrate=True, range_smoothness=0.0)
+
+
 def test_strips_by_point_source_id_match_the_cli(tmp_path):
     las = shared("las_als/sample_c.las")
     out = tmp_path / "strips.las"
