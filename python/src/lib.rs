@@ -437,7 +437,7 @@ fn normals<'py>(
 #[pyfunction]
 #[pyo3(signature = (cloud, *, calibration=None, self_calibrate=false, materials=None, k=20,
     k_normals=None, model="blinn-phong", shape=None, grazing_limit=80.0, bilateral=true,
-    per_ring=false, no_per_ring=false, by=None, range_smoothness=None))]
+    per_ring=false, no_per_ring=false, by=None, range_smoothness=None, jet=false))]
 #[allow(clippy::too_many_arguments)]
 fn reflectance<'py>(
     py: Python<'py>,
@@ -455,6 +455,7 @@ fn reflectance<'py>(
     no_per_ring: bool,
     by: Option<String>,
     range_smoothness: Option<f64>,
+    jet: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     if self_calibrate && calibration.is_some() {
         return Err(UsageError::new_err(
@@ -481,6 +482,7 @@ fn reflectance<'py>(
         materials,
         k,
         k_normals,
+        jet,
         model: model.to_string(),
         shape,
         grazing_limit_deg: grazing_limit,

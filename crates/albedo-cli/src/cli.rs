@@ -439,6 +439,10 @@ pub struct ReflectanceArgs {
     /// 2 cores). `--k-normals 16`: about 600k points/s, normals noisier on smooth, far surfaces.
     #[arg(long, value_name = "K")]
     pub k_normals: Option<usize>,
+    /// When the normals are computed: take them at the point on curved surfaces, as
+    /// `albedo normals --jet` (see there).
+    #[arg(long)]
+    pub jet: bool,
     /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann, oren-nayar.
     #[arg(long, default_value = "blinn-phong")]
     pub model: String,

@@ -289,6 +289,20 @@ fn with_the_true_calibration_every_surface_agrees_between_the_stations() {
     };
     let jet = per_surface(true);
     assert!(jet.iter().all(|&m| m <= 0.05), "{jet:?}");
+    // In one command: reflectance's own geometry stage takes --jet too.
+    let direct = s("direct1.ply");
+    ok(&[
+        "reflectance",
+        &a,
+        &direct,
+        "--jet",
+        "--calibration",
+        &cal,
+        "--materials",
+        &mat,
+    ]);
+    let same = compare_json(&s("t1.ply"), &direct);
+    assert!(median_of(&same) < 1e-6, "{same}");
     let pca = per_surface(false);
     assert!(
         pca[3] > 2.0 * jet[3],

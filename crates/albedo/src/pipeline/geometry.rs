@@ -17,12 +17,12 @@ pub struct Geometry {
 }
 
 /// The cloud's own `range` and `incidence_deg` when it has both, else the
-/// geometry stage (normals with `k`, or adaptive when None) is run and its
+/// geometry stage (normals with `options`) is run and its
 /// fields added to the cloud.
 pub fn ensure_geometry(
     cloud: &mut PointCloud,
     path: &Path,
-    (k, write_trajectory): (Option<usize>, Option<&Path>),
+    (options, write_trajectory): (&NormalOptions, Option<&Path>),
     log: &mut Log,
 ) -> Result<Geometry> {
     if let (Some(range), Some(incidence_deg)) = (
@@ -35,11 +35,7 @@ pub fn ensure_geometry(
             computed: false,
         });
     }
-    let options = NormalOptions {
-        k,
-        ..Default::default()
-    };
-    compute_geometry(cloud, path, &options, write_trajectory, log)
+    compute_geometry(cloud, path, options, write_trajectory, log)
 }
 
 /// The geometry stage with the given normal options, its fields added to

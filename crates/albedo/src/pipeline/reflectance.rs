@@ -41,6 +41,8 @@ pub struct ReflectanceJob {
     pub k: usize,
     /// Fixed neighbourhood size for the normals (None: adaptive).
     pub k_normals: Option<usize>,
+    /// Normals at the point on curved surfaces (`albedo normals --jet`).
+    pub jet: bool,
     /// The model fitted without materials.
     pub model: String,
     /// The model's shape parameter (None: from the materials, else the model's usual value).
@@ -51,6 +53,17 @@ pub struct ReflectanceJob {
     /// Work in tiles within this many bytes (`--max-memory`); None: in
     /// memory unless a LAS/LAZ input would not fit in half the machine's memory.
     pub max_memory: Option<u64>,
+}
+
+impl ReflectanceJob {
+    /// The normal options of its geometry stage.
+    pub fn normals(&self) -> crate::geometry::NormalOptions {
+        crate::geometry::NormalOptions {
+            k: self.k_normals,
+            jet: self.jet,
+            ..Default::default()
+        }
+    }
 }
 
 impl Default for ReflectanceJob {
@@ -65,6 +78,7 @@ impl Default for ReflectanceJob {
             material_field: None,
             k: 20,
             k_normals: None,
+            jet: false,
             model: "blinn-phong".into(),
             shape: None,
             grazing_limit_deg: 80.0,
@@ -209,7 +223,7 @@ pub fn prepare_cloud(
     }
     let trajectory_out = job.read.write_trajectory.as_deref();
     let known_before = cloud.origin.is_known();
-    let geometry = ensure_geometry(&mut cloud, input, (job.k_normals, trajectory_out), log)?;
+    let geometry = ensure_geometry(&mut cloud, input, (&job.normals(), trajectory_out), log)?;
     let sensor_position = if geometry.computed {
         super::trajectory::position_source(&job.read, known_before, cloud.origin.is_known())
     } else {

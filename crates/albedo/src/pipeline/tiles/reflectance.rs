@@ -130,10 +130,7 @@ pub fn run_reflectance_tiles(
             .flat_map(|what| (0..rects.len()).map(move |k| spill_path(first_output, what, k)))
             .collect(),
     );
-    let normals = NormalOptions {
-        k: job.k_normals,
-        ..Default::default()
-    };
+    let normals = job.normals();
     let k_query = normals.k.unwrap_or(normals.k_max);
     // A core point's k_d needs its k_d neighbours (radius ≈ reach ×
     // √(k / k_normals) on a surface) and their normal neighbourhoods inside
