@@ -98,7 +98,9 @@ albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   tw
 albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\"\n  \
 albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each\n  \
 albedo reflectance big.laz kd.laz --calibration cal.toml --max-memory 1GiB   out of core, same k_d\n  \
-albedo reflectance tiles/*.laz --out-dir kd/ --calibration cal.toml   tiles of one survey, no seams"
+albedo reflectance tiles/*.laz --out-dir kd/ --calibration cal.toml   tiles of one survey, no seams\n  \
+albedo reflectance statue.ply kd.ply --jet --calibration cal.toml   normals at the point on curved surfaces\n  \
+albedo reflectance frame.pcd kd.ply --self-calibrate --range-smoothness 1e-4   where one frame cannot choose Z's shape"
     )]
     Reflectance(ReflectanceArgs),
     /// Segment by k_d: an interval, region growing over the neighbour graph, or material labels.
