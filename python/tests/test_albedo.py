@@ -254,18 +254,32 @@ def test_ouster_range_and_beam_calibration_from_the_cli(tmp_path, frame):
     assert corrected > raw + 0.01
 
 
-def test_range_smoothness_is_the_cli_s(tmp_path):
-    frame = shared("semantickitti_seq00/velodyne/000000.bin")
-    out = tmp_path / "kd.ply"
-    subprocess.run([cli(), "reflectance", str(frame), str(out), "--self-calibrate",
-                    "--range-smoothness", "1e-4"], check=True, capture_output=True)
+def _kd_of_cli_and_python(out, path, cli_flags, **kwargs):
+    """k_d from `albedo reflectance PATH OUT --self-calibrate CLI_FLAGS` and
+    from `albedo.reflectance(..., self_calibrate=True, **kwargs)`."""
+    subprocess.run([cli(), "reflectance", str(path), str(out), "--self-calibrate", *cli_flags],
+                   check=True, capture_output=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        cloud = albedo.read(frame)
-        mine = albedo.reflectance(cloud, self_calibrate=True, range_smoothness=1e-4)["kd"]
+        mine = albedo.reflectance(albedo.read(path), self_calibrate=True, **kwargs)["kd"]
+    return albedo.read(out)["kd"], mine
+
+
+def _agree(theirs, mine):
+    assert mine.shape == theirs.shape
+    close = np.isclose(mine, theirs, rtol=1e-5, equal_nan=True)
+    assert close.mean() > 0.999, close.mean()
+
+
+def test_range_smoothness_is_the_cli_s(tmp_path):
+    frame = shared("semantickitti_seq00/velodyne/000000.bin")
+    theirs, mine = _kd_of_cli_and_python(tmp_path / "kd.ply", frame, ["--range-smoothness", "1e-4"],
+                                         range_smoothness=1e-4)
+    _agree(theirs, mine)
+    cloud = albedo.read(frame)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         rough = albedo.reflectance(cloud, self_calibrate=True, range_smoothness=1e-7)["kd"]
-    theirs = albedo.read(out)["kd"]
-    assert np.isclose(mine, theirs, rtol=1e-5, equal_nan=True).mean() > 0.999
     assert np.nanmedian(np.abs(np.log(rough / mine))) > 0.01
     with pytest.raises(albedo.UsageError, match="positive"):
         albedo.reflectance(cloud, self_calibrate=True, range_smoothness=0.0)
@@ -273,16 +287,9 @@ def test_range_smoothness_is_the_cli_s(tmp_path):
 
 def test_strips_by_point_source_id_match_the_cli(tmp_path):
     las = shared("las_als/sample_c.las")
-    out = tmp_path / "strips.las"
-    subprocess.run([cli(), "reflectance", str(las), str(out), "--self-calibrate",
-                    "--by", "point_source_id"], check=True, capture_output=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mine = albedo.reflectance(albedo.read(las), self_calibrate=True, by="point_source_id")
-    theirs = albedo.read(out)["kd"]
-    assert mine["kd"].shape == theirs.shape
-    close = np.isclose(mine["kd"], theirs, rtol=1e-5, equal_nan=True)
-    assert close.mean() > 0.999, close.mean()
+    theirs, mine = _kd_of_cli_and_python(tmp_path / "strips.las", las, ["--by", "point_source_id"],
+                                         by="point_source_id")
+    _agree(theirs, mine)
     with pytest.raises(albedo.BadInputError, match="no field flight"):
         albedo.reflectance(albedo.read(las), self_calibrate=True, by="flight")
 

@@ -388,16 +388,14 @@ pub fn estimate_normals(
     // an edge, which a quadric over every neighbour would bend across.
     let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<f64>)| {
         let bent = growth.is_none_or(|g| g > JET_RATIO);
-        match options.jet && bent {
-            true => {
-                // λ0 at the probe size: the noise, before the bend adds to it.
-                let noise = growth.map(|g| plane.eigenvalues[0] / g.max(1e-300));
-                Plane {
-                    normal: jet::jet_normal(pts, &plane, noise).unwrap_or(plane.normal),
-                    ..plane
-                }
-            }
-            false => plane,
+        if !(options.jet && bent) {
+            return plane;
+        }
+        // λ0 at the probe size: the noise, before the bend adds to it.
+        let noise = growth.map(|g| plane.eigenvalues[0] / g.max(1e-300));
+        Plane {
+            normal: jet::jet_normal(pts, &plane, noise).unwrap_or(plane.normal),
+            ..plane
         }
     };
     let edge = |growth: Option<f64>| growth.is_some_and(|g| g > EDGE_RATIO);

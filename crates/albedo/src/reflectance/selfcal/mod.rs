@@ -411,8 +411,6 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map_or(RANGE_SMOOTHNESS_GRID[3], |s| s.0);
     let mut cal = fit(samples.patch, best)?;
-    cal.range_undecided = undecided_shape(&cal, &scores, |lambda| fit(samples.patch, lambda));
-    cal.range_smoothness_cv = scores;
     if let Some(steep) = implausible_range(&cal) {
         let held = SelfCalOptions {
             hold_range: true,
@@ -423,6 +421,9 @@ pub fn solve(samples: &Samples, options: &SelfCalOptions) -> Option<SelfCalibrat
         refit.range_implausible = Some(steep);
         return Some(refit);
     }
+    // Only for a fit that is kept: a held Z has no shape to choose.
+    cal.range_undecided = undecided_shape(&cal, &scores, |lambda| fit(samples.patch, lambda));
+    cal.range_smoothness_cv = scores;
     Some(hold_unpinned_ends(cal))
 }
 
