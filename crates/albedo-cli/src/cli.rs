@@ -445,8 +445,12 @@ pub struct ReflectanceArgs {
     /// `albedo normals --jet` (see there).
     #[arg(long)]
     pub jet: bool,
-    /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann, oren-nayar.
-    #[arg(long, default_value = "blinn-phong")]
+    /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann,
+    /// oren-nayar, or auto: the scene's own curves, with no library (the default map grown into
+    /// segments, each segment seen over 20° or more fitted with k_d, k_s and its lobe's shape,
+    /// then every point inverted under the curve that fits it best; about twice the k_d stage's
+    /// time; experimental).
+    #[arg(long, default_value = "blinn-phong", conflicts_with = "materials")]
     pub model: String,
     /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.
     #[arg(long)]

@@ -123,3 +123,76 @@ fn merging_without_incidence_or_into_a_missing_folder_fails_cleanly() {
         "nothing written"
     );
 }
+
+fn field(path: &str, name: &str) -> Vec<f64> {
+    let c = albedo::io::read(path, &Default::default()).unwrap().cloud;
+    let f = c.field(name).unwrap();
+    (0..f.data.len()).map(|i| f.data.get_f64(i)).collect()
+}
+
+/// Median of |k_d / k_d,true − 1| over the bronze (label 3) seen at
+/// incidence in [lo, hi) degrees.
+fn bronze_kd_error(kd_file: &str, (lo, hi): (f64, f64)) -> f64 {
+    let (kd, truth, label, inc) = (
+        field(kd_file, "kd"),
+        field(kd_file, "kd_true"),
+        field(kd_file, "label"),
+        field(kd_file, "incidence_deg"),
+    );
+    let mut e: Vec<f64> = (0..kd.len())
+        .filter(|&i| label[i] == 3.0 && kd[i].is_finite() && inc[i] >= lo && inc[i] < hi)
+        .map(|i| (kd[i] / truth[i] - 1.0).abs())
+        .collect();
+    assert!(e.len() > 100, "{} bronze points at {lo}–{hi}°", e.len());
+    e.sort_by(f64::total_cmp);
+    e[e.len() / 2]
+}
+
+#[test]
+fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
+    // A glossy bronze (k_d 0.30, k_s 0.45, n = 35) on a stone plinth of
+    // k_d 0.36: the default map (n = 20, k_s only where twenty points span
+    // the angles) leaves the highlight in k_d; --model auto fits the
+    // statue's own curve from its segments and inverts under it.
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/scenes/statue.toml");
+    ok(&["simulate", scene, &s("statue.ply")]);
+    let cal = s("statue.true_calibration.toml");
+    let map = |model: &str, out: &str| {
+        let args = ["reflectance", &s("statue.ply"), &s(out), "--jet"];
+        ok(&[&args[..], &["--calibration", &cal, "--model", model]].concat());
+        s(out)
+    };
+    let (default, auto) = (map("blinn-phong", "default.ply"), map("auto", "auto.ply"));
+    let near = (0.0, 15.0);
+    let (e_default, e_auto) = (bronze_kd_error(&default, near), bronze_kd_error(&auto, near));
+    let e_side = bronze_kd_error(&auto, (30.0, 70.0));
+    eprintln!("bronze |kd/true − 1| at 0–15°: default {e_default:.3}, auto {e_auto:.3}; auto at 30–70° {e_side:.3}");
+    assert!(e_default > 0.3, "the default leaves the lobe: {e_default}");
+    assert!(e_auto < 0.03 && e_side < 0.03, "{e_auto} {e_side}");
+    let iou = |kd: &str, out: &str| {
+        let args = ["segment", kd, &s(out), "--method", "region", "--merge-by-model"];
+        let truth = ["--truth", "label", "--positive", "3", "--json"];
+        json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
+            .as_f64()
+            .unwrap()
+    };
+    let (iou_default, iou_auto) = (iou(&default, "seg_default.ply"), iou(&auto, "seg_auto.ply"));
+    eprintln!("statue best IoU (region, merge by model): default {iou_default:.3}, auto {iou_auto:.3}");
+    assert!(iou_auto >= 0.9 && iou_auto > iou_default + 0.2, "{iou_auto} vs {iou_default}");
+}
+
+#[test]
+fn the_scene_s_own_curves_refuse_a_library_and_tiles() {
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    std::fs::write(s("in.csv"), "x,y,z,intensity\n0,0,0,1\n1,0,0,1\n").unwrap();
+    std::fs::write(s("m.toml"), "").unwrap();
+    for extra in [&["--materials", &s("m.toml")][..], &["--max-memory", "1GiB"][..]] {
+        let args = ["reflectance", &s("in.csv"), &s("out.ply"), "--model", "auto"];
+        let o = albedo(&[&args[..], extra].concat());
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", common::stderr(&o));
+        assert!(!d.path().join("out.ply").exists());
+    }
+}

@@ -22,6 +22,7 @@
 //! # Ok::<(), albedo::Error>(())
 //! ```
 
+pub mod auto_model;
 pub mod calibrate;
 pub mod characterize;
 pub mod compare;

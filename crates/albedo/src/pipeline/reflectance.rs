@@ -128,7 +128,7 @@ pub struct ReflectanceReport {
 }
 
 pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
-    model_named(&job.model)?;
+    base_model(&job.model)?;
     super::check_output(&job.output)?;
     if let Some(budget) = super::normals::tile_budget(
         (&job.input, &job.output),
@@ -268,7 +268,12 @@ pub(crate) fn kd_setup(
     response: Option<&Response>,
     log: &mut Log,
 ) -> Result<KdSetup> {
-    let model = model_named(&job.model)?;
+    let model = base_model(&job.model)?;
+    if job.model == AUTO && job.materials.is_some() {
+        return Err(Error::Usage(
+            "--model auto finds the scene's own curves: not with --materials".into(),
+        ));
+    }
     let (attenuation, calibrated) = match response {
         Some(r) => (r.attenuation.clone(), true),
         None => load_attenuation(job.calibration_file(), log)?,
@@ -311,7 +316,7 @@ pub(crate) fn map_kd_with_noise(
     output: &Path,
     log: &mut Log,
 ) -> Result<ReflectanceSummary> {
-    let model = model_named(&job.model)?;
+    let model = base_model(&job.model)?;
     let KdSetup {
         attenuation,
         calibrated,
@@ -323,9 +328,19 @@ pub(crate) fn map_kd_with_noise(
     options.frame = frame;
     let cloud = &scan.cloud;
     let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
-    let map = log.with_progress("k_d", cloud.len(), |p| {
+    let mut map = log.with_progress("k_d", cloud.len(), |p| {
         kd_map(cloud, range, incidence, &attenuation, &options, p)
     });
+    let mut signatures = signatures;
+    if job.model == AUTO {
+        (map, signatures) = remap_under_scene_curves(
+            (cloud, &scan.label()),
+            (range, incidence),
+            &attenuation,
+            (map, options),
+            log,
+        );
+    }
     warn_of_missing_kd(
         &scan.label(),
         job.grazing_limit_deg,
@@ -345,7 +360,11 @@ pub(crate) fn map_kd_with_noise(
         sensor_position: scan.sensor_position.clone(),
         calibrated,
         self_calibrated: matches!(job.calibration, CalibrationSource::SelfCalibrate(_)),
-        model: model.name().to_string(),
+        model: if job.model == AUTO {
+            AUTO.to_string()
+        } else {
+            model.name().to_string()
+        },
         shape,
         materials: signatures.iter().map(|s| s.name.clone()).collect(),
         relative_noise: map.relative_noise,
@@ -385,6 +404,54 @@ fn no_intensity(path: &Path, cloud: &PointCloud) -> Error {
         )
     };
     Error::bad_input(path, message)
+}
+
+/// `--model auto`: the scene's own curves (see [`super::auto_model`]).
+pub const AUTO: &str = "auto";
+
+/// The model of the first (or only) map: `auto` starts from the default.
+pub fn base_model(name: &str) -> Result<&'static dyn ReflectanceModel> {
+    if name == AUTO {
+        return model_named("blinn-phong");
+    }
+    model_named(name)
+}
+
+/// `--model auto`'s second map: the first one's segments' curves as
+/// signatures, each point inverted under the one that fits it best.
+fn remap_under_scene_curves(
+    (cloud, label): (&PointCloud, &str),
+    (range, incidence): (&[f32], &[f32]),
+    attenuation: &crate::reflectance::Attenuation,
+    (first, mut options): (KdMap, KdOptions),
+    log: &mut Log,
+) -> (KdMap, Vec<Signature>) {
+    let curves = super::auto_model::scene_curves(
+        cloud,
+        &first,
+        incidence,
+        &options.basis,
+        &Default::default(),
+    );
+    log.info(format!(
+        "{label}: --model auto: {} segments; {} shiny, seen over 20° or more and fitted within 5 %, give their own curve; {} touching ones follow one of those",
+        curves.segments,
+        curves.own,
+        curves.adopting
+    ));
+    if curves.signatures.is_empty() {
+        log.warn(format!(
+            "{label}: --model auto found no shiny segment seen over enough angles to fit its own curve: the default model's map is kept"
+        ));
+        return (first, Vec::new());
+    }
+    options.signatures = curves.signatures.clone();
+    options.assigned = Some(curves.assigned);
+    options.noise = Some(first.relative_noise);
+    let map = log.with_progress("k_d (scene curves)", cloud.len(), |p| {
+        kd_map(cloud, range, incidence, attenuation, &options, p)
+    });
+    (map, curves.signatures)
 }
 
 /// A model by its name, or an error listing the names.

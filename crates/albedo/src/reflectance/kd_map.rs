@@ -173,7 +173,8 @@ pub struct KdOptions {
     pub gain: Option<Vec<f32>>,
     /// Per point, the signature to invert under (e.g. its segment's material
     /// from `albedo segment --method materials`); `u16::MAX` or None: chosen
-    /// per point.
+    /// per point; [`UNDER_BASIS`]: none, the point is fitted under `basis`
+    /// as without signatures.
     pub assigned: Option<Vec<u16>>,
     /// The bilateral scale when it is known (a tiled run's, from the noise
     /// sample of every tile); None: estimated from the cloud's own sample.
@@ -225,6 +226,9 @@ pub struct KdMap {
 
 /// Material signatures a k_d map can choose among.
 pub const MAX_SIGNATURES: usize = 64;
+
+/// In [`KdOptions::assigned`]: no signature, the options' basis.
+pub const UNDER_BASIS: u16 = u16::MAX - 1;
 
 /// Per-point inputs in the index's (Hilbert) order.
 struct Samples {
@@ -610,6 +614,9 @@ impl Pass<'_> {
             .map_or(u16::MAX, |a| a[self.index.sorted[j] as usize]);
         if (given as usize) < options.signatures.len() {
             return given;
+        }
+        if given == UNDER_BASIS {
+            return u16::MAX;
         }
         let ns = options.signatures.len();
         let mut e = [0u32; MAX_SIGNATURES];

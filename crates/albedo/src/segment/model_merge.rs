@@ -15,10 +15,22 @@
 //! m / `effective` independent samples.
 
 use super::{find, touching_roots, NO_SEGMENT};
-use crate::reflectance::Basis;
 
-/// The lobe shapes tried (Blinn–Phong exponents).
-pub const SHAPES: [f64; 10] = [2.0, 4.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 80.0, 130.0];
+/// The lobe shapes tried: Blinn–Phong exponents from [`SHAPE_MIN`] to
+/// [`SHAPE_MAX`] in steps of 6 %. The grid must be fine: a lobe is
+/// sensitive to its exponent (cos³⁰ and cos³⁵ differ by 16 % at 15°), and
+/// a coarse grid leaves a misfit in the union of two parts of one shiny
+/// surface that the criterion reads as two materials.
+pub fn shapes() -> Vec<f64> {
+    let steps = ((SHAPE_MAX / SHAPE_MIN).ln() / SHAPE_STEP.ln()).ceil() as usize;
+    (0..=steps)
+        .map(|k| SHAPE_MIN * SHAPE_STEP.powi(k as i32))
+        .collect()
+}
+
+pub const SHAPE_MIN: f64 = 2.0;
+pub const SHAPE_MAX: f64 = 300.0;
+const SHAPE_STEP: f64 = 1.06;
 
 #[derive(Clone, Debug)]
 pub struct ModelMergeOptions {
@@ -60,9 +72,9 @@ struct Sums {
 }
 
 impl Sums {
-    fn empty() -> Sums {
+    fn empty(shapes: usize) -> Sums {
         Sums {
-            per_shape: vec![[0.0; 5]; SHAPES.len()],
+            per_shape: vec![[0.0; 5]; shapes],
             yy: 0.0,
             m: 0,
         }
@@ -79,7 +91,7 @@ impl Sums {
     }
 
     /// The best model over the shapes: (residual sum, model).
-    fn fit(&self) -> (f64, SegmentModel) {
+    fn fit(&self, shapes: &[f64]) -> (f64, SegmentModel) {
         let mut best = (f64::INFINITY, SegmentModel::default());
         for (k, s) in self.per_shape.iter().enumerate() {
             let [dd, ds, ss, yd, ys] = *s;
@@ -87,7 +99,9 @@ impl Sums {
             let (kd, ks, rss, cov) = if det > 1e-12 * dd * ss && dd > 0.0 {
                 let kd = (ss * yd - ds * ys) / det;
                 let ks = (dd * ys - ds * yd) / det;
-                if ks >= 0.0 && kd >= 0.0 {
+                // Beyond the model's bounds (eq. 2's k_s ≤ 10): a lobe too
+                // narrow for any sample but one.
+                if ks >= 0.0 && kd >= 0.0 && ks <= 10.0 {
                     let rss = self.yy - kd * yd - ks * ys;
                     (kd, ks, rss, Some((ss / det, dd / det)))
                 } else {
@@ -110,7 +124,7 @@ impl Sums {
                         kd,
                         ks,
                         // Without a lobe the shape says nothing.
-                        shape: if ks > 0.0 { SHAPES[k] } else { f64::NAN },
+                        shape: if ks > 0.0 { shapes[k] } else { f64::NAN },
                         kd_stderr: (vd * sigma2).sqrt(),
                         ks_stderr: (vs * sigma2).sqrt(),
                         rms: (rss / self.m.max(1) as f64).sqrt(),
@@ -126,19 +140,20 @@ impl Sums {
     /// replaces a model for each of `a` and `b` (nested models with one
     /// error variance, m / `effective` samples): negative where the union
     /// is explained about as well with three parameters fewer.
-    fn merge_cost(a: &Sums, b: &Sums, effective: f64) -> f64 {
+    fn merge_cost(a: &Sums, b: &Sums, shapes: &[f64], effective: f64) -> f64 {
         let mut u = a.clone();
         u.add(b);
-        let apart = a.fit().0 + b.fit().0;
-        let together = u.fit().0;
+        let apart = a.fit(shapes).0 + b.fit(shapes).0;
+        let together = u.fit(shapes).0;
         let m = (u.m as f64 / effective).max(2.0);
         m * (together.max(1e-300) / apart.max(1e-300)).ln() - 3.0 * m.ln()
     }
 }
 
-/// Each segment's sums from its points' (θ in radians, y = I/Z).
-fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], basis: &[Basis]) -> Vec<Sums> {
-    let mut sums = vec![Sums::empty(); count];
+/// Each segment's sums from its points' (θ in radians, y = I/Z), under
+/// eq. 2 with each of the `shapes` (f_d = cos θ, f_s = cosⁿ θ).
+fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f64]) -> Vec<Sums> {
+    let mut sums = vec![Sums::empty(shapes.len()); count];
     for (i, &s) in segment.iter().enumerate() {
         let Some(acc) = usize::try_from(s).ok().and_then(|s| sums.get_mut(s)) else {
             continue;
@@ -150,9 +165,10 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], basis: &[Bas
             continue;
         }
         let w = 1.0 / (v * v);
-        for (k, b) in basis.iter().enumerate() {
-            let (fd, fs) = b.terms(t);
-            let a = &mut acc.per_shape[k];
+        let fd = t.cos().max(0.0);
+        let ln_c = fd.max(1e-300).ln();
+        for (a, &n) in acc.per_shape.iter_mut().zip(shapes) {
+            let fs = (n * ln_c).exp();
             a[0] += w * fd * fd;
             a[1] += w * fd * fs;
             a[2] += w * fs * fs;
@@ -185,10 +201,8 @@ pub fn merge_by_model(
     adjacency: &[(i32, i32, u32)],
     options: &ModelMergeOptions,
 ) -> ModelMerge {
-    let bp: &'static dyn crate::reflectance::ReflectanceModel =
-        &crate::reflectance::models::BlinnPhong;
-    let basis: Vec<Basis> = SHAPES.iter().map(|&n| Basis::new(bp, &[n])).collect();
-    let mut sums = sums_of(segment, count, theta, y, &basis);
+    let shapes = shapes();
+    let mut sums = sums_of(segment, count, theta, y, &shapes);
     let mut parent: Vec<usize> = (0..count).collect();
     let mut merges = 0;
     loop {
@@ -197,7 +211,7 @@ pub fn merge_by_model(
             .into_iter()
             .filter(|&(_, e)| e >= options.min_edges)
             .filter_map(|((a, b), _)| {
-                let delta = Sums::merge_cost(&sums[a], &sums[b], options.effective);
+                let delta = Sums::merge_cost(&sums[a], &sums[b], &shapes, options.effective);
                 (delta <= 0.0).then_some((delta, a, b))
             })
             .collect();
@@ -224,7 +238,27 @@ pub fn merge_by_model(
             merges += 1;
         }
     }
-    renumbered(segment, count, &mut parent, &sums, merges)
+    renumbered(segment, count, &mut parent, (&sums, &shapes), merges)
+}
+
+/// Each segment's model from its points' (θ in radians, y = I/Z) where
+/// `keep` says so (e.g. without the outliers of a first fit).
+pub fn fit_segments(
+    segment: &[i32],
+    count: usize,
+    (theta, y): (&[f64], &[f64]),
+    keep: &[bool],
+) -> Vec<SegmentModel> {
+    let shapes = shapes();
+    let y: Vec<f64> = y
+        .iter()
+        .zip(keep)
+        .map(|(&v, &k)| if k { v } else { f64::NAN })
+        .collect();
+    sums_of(segment, count, theta, &y, &shapes)
+        .iter()
+        .map(|s| s.fit(&shapes).1)
+        .collect()
 }
 
 /// New ids by size (largest first) and each new segment's model.
@@ -232,7 +266,7 @@ fn renumbered(
     segment: &[i32],
     count: usize,
     parent: &mut [usize],
-    sums: &[Sums],
+    (sums, shapes): (&[Sums], &[f64]),
     merges: usize,
 ) -> ModelMerge {
     let mut size = vec![0usize; count];
@@ -251,7 +285,7 @@ fn renumbered(
     }
     ModelMerge {
         remap: (0..count).map(|s| new_id[find(parent, s)]).collect(),
-        models: roots.iter().map(|&r| sums[r].fit().1).collect(),
+        models: roots.iter().map(|&r| sums[r].fit(shapes).1).collect(),
         merges,
     }
 }

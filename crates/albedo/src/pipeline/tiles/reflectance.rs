@@ -400,6 +400,11 @@ fn check_reflectance(job: &ReflectanceJob) -> Result<()> {
     if job.materials.is_some() {
         return refuse("--materials is not supported in tiles yet; run it without --max-memory");
     }
+    if job.model == super::super::reflectance::AUTO {
+        return Err(Error::Usage(
+            "--model auto grows segments over the whole cloud at once: not in tiles (--max-memory, or LAS/LAZ tiles read with their halos; --no-halos maps each file alone)".into(),
+        ));
+    }
     if job.read.write_trajectory.is_some() {
         return refuse(
             "--write-trajectory reconstructs flight lines from the whole file; run it without --max-memory",

@@ -1,0 +1,407 @@
+//! `albedo reflectance --model auto`: the scene's own material curves,
+//! with no library.
+//!
+//! One fixed lobe (n = 20) is not a shiny object's: where its highlight
+//! sweeps across a curved surface, k_d under the default model drifts with
+//! the angle, by a factor of two on a glossy bronze. The data to fix it are
+//! in the scan: a curved surface is seen over a wide span of angles, and its
+//! points together pin down k_d, k_s and the lobe's shape (eq. 2) where no
+//! neighbourhood of twenty points can. So the map is made twice:
+//! 1. the default map, grown into regions by k_d and merged where one
+//!    fitted model explains the union as well (`albedo segment --method
+//!    region --merge-by-model`);
+//! 2. each merged segment seen over a wide enough span of angles, and
+//!    fitted well by one model, becomes a signature, and the map is made
+//!    again with them as with `--materials`: each point is inverted under
+//!    the curve that fits its wider neighbourhood best.
+
+use crate::cloud::PointCloud;
+use crate::reflectance::kd_map::{MAX_SIGNATURES, UNDER_BASIS};
+use crate::reflectance::{models::BlinnPhong, Basis, KdMap, Signature};
+use crate::segment::{
+    fit_segments, merge_by_model, region_grow, ModelMergeOptions, RegionOptions, SegmentModel,
+    NO_SEGMENT,
+};
+
+/// What makes a segment's model a signature.
+#[derive(Clone, Debug)]
+pub struct AutoOptions {
+    /// Points with a usable sample, at least.
+    pub min_points: usize,
+    /// The span of incidence angles (5th to 95th percentile, degrees), at
+    /// least: below it k_d and the lobe trade off.
+    pub min_span_deg: f64,
+    /// The robust relative spread (1.4826 MAD) of the segment's samples
+    /// about its model, at most.
+    pub max_rms: f64,
+    /// How closely (the same robust spread) a touching segment must follow
+    /// a curve, level included, to adopt it. Looser than `max_rms`: each
+    /// point's level is fitted again under the curve, so a close material
+    /// that adopts it keeps its own k_d and takes only the angular shape.
+    pub adopt_spread: f64,
+    /// The lobe's peak k_s / k_d, at least: a weaker lobe is what the
+    /// default map fits already.
+    pub min_lobe: f64,
+    /// Samples seen above this incidence are left out of the curves: at a
+    /// curved surface's limb a 1° error of the normal moves cos θ by 5 %.
+    pub max_fit_angle_deg: f64,
+}
+
+impl Default for AutoOptions {
+    fn default() -> Self {
+        AutoOptions {
+            min_points: 200,
+            min_span_deg: 20.0,
+            max_rms: 0.05,
+            adopt_spread: 0.10,
+            min_lobe: 0.1,
+            max_fit_angle_deg: 70.0,
+        }
+    }
+}
+
+/// The scene's signatures, which points take which, and how they were found.
+#[derive(Clone, Debug, Default)]
+pub struct SceneCurves {
+    pub signatures: Vec<Signature>,
+    /// Per point, the signature to invert under, or [`UNDER_BASIS`].
+    pub assigned: Vec<u16>,
+    /// Segments after growing and merging.
+    pub segments: usize,
+    /// Of them, with their own curve and adopting a touching one's.
+    pub own: usize,
+    pub adopting: usize,
+}
+
+/// The scene's own curves from a first k_d map (made under `basis`).
+pub fn scene_curves(
+    cloud: &PointCloud,
+    map: &KdMap,
+    incidence_deg: &[f32],
+    basis: &Basis,
+    options: &AutoOptions,
+) -> SceneCurves {
+    let regions = region_grow(
+        cloud,
+        &map.kd,
+        Some(&map.kd_stderr),
+        None,
+        &RegionOptions::default(),
+    );
+    let (theta, y) = map_samples(map, incidence_deg, basis, options.max_fit_angle_deg);
+    let merged = merge_by_model(
+        &regions.segment,
+        regions.count,
+        (&theta, &y),
+        &regions.adjacency,
+        &ModelMergeOptions::default(),
+    );
+    let new_id = |s: i32| {
+        usize::try_from(s)
+            .ok()
+            .and_then(|s| merged.remap.get(s).copied())
+            .unwrap_or(NO_SEGMENT)
+    };
+    let segment: Vec<i32> = regions.segment.iter().map(|&s| new_id(s)).collect();
+    let count = merged.models.len();
+    let (models, spread) = trimmed_models(&segment, count, (&theta, &y));
+    let spans = angle_spans(&segment, count, &theta, &y);
+    // Per segment, its signature's index.
+    let mut chosen: Vec<Option<u16>> = vec![None; count];
+    let mut signatures: Vec<Signature> = Vec::new();
+    for (s, m) in models.iter().enumerate() {
+        let lobed = m.kd > 0.0 && m.ks >= options.min_lobe * m.kd;
+        let wide = spans.get(s).is_some_and(|&d| d >= options.min_span_deg);
+        if lobed && wide && m.samples >= options.min_points && spread[s] <= options.max_rms {
+            if signatures.len() >= MAX_SIGNATURES {
+                break;
+            }
+            chosen[s] = Some(signatures.len() as u16);
+            signatures.push(signature_of(s, m));
+        }
+    }
+    let own = signatures.len();
+    let touching: Vec<(usize, usize)> = regions
+        .adjacency
+        .iter()
+        .filter_map(|&(a, b, _)| {
+            let (a, b) = (
+                usize::try_from(new_id(a)).ok()?,
+                usize::try_from(new_id(b)).ok()?,
+            );
+            (a != b).then_some((a, b))
+        })
+        .collect();
+    let adopting = adopt_touching_curves(
+        (&segment, &theta, &y),
+        &touching,
+        (&signatures, &mut chosen),
+        options.adopt_spread,
+    );
+    let assigned = segment
+        .iter()
+        .map(|&s| {
+            usize::try_from(s)
+                .ok()
+                .and_then(|s| chosen.get(s).copied().flatten())
+                .unwrap_or(UNDER_BASIS)
+        })
+        .collect();
+    SceneCurves {
+        signatures,
+        assigned,
+        segments: count,
+        own,
+        adopting,
+    }
+}
+
+/// A segment without a curve of its own (seen over too few angles: the
+/// highlight's core on a shiny object) takes a touching segment's where
+/// that curve, level included, follows its samples within `max_spread`: the
+/// best such, in rounds until none changes. Returns how many adopted.
+fn adopt_touching_curves(
+    (segment, theta, y): (&[i32], &[f64], &[f64]),
+    touching: &[(usize, usize)],
+    (signatures, chosen): (&[Signature], &mut [Option<u16>]),
+    max_spread: f64,
+) -> usize {
+    let mut adopted = 0;
+    loop {
+        // Per (segment without a curve, candidate curve): the samples'
+        // relative misfits.
+        let mut candidates: std::collections::BTreeMap<(usize, u16), Vec<f32>> = Default::default();
+        for &(a, b) in touching {
+            for (x, o) in [(a, b), (b, a)] {
+                if let (None, Some(Some(c))) = (chosen.get(x).copied().flatten(), chosen.get(o)) {
+                    candidates.entry((x, *c)).or_default();
+                }
+            }
+        }
+        if candidates.is_empty() {
+            return adopted;
+        }
+        for ((&s, &t), &v) in segment.iter().zip(theta).zip(y) {
+            let Ok(s) = usize::try_from(s) else { continue };
+            if !(t.is_finite() && v.is_finite() && v > 0.0) {
+                continue;
+            }
+            for ((_, c), acc) in candidates.range_mut((s, 0)..=(s, u16::MAX)) {
+                let Some(sig) = signatures.get(*c as usize) else {
+                    continue;
+                };
+                let p = sig.predict(t).max(1e-9);
+                acc.push(((v - p) / p).abs() as f32);
+            }
+        }
+        let mut best: std::collections::BTreeMap<usize, (f64, u16)> = Default::default();
+        for ((s, c), mut misfit) in candidates {
+            // Robust (1.4826 × the median): a few wrong normals at an edge
+            // must not keep a segment off its surface's curve.
+            if misfit.is_empty() {
+                continue;
+            }
+            let mid = misfit.len() / 2;
+            let (_, m, _) = misfit.select_nth_unstable_by(mid, f32::total_cmp);
+            let spread = 1.4826 * *m as f64;
+            if spread <= max_spread && best.get(&s).is_none_or(|b| spread < b.0) {
+                best.insert(s, (spread, c));
+            }
+        }
+        if best.is_empty() {
+            return adopted;
+        }
+        for (s, (_, c)) in best {
+            chosen[s] = Some(c);
+            adopted += 1;
+        }
+    }
+}
+
+/// What the map says each point returns, y = k_d f_d(θ) + k_s f_s(θ) (I/Z
+/// smoothed over its neighbourhood), and θ in radians.
+/// NaN above `max_deg`.
+pub fn map_samples(
+    map: &KdMap,
+    incidence_deg: &[f32],
+    basis: &Basis,
+    max_deg: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    map.kd
+        .iter()
+        .zip(&map.ks)
+        .zip(incidence_deg)
+        .map(|((&kd, &ks), &inc)| {
+            let t = (inc as f64).to_radians();
+            if inc.is_nan() || inc as f64 > max_deg {
+                return (t, f64::NAN);
+            }
+            let (fd, fs) = basis.terms(t);
+            let s = if ks.is_finite() { ks as f64 } else { 0.0 };
+            (t, kd as f64 * fd + s * fs)
+        })
+        .unzip()
+}
+
+/// Per segment, the median of its finite values (NaN where none).
+fn segment_medians(segment: &[i32], count: usize, v: &[f64]) -> Vec<f64> {
+    let mut per: Vec<Vec<f32>> = vec![Vec::new(); count];
+    for (&s, &x) in segment.iter().zip(v) {
+        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
+            if x.is_finite() {
+                p.push(x as f32);
+            }
+        }
+    }
+    per.into_iter()
+        .map(|mut p| {
+            if p.is_empty() {
+                return f64::NAN;
+            }
+            let mid = p.len() / 2;
+            let (_, m, _) = p.select_nth_unstable_by(mid, f32::total_cmp);
+            *m as f64
+        })
+        .collect()
+}
+
+/// Each segment's model refitted without the samples its first fit
+/// misses by more than three robust spreads (a least-squares fit bends
+/// its lobe to reach a few outliers), and the robust spread (1.4826 MAD
+/// of the relative residuals) of the refit.
+fn trimmed_models(
+    segment: &[i32],
+    count: usize,
+    (theta, y): (&[f64], &[f64]),
+) -> (Vec<SegmentModel>, Vec<f64>) {
+    let spread_of = |models: &[SegmentModel]| -> (Vec<f64>, Vec<f64>) {
+        let residual: Vec<f64> = segment
+            .iter()
+            .zip(theta.iter().zip(y))
+            .map(|(&s, (&t, &v))| {
+                let m = usize::try_from(s).ok().and_then(|s| models.get(s));
+                match m {
+                    Some(m) if v.is_finite() => {
+                        let p = signature_of(0, m).predict(t).max(1e-9);
+                        (v - p) / p
+                    }
+                    _ => f64::NAN,
+                }
+            })
+            .collect();
+        let mut per: Vec<Vec<f32>> = vec![Vec::new(); count];
+        for (&s, &r) in segment.iter().zip(&residual) {
+            if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
+                if r.is_finite() {
+                    p.push(r.abs() as f32);
+                }
+            }
+        }
+        let spread = per
+            .into_iter()
+            .map(|mut v| {
+                if v.is_empty() {
+                    return f64::INFINITY;
+                }
+                let mid = v.len() / 2;
+                let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+                1.4826 * *m as f64
+            })
+            .collect();
+        (residual, spread)
+    };
+    // Weights are 1/y²: a few samples far below their segment's level (a
+    // wrong normal at a box's edge) would steer the first fit. Those go first.
+    let level = segment_medians(segment, count, y);
+    let keep: Vec<bool> = segment
+        .iter()
+        .zip(y)
+        .map(|(&s, &v)| {
+            usize::try_from(s)
+                .ok()
+                .and_then(|s| level.get(s))
+                .is_some_and(|&l| v >= 0.3 * l)
+        })
+        .collect();
+    let mut models = fit_segments(segment, count, (theta, y), &keep);
+    // Three rounds of trimming at three robust spreads: each fit is closer
+    // to the bulk, and so is the next spread.
+    for _ in 0..3 {
+        let (residual, spread) = spread_of(&models);
+        let keep: Vec<bool> = segment
+            .iter()
+            .zip(&residual)
+            .map(|(&s, &r)| {
+                let limit = usize::try_from(s)
+                    .ok()
+                    .and_then(|s| spread.get(s))
+                    .map_or(0.0, |&d| (3.0 * d).max(0.02));
+                r.abs() <= limit
+            })
+            .collect();
+        models = fit_segments(segment, count, (theta, y), &keep);
+    }
+    let (_, spread) = spread_of(&models);
+    (models, spread)
+}
+
+/// Per segment, the span of its points' incidence (5th to 95th
+/// percentile, degrees; 0 with fewer than two).
+fn angle_spans(segment: &[i32], count: usize, theta: &[f64], y: &[f64]) -> Vec<f64> {
+    let mut per: Vec<Vec<f32>> = vec![Vec::new(); count];
+    for ((&s, &t), &v) in segment.iter().zip(theta).zip(y) {
+        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
+            if t.is_finite() && v.is_finite() {
+                p.push(t.to_degrees() as f32);
+            }
+        }
+    }
+    per.into_iter()
+        .map(|mut v| {
+            if v.len() < 2 {
+                return 0.0;
+            }
+            v.sort_by(f32::total_cmp);
+            let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize] as f64;
+            at(0.95) - at(0.05)
+        })
+        .collect()
+}
+
+/// A segment's model as a signature (a lobe-less one with the usual n,
+/// which its k_s = 0 makes irrelevant).
+fn signature_of(segment: usize, m: &SegmentModel) -> Signature {
+    let n = if m.shape.is_finite() { m.shape } else { 20.0 };
+    let name = if m.ks > 0.0 {
+        format!(
+            "segment {segment}: kd {:.3} ks {:.3} n {:.1}",
+            m.kd, m.ks, n
+        )
+    } else {
+        format!("segment {segment}: kd {:.3}", m.kd)
+    };
+    Signature {
+        name,
+        basis: Basis::new(&BlinnPhong, &[n]),
+        kd: m.kd,
+        ks: m.ks.max(0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spans_are_percentiles_of_each_segment_s_angles() {
+        let theta: Vec<f64> = (0..=100).map(|d| (d as f64).to_radians()).collect();
+        let mut segment = vec![0; 101];
+        segment[50] = 1;
+        segment[0] = NO_SEGMENT;
+        let mut y = vec![1.0; 101];
+        y[100] = f64::NAN;
+        let spans = angle_spans(&segment, 2, &theta, &y);
+        assert!((spans[0] - 89.0).abs() < 1.01, "{spans:?}");
+        assert_eq!(spans[1], 0.0);
+    }
+}
