@@ -111,7 +111,7 @@ pub fn region_grow(
     crate::timing::mark("grow");
     let (mut seg, count) = numbered_by_size(&region, &size, options.min_size);
     let attached = if options.attach_leftovers {
-        attach_leftovers(&graph, &mut seg)
+        attach_leftovers(&graph, &mut seg, &kd_sorted)
     } else {
         0
     };
@@ -295,13 +295,22 @@ fn numbered_by_size(region: &[u32], size: &[u32], min_size: usize) -> (Vec<i32>,
 
 /// Sweeps until nothing changes: each leftover takes the segment most of
 /// its segmented neighbours have (two at least), so leftovers fill in from
-/// the segments around them. Returns how many were attached.
-fn attach_leftovers(graph: &Graph, seg: &mut [i32]) -> usize {
+/// the segments around them. A point without k_d (seen past the grazing
+/// limit) says nothing of its material: it joins only within
+/// [`ATTACH_HOPS_WITHOUT_KD`] sweeps, so that a whole field of grazing
+/// ground behind a sphere is not flooded into the sphere's segment from
+/// where they touch. Returns how many were attached.
+fn attach_leftovers(graph: &Graph, seg: &mut [i32], kd: &[f32]) -> usize {
     let mut attached = 0;
     let mut left: Vec<u32> = (0..seg.len() as u32)
         .filter(|&j| seg[j as usize] == NO_SEGMENT)
         .collect();
+    let mut sweep = 0;
     while !left.is_empty() {
+        sweep += 1;
+        if sweep > ATTACH_HOPS_WITHOUT_KD {
+            left.retain(|&j| kd.get(j as usize).is_some_and(|v| v.is_finite()));
+        }
         let decided: Vec<(u32, i32)> = left
             .par_iter()
             .map(|&j| (j, majority_of_neighbours(graph.row(j as usize), seg)))
@@ -318,6 +327,9 @@ fn attach_leftovers(graph: &Graph, seg: &mut [i32]) -> usize {
     }
     attached
 }
+
+/// How far (graph hops) a point without k_d may be from its segment.
+pub const ATTACH_HOPS_WITHOUT_KD: usize = 3;
 
 /// The segment most of a point's segmented neighbours have, when two at
 /// least are segmented.
