@@ -156,7 +156,10 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
     // statue's own curve from its segments and inverts under it.
     let d = tempfile::tempdir().unwrap();
     let s = |p: &str| d.path().join(p).display().to_string();
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/scenes/statue.toml");
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/scenes/statue.toml"
+    );
     ok(&["simulate", scene, &s("statue.ply")]);
     let cal = s("statue.true_calibration.toml");
     let map = |model: &str, out: &str| {
@@ -166,21 +169,36 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
     };
     let (default, auto) = (map("blinn-phong", "default.ply"), map("auto", "auto.ply"));
     let near = (0.0, 15.0);
-    let (e_default, e_auto) = (bronze_kd_error(&default, near), bronze_kd_error(&auto, near));
+    let (e_default, e_auto) = (
+        bronze_kd_error(&default, near),
+        bronze_kd_error(&auto, near),
+    );
     let e_side = bronze_kd_error(&auto, (30.0, 70.0));
     eprintln!("bronze |kd/true − 1| at 0–15°: default {e_default:.3}, auto {e_auto:.3}; auto at 30–70° {e_side:.3}");
     assert!(e_default > 0.3, "the default leaves the lobe: {e_default}");
     assert!(e_auto < 0.03 && e_side < 0.03, "{e_auto} {e_side}");
     let iou = |kd: &str, out: &str| {
-        let args = ["segment", kd, &s(out), "--method", "region", "--merge-by-model"];
+        let args = [
+            "segment",
+            kd,
+            &s(out),
+            "--method",
+            "region",
+            "--merge-by-model",
+        ];
         let truth = ["--truth", "label", "--positive", "3", "--json"];
         json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
             .as_f64()
             .unwrap()
     };
     let (iou_default, iou_auto) = (iou(&default, "seg_default.ply"), iou(&auto, "seg_auto.ply"));
-    eprintln!("statue best IoU (region, merge by model): default {iou_default:.3}, auto {iou_auto:.3}");
-    assert!(iou_auto >= 0.9 && iou_auto > iou_default + 0.2, "{iou_auto} vs {iou_default}");
+    eprintln!(
+        "statue best IoU (region, merge by model): default {iou_default:.3}, auto {iou_auto:.3}"
+    );
+    assert!(
+        iou_auto >= 0.9 && iou_auto > iou_default + 0.2,
+        "{iou_auto} vs {iou_default}"
+    );
 }
 
 #[test]
@@ -189,10 +207,24 @@ fn the_scene_s_own_curves_refuse_a_library_and_tiles() {
     let s = |p: &str| d.path().join(p).display().to_string();
     std::fs::write(s("in.csv"), "x,y,z,intensity\n0,0,0,1\n1,0,0,1\n").unwrap();
     std::fs::write(s("m.toml"), "").unwrap();
-    for extra in [&["--materials", &s("m.toml")][..], &["--max-memory", "1GiB"][..]] {
-        let args = ["reflectance", &s("in.csv"), &s("out.ply"), "--model", "auto"];
+    for extra in [
+        &["--materials", &s("m.toml")][..],
+        &["--max-memory", "1GiB"][..],
+    ] {
+        let args = [
+            "reflectance",
+            &s("in.csv"),
+            &s("out.ply"),
+            "--model",
+            "auto",
+        ];
         let o = albedo(&[&args[..], extra].concat());
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", common::stderr(&o));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{extra:?}: {}",
+            common::stderr(&o)
+        );
         assert!(!d.path().join("out.ply").exists());
     }
 }

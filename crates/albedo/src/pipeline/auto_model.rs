@@ -104,19 +104,12 @@ pub fn scene_curves(
     };
     let segment: Vec<i32> = regions.segment.iter().map(|&s| new_id(s)).collect();
     let count = merged.models.len();
-    if let Ok(p) = std::env::var("ALBEDO_DEBUG_AUTO_DUMP") {
-        let text: Vec<String> = segment.iter().map(|s| s.to_string()).collect();
-        let _ = std::fs::write(p, text.join("\n"));
-    }
     let (models, spread) = trimmed_models(&segment, count, (&theta, &y));
     let spans = angle_spans(&segment, count, &theta, &y);
     // Per segment, its signature's index.
     let mut chosen: Vec<Option<u16>> = vec![None; count];
     let mut signatures: Vec<Signature> = Vec::new();
     for (s, m) in models.iter().enumerate() {
-        if std::env::var("ALBEDO_DEBUG_AUTO").is_ok() && m.samples >= 200 {
-            eprintln!("seg {s} m {} kd {:.3} ks {:.3} n {:.1} rms {:.3} robust {:.3} span {:.1}", m.samples, m.kd, m.ks, m.shape, m.rms, spread[s], spans[s]);
-        }
         let lobed = m.kd > 0.0 && m.ks >= options.min_lobe * m.kd;
         let wide = spans.get(s).is_some_and(|&d| d >= options.min_span_deg);
         if lobed && wide && m.samples >= options.min_points && spread[s] <= options.max_rms {
