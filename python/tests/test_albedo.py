@@ -121,6 +121,23 @@ def test_jet_normals_are_the_cli_s_and_closer_to_the_truth_on_the_bronze(tmp_pat
     assert error_deg(jet) < 0.5 * error_deg(plain), (error_deg(jet), error_deg(plain))
 
 
+def test_model_auto_is_the_cli_s_and_flattens_the_statue_s_highlight(tmp_path):
+    scene = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "statue.toml"
+    scan = tmp_path / "statue.ply"
+    albedo.simulate(scan, scene=scene)
+    cal = tmp_path / "statue.true_calibration.toml"
+    out = tmp_path / "kd.ply"
+    subprocess.run([cli(), "reflectance", str(scan), str(out), "--calibration", str(cal), "--model", "auto"],
+                   check=True, capture_output=True)
+    cloud = albedo.read(scan)
+    mine = albedo.reflectance(cloud, calibration=cal, model="auto")
+    _agree(albedo.read(out)["kd"], mine["kd"])
+    bronze = (cloud["label"] == 3) & np.isfinite(mine["kd"]) & (mine["kd_material"] >= 0)
+    assert bronze.sum() > 0.9 * (cloud["label"] == 3).sum()
+    ratio = mine["kd"][bronze] / cloud["kd_true"][bronze]
+    assert np.percentile(ratio, 95) < 1.1, np.percentile(ratio, [5, 50, 95])
+
+
 def test_compare_two_stations_calibrated_together(tmp_path):
     albedo.simulate(tmp_path / "tp", preset="two-positions")
     (tmp_path / "joint").mkdir()
