@@ -2,7 +2,7 @@
 # The README's KITTI table: AUC of the self-calibrated k_d map against the
 # smoothed-intensity control (K = 20) and raw intensity, on the five tasks,
 # for each SemanticKITTI frame given (default: the shared seq00 frames).
-#   scripts/kitti_auc.sh [FRAME.bin ...]        (ALBEDO=path/to/albedo)
+#   scripts/kitti_auc.sh [FRAME.bin ...]        (ALBEDO=path/to/albedo; ALBEDO_FLAGS="--model auto" adds flags to reflectance)
 set -euo pipefail
 albedo=${ALBEDO:-target/release/albedo}
 frames=("$@")
@@ -15,7 +15,8 @@ tasks=("lane/road:--positive 60 --negative 40" "road/sidewalk:--positive 40 --ne
   "vegetation/terrain:--positive 70 --negative 72" "car:--positive 10" "traffic sign:--positive 81")
 auc() { python3 -c 'import json,sys; v=json.load(sys.stdin); c=v.get("control") or {}; print("%.3f %s" % (v["auc"], "%.3f" % c["auc"] if c else "-"))'; }
 for f in "${frames[@]}"; do
-  "$albedo" reflectance "$f" "$tmp/kd.ply" --self-calibrate --grazing-limit 89.9 > /dev/null 2> "$tmp/log" || { cat "$tmp/log"; exit 2; }
+  # shellcheck disable=SC2086
+  "$albedo" reflectance "$f" "$tmp/kd.ply" --self-calibrate --grazing-limit 89.9 ${ALBEDO_FLAGS:-} > /dev/null 2> "$tmp/log" || { cat "$tmp/log"; exit 2; }
   echo "$(basename "$f"): AUC k_d / smoothed intensity / raw"
   gains=()
   for t in "${tasks[@]}"; do

@@ -5,7 +5,7 @@
 
 use albedo::cloud::{FieldData, PointCloud, SensorOrigin};
 use albedo::pipeline::reflectance::{
-    base_model, map_kd, prepare_cloud, CalibrationSource, ReflectanceJob,
+    check_model, map_kd, prepare_cloud, CalibrationSource, ReflectanceJob,
 };
 use albedo::pipeline::selfcal::{self_calibrate_scan, stored_response, SelfCalibrateOptions};
 use albedo::pipeline::{self, Level, Log, Quiet};
@@ -491,7 +491,7 @@ fn reflectance<'py>(
     };
     let (inner, path) = (&cloud.inner, &cloud.path);
     let mapped = run(py, move |log| {
-        base_model(&job.model)?;
+        check_model(&job)?;
         let mut scan = prepare_cloud(&job, inner.clone(), path, log)?;
         if let Some(field) = &by {
             pipeline::survey::map_by_groups(&job, &mut scan, field, log)?;

@@ -128,7 +128,7 @@ pub struct ReflectanceReport {
 }
 
 pub fn run(job: &ReflectanceJob, log: &mut Log) -> Result<ReflectanceReport> {
-    base_model(&job.model)?;
+    check_model(job)?;
     super::check_output(&job.output)?;
     if let Some(budget) = super::normals::tile_budget(
         (&job.input, &job.output),
@@ -274,6 +274,9 @@ pub(crate) fn kd_setup(
             "--model auto finds the scene's own curves: not with --materials".into(),
         ));
     }
+    if job.model == AUTO && response.is_some_and(|r| r.angle.is_some()) {
+        return Err(auto_with_angle_response());
+    }
     let (attenuation, calibrated) = match response {
         Some(r) => (r.attenuation.clone(), true),
         None => load_attenuation(job.calibration_file(), log)?,
@@ -415,6 +418,21 @@ pub fn base_model(name: &str) -> Result<&'static dyn ReflectanceModel> {
         return model_named("blinn-phong");
     }
     model_named(name)
+}
+
+/// The job's model, checked before any work: `auto` fits its curves with
+/// cos θ as the diffuse term, which a self-calibration's g(θ) replaces.
+pub fn check_model(job: &ReflectanceJob) -> Result<&'static dyn ReflectanceModel> {
+    if job.model == AUTO && matches!(job.calibration, CalibrationSource::SelfCalibrate(_)) {
+        return Err(auto_with_angle_response());
+    }
+    base_model(&job.model)
+}
+
+fn auto_with_angle_response() -> Error {
+    Error::Usage(
+        "--model auto fits each segment's curve with cos θ as the diffuse term: not with a self-calibration, whose g(θ) takes its place (use --calibration with targets' Z_att, or the default model)".into(),
+    )
 }
 
 /// `--model auto`'s second map: the first one's segments' curves as

@@ -5,7 +5,7 @@
 //! input, written once as `DIR/calibration.toml`.
 
 use super::groups::{scatter_kd_fields, split_by};
-use super::reflectance::{base_model, map_kd, prepare, PreparedScan, ReflectanceJob};
+use super::reflectance::{check_model, map_kd, prepare, PreparedScan, ReflectanceJob};
 use super::reflectance::{CalibrationSource, ReflectanceSummary};
 use super::selfcal::{
     default_calibration_path, normals_of, scan_name, self_calibrate_jointly,
@@ -58,7 +58,7 @@ pub struct SurveyReport {
 }
 
 pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
-    base_model(&job.job.model)?;
+    check_model(&job.job)?;
     let outputs = outputs_of(job)?;
     if tiled::is_tiled_survey(job, log)? {
         return tiled::run_tiled(job, &outputs, log);
