@@ -202,7 +202,7 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
 }
 
 #[test]
-fn the_scene_s_own_curves_refuse_a_library_and_tiles() {
+fn the_scene_s_own_curves_refuse_a_library_tiles_and_a_self_calibration() {
     let d = tempfile::tempdir().unwrap();
     let s = |p: &str| d.path().join(p).display().to_string();
     std::fs::write(s("in.csv"), "x,y,z,intensity\n0,0,0,1\n1,0,0,1\n").unwrap();
@@ -210,6 +210,7 @@ fn the_scene_s_own_curves_refuse_a_library_and_tiles() {
     for extra in [
         &["--materials", &s("m.toml")][..],
         &["--max-memory", "1GiB"][..],
+        &["--self-calibrate"][..],
     ] {
         let args = [
             "reflectance",
