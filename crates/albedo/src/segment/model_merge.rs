@@ -15,6 +15,7 @@
 //! m / `effective` independent samples.
 
 use super::{find, touching_roots, NO_SEGMENT};
+use rayon::prelude::*;
 
 /// The lobe shapes tried: Blinn–Phong exponents from [`SHAPE_MIN`] to
 /// [`SHAPE_MAX`] in steps of 6 %. The grid must be fine: a lobe is
@@ -153,30 +154,45 @@ impl Sums {
 /// Each segment's sums from its points' (θ in radians, y = I/Z), under
 /// eq. 2 with each of the `shapes` (f_d = cos θ, f_s = cosⁿ θ).
 fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f64]) -> Vec<Sums> {
+    // The usable samples once: (segment, w, f_d, ln f_d, y).
+    let samples: Vec<(usize, f64, f64, f64, f64)> = segment
+        .iter()
+        .zip(theta.iter().zip(y))
+        .filter_map(|(&s, (&t, &v))| {
+            let s = usize::try_from(s).ok().filter(|&s| s < count)?;
+            if !(t.is_finite() && v.is_finite() && v > 0.0) {
+                return None;
+            }
+            let fd = t.cos().max(0.0);
+            Some((s, 1.0 / (v * v), fd, fd.max(1e-300).ln(), v))
+        })
+        .collect();
+    // One pass per shape, the shapes in parallel: per shape, per segment.
+    let per_shape: Vec<Vec<[f64; 5]>> = shapes
+        .par_iter()
+        .map(|&n| {
+            let mut acc = vec![[0.0; 5]; count];
+            for &(s, w, fd, ln_c, v) in &samples {
+                let fs = (n * ln_c).exp();
+                let a = &mut acc[s];
+                a[0] += w * fd * fd;
+                a[1] += w * fd * fs;
+                a[2] += w * fs * fs;
+                a[3] += w * v * fd;
+                a[4] += w * v * fs;
+            }
+            acc
+        })
+        .collect();
     let mut sums = vec![Sums::empty(shapes.len()); count];
-    for (i, &s) in segment.iter().enumerate() {
-        let Some(acc) = usize::try_from(s).ok().and_then(|s| sums.get_mut(s)) else {
-            continue;
-        };
-        let (Some(&t), Some(&v)) = (theta.get(i), y.get(i)) else {
-            continue;
-        };
-        if !(t.is_finite() && v.is_finite() && v > 0.0) {
-            continue;
+    for &(s, w, _, _, v) in &samples {
+        sums[s].yy += w * v * v;
+        sums[s].m += 1;
+    }
+    for (k, shape) in per_shape.iter().enumerate() {
+        for (acc, a) in sums.iter_mut().zip(shape) {
+            acc.per_shape[k] = *a;
         }
-        let w = 1.0 / (v * v);
-        let fd = t.cos().max(0.0);
-        let ln_c = fd.max(1e-300).ln();
-        for (a, &n) in acc.per_shape.iter_mut().zip(shapes) {
-            let fs = (n * ln_c).exp();
-            a[0] += w * fd * fd;
-            a[1] += w * fd * fs;
-            a[2] += w * fs * fs;
-            a[3] += w * v * fd;
-            a[4] += w * v * fs;
-        }
-        acc.yy += w * v * v;
-        acc.m += 1;
     }
     sums
 }
