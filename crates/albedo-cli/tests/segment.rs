@@ -177,28 +177,26 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
     eprintln!("bronze |kd/true − 1| at 0–15°: default {e_default:.3}, auto {e_auto:.3}; auto at 30–70° {e_side:.3}");
     assert!(e_default > 0.3, "the default leaves the lobe: {e_default}");
     assert!(e_auto < 0.03 && e_side < 0.03, "{e_auto} {e_side}");
-    let iou = |kd: &str, out: &str| {
-        let args = [
-            "segment",
-            kd,
-            &s(out),
-            "--method",
-            "region",
-            "--merge-by-model",
-        ];
+    let iou = |kd: &str, merge: &[&str]| {
+        let args = ["segment", kd, &s("seg.ply"), "--method", "region"];
         let truth = ["--truth", "label", "--positive", "3", "--json"];
-        json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
+        json(&[&args[..], merge, &truth[..]].concat())["best_segment"]["iou"]
             .as_f64()
             .unwrap()
     };
-    let (iou_default, iou_auto) = (iou(&default, "seg_default.ply"), iou(&auto, "seg_auto.ply"));
+    let merge = ["--merge-by-model"];
+    let (grown_default, grown_auto) = (iou(&default, &[]), iou(&auto, &[]));
+    let merged_auto = iou(&auto, &merge);
     eprintln!(
-        "statue best IoU (region, merge by model): default {iou_default:.3}, auto {iou_auto:.3}"
+        "statue best IoU: region default {grown_default:.3}, auto {grown_auto:.3}; merged by model, auto {merged_auto:.3}"
     );
+    // With the lobe out of k_d, region growing alone keeps far more of the
+    // statue together; merging by model then makes it one.
     assert!(
-        iou_auto >= 0.9 && iou_auto > iou_default + 0.2,
-        "{iou_auto} vs {iou_default}"
+        grown_auto > grown_default + 0.2,
+        "{grown_auto} vs {grown_default}"
     );
+    assert!(merged_auto >= 0.9, "{merged_auto}");
 }
 
 #[test]

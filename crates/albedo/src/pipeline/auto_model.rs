@@ -19,8 +19,8 @@ use crate::cloud::PointCloud;
 use crate::reflectance::kd_map::{MAX_SIGNATURES, UNDER_BASIS};
 use crate::reflectance::{models::BlinnPhong, Basis, KdMap, Signature};
 use crate::segment::{
-    fit_segments, merge_by_model, region_grow, ModelMergeOptions, RegionOptions, SegmentModel,
-    NO_SEGMENT,
+    fit_segments, merge_by_model, region_grow, segment_medians, ModelMergeOptions, RegionOptions,
+    SegmentModel, NO_SEGMENT,
 };
 
 /// What makes a segment's model a signature.
@@ -241,28 +241,6 @@ pub fn map_samples(
             (t, kd as f64 * fd + s * fs)
         })
         .unzip()
-}
-
-/// Per segment, the median of its finite values (NaN where none).
-fn segment_medians(segment: &[i32], count: usize, v: &[f64]) -> Vec<f64> {
-    let mut per: Vec<Vec<f32>> = vec![Vec::new(); count];
-    for (&s, &x) in segment.iter().zip(v) {
-        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
-            if x.is_finite() {
-                p.push(x as f32);
-            }
-        }
-    }
-    per.into_iter()
-        .map(|mut p| {
-            if p.is_empty() {
-                return f64::NAN;
-            }
-            let mid = p.len() / 2;
-            let (_, m, _) = p.select_nth_unstable_by(mid, f32::total_cmp);
-            *m as f64
-        })
-        .collect()
 }
 
 /// Each segment's model refitted without the samples its first fit

@@ -349,14 +349,21 @@ fn merge_regions(
         ));
     };
     let ks = field_f32(cloud, names::KS);
+    // A point inverted under a material's or the scene's own curve
+    // (`kd_material` ≥ 0) has its lobe out of k_d already: its sample is
+    // k_d cos θ, and its `ks` belongs to that curve's shape, not n = 20.
+    let under_curve = field_f32(cloud, "kd_material");
     let map_basis =
         crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
     let (theta, y): (Vec<f64>, Vec<f64>) = (0..cloud.len())
         .map(|i| {
             let t = (inc[i] as f64).to_radians();
             let (fd, fs) = map_basis.terms(t);
-            let s = ks.as_ref().map_or(0.0, |k| k[i] as f64);
-            let s = if s.is_finite() { s } else { 0.0 };
+            let curve = under_curve.as_ref().is_some_and(|c| c[i] >= 0.0);
+            let s = match &ks {
+                Some(k) if !curve && k[i].is_finite() => k[i] as f64,
+                _ => 0.0,
+            };
             (t, kd[i] as f64 * fd + s * fs)
         })
         .unzip();

@@ -8,7 +8,10 @@ mod region;
 mod threshold;
 
 pub use materials::{label_segments, merge_and_label, MaterialLabels, MergeLimits};
-pub use model_merge::{fit_segments, merge_by_model, ModelMerge, ModelMergeOptions, SegmentModel};
+pub use model_merge::{
+    fit_segments, medians as segment_medians, merge_by_model, ModelMerge, ModelMergeOptions,
+    SegmentModel,
+};
 pub use region::{
     region_grow, segment_adjacency, segment_table, RegionOptions, Regions, SegmentRow,
 };

@@ -154,6 +154,10 @@ impl Sums {
 /// Each segment's sums from its points' (θ in radians, y = I/Z), under
 /// eq. 2 with each of the `shapes` (f_d = cos θ, f_s = cosⁿ θ).
 fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f64]) -> Vec<Sums> {
+    // Relative weights 1/y², but no smaller y than half its segment's
+    // median: a few samples far below their surface (a wrong normal at an
+    // edge, y → 0) would otherwise outweigh the rest and bend the fit.
+    let level = medians(segment, count, y);
     // The usable samples once: (segment, w, f_d, ln f_d, y).
     let samples: Vec<(usize, f64, f64, f64, f64)> = segment
         .iter()
@@ -164,7 +168,8 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
                 return None;
             }
             let fd = t.cos().max(0.0);
-            Some((s, 1.0 / (v * v), fd, fd.max(1e-300).ln(), v))
+            let scale = v.max(0.5 * level[s]);
+            Some((s, 1.0 / (scale * scale), fd, fd.max(1e-300).ln(), v))
         })
         .collect();
     // One pass per shape, the shapes in parallel: per shape, per segment.
@@ -195,6 +200,28 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
         }
     }
     sums
+}
+
+/// Per segment, the median of its finite positive values (0 where none).
+pub fn medians(segment: &[i32], count: usize, v: &[f64]) -> Vec<f64> {
+    let mut per: Vec<Vec<f32>> = vec![Vec::new(); count];
+    for (&s, &x) in segment.iter().zip(v) {
+        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
+            if x.is_finite() && x > 0.0 {
+                p.push(x as f32);
+            }
+        }
+    }
+    per.into_iter()
+        .map(|mut p| {
+            if p.is_empty() {
+                return 0.0;
+            }
+            let mid = p.len() / 2;
+            let (_, m, _) = p.select_nth_unstable_by(mid, f32::total_cmp);
+            *m as f64
+        })
+        .collect()
 }
 
 /// What merging did: each old segment's new id (renumbered by size,
@@ -361,6 +388,31 @@ mod tests {
             f.shape >= 20.0 && f.shape <= 50.0 && f.kd_stderr > 0.0,
             "{f:?}"
         );
+    }
+
+    #[test]
+    fn a_few_samples_far_below_their_surface_do_not_split_it() {
+        // As above, with one sample in 30 at 5 % of its value (a wrong
+        // normal at an edge): under plain 1/y² weights each would count as
+        // 400 others and bend every fit towards it.
+        let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        for (s, angles) in [0..40u32, 40..90, 90..140].into_iter().enumerate() {
+            let (t, mut v) = samples(0.3, 0.4, 30.0, angles);
+            for (k, x) in v.iter_mut().enumerate() {
+                if k % 30 == 7 {
+                    *x *= 0.05;
+                }
+            }
+            seg.extend(std::iter::repeat_n(s as i32, t.len()));
+            theta.extend(t);
+            y.extend(v);
+        }
+        let adjacency = [(0, 1, 50), (1, 2, 50)];
+        let m = merge_by_model(&seg, 3, (&theta, &y), &adjacency, &Default::default());
+        assert_eq!(m.merges, 2, "{m:?}");
+        let f = &m.models[0];
+        // The fit itself still leans a little towards them (k_d 0.26).
+        assert!((f.kd - 0.3).abs() < 0.05 && f.ks > 0.25, "{f:?}");
     }
 
     #[test]
