@@ -112,12 +112,15 @@ pub fn scene_curves(
     for (s, m) in models.iter().enumerate() {
         let lobed = m.kd > 0.0 && m.ks >= options.min_lobe * m.kd;
         let wide = spans.get(s).is_some_and(|&d| d >= options.min_span_deg);
-        if lobed && wide && m.samples >= options.min_points && spread[s] <= options.max_rms {
+        let close = spread.get(s).is_some_and(|&d| d <= options.max_rms);
+        if lobed && wide && close && m.samples >= options.min_points {
             if signatures.len() >= MAX_SIGNATURES {
                 break;
             }
-            chosen[s] = Some(signatures.len() as u16);
-            signatures.push(signature_of(s, m));
+            if let Some(c) = chosen.get_mut(s) {
+                *c = Some(signatures.len() as u16);
+                signatures.push(signature_of(s, m));
+            }
         }
     }
     let own = signatures.len();
@@ -212,8 +215,10 @@ fn adopt_touching_curves(
             return adopted;
         }
         for (s, (_, c)) in best {
-            chosen[s] = Some(c);
-            adopted += 1;
+            if let Some(slot) = chosen.get_mut(s) {
+                *slot = Some(c);
+                adopted += 1;
+            }
         }
     }
 }

@@ -168,7 +168,7 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
                 return None;
             }
             let fd = t.cos().max(0.0);
-            let scale = v.max(0.5 * level[s]);
+            let scale = v.max(0.5 * level.get(s).copied().unwrap_or(0.0));
             Some((s, 1.0 / (scale * scale), fd, fd.max(1e-300).ln(), v))
         })
         .collect();
@@ -179,7 +179,7 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
             let mut acc = vec![[0.0; 5]; count];
             for &(s, w, fd, ln_c, v) in &samples {
                 let fs = (n * ln_c).exp();
-                let a = &mut acc[s];
+                let Some(a) = acc.get_mut(s) else { continue };
                 a[0] += w * fd * fd;
                 a[1] += w * fd * fs;
                 a[2] += w * fs * fs;
@@ -191,12 +191,16 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
         .collect();
     let mut sums = vec![Sums::empty(shapes.len()); count];
     for &(s, w, _, _, v) in &samples {
-        sums[s].yy += w * v * v;
-        sums[s].m += 1;
+        if let Some(acc) = sums.get_mut(s) {
+            acc.yy += w * v * v;
+            acc.m += 1;
+        }
     }
     for (k, shape) in per_shape.iter().enumerate() {
         for (acc, a) in sums.iter_mut().zip(shape) {
-            acc.per_shape[k] = *a;
+            if let Some(slot) = acc.per_shape.get_mut(k) {
+                *slot = *a;
+            }
         }
     }
     sums
