@@ -465,7 +465,6 @@ fn remap_under_scene_curves(
     }
     options.signatures = curves.signatures.clone();
     options.assigned = Some(curves.assigned);
-    options.noise = Some(first.relative_noise);
     let map = log.with_progress("k_d (scene curves)", cloud.len(), |p| {
         kd_map(cloud, range, incidence, attenuation, &options, p)
     });
