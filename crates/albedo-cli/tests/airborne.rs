@@ -6,7 +6,7 @@
 use std::path::Path;
 
 mod common;
-use common::{albedo, ground_auc as auc, ok, shared};
+use common::{albedo, field_of, ground_auc as auc, ok, shared};
 
 fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&ok(args).stdout).expect("json")
@@ -159,12 +159,6 @@ fn by_a_field_that_is_missing_or_not_an_id_fails_cleanly() {
     }
 }
 
-fn field(path: &str, name: &str) -> Vec<f64> {
-    let c = albedo::io::read(path, &Default::default()).unwrap().cloud;
-    let f = c.field(name).unwrap();
-    (0..f.data.len()).map(|i| f.data.get_f64(i)).collect()
-}
-
 #[test]
 fn a_written_trajectory_reads_back_to_the_same_geometry() {
     let Some(data) = shared("las_als") else {
@@ -198,7 +192,10 @@ fn a_written_trajectory_reads_back_to_the_same_geometry() {
         &s("t.csv"),
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("sensor positions from"));
-    assert_eq!(field(&s("a.ply"), "range"), field(&s("b.ply"), "range"));
+    assert_eq!(
+        field_of(&s("a.ply"), "range"),
+        field_of(&s("b.ply"), "range")
+    );
     // Five samples a second, no line column: positions interpolated between
     // them give the same ranges within a few centimetres in 1000 m.
     let sparse: String = std::iter::once("gps_time,x,y,z".to_string())
@@ -218,7 +215,10 @@ fn a_written_trajectory_reads_back_to_the_same_geometry() {
         "--trajectory",
         &s("sparse.csv"),
     ]);
-    let (a, c) = (field(&s("a.ply"), "range"), field(&s("c.ply"), "range"));
+    let (a, c) = (
+        field_of(&s("a.ply"), "range"),
+        field_of(&s("c.ply"), "range"),
+    );
     let mut diff: Vec<f64> = a.iter().zip(&c).map(|(x, y)| (x - y).abs() / x).collect();
     diff.sort_by(f64::total_cmp);
     eprintln!(
@@ -261,7 +261,7 @@ fn no_piece_of_an_airborne_file_makes_albedo_panic() {
     let full = albedo::io::read(data.join("sample_c.las"), &Default::default())
         .unwrap()
         .cloud;
-    let ids = field(
+    let ids = field_of(
         data.join("sample_c.las").to_str().unwrap(),
         "point_source_id",
     );

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 mod common;
-use common::{albedo, ok};
+use common::{albedo, field_of, ok};
 
 /// The sculpture preset mapped with its true attenuation; returns the k_d cloud.
 fn sculpture_kd(dir: &Path) -> String {
@@ -124,20 +124,14 @@ fn merging_without_incidence_or_into_a_missing_folder_fails_cleanly() {
     );
 }
 
-fn field(path: &str, name: &str) -> Vec<f64> {
-    let c = albedo::io::read(path, &Default::default()).unwrap().cloud;
-    let f = c.field(name).unwrap();
-    (0..f.data.len()).map(|i| f.data.get_f64(i)).collect()
-}
-
 /// Median of |k_d / k_d,true − 1| over the bronze (label 3) seen at
 /// incidence in [lo, hi) degrees.
 fn bronze_kd_error(kd_file: &str, (lo, hi): (f64, f64)) -> f64 {
     let (kd, truth, label, inc) = (
-        field(kd_file, "kd"),
-        field(kd_file, "kd_true"),
-        field(kd_file, "label"),
-        field(kd_file, "incidence_deg"),
+        field_of(kd_file, "kd"),
+        field_of(kd_file, "kd_true"),
+        field_of(kd_file, "label"),
+        field_of(kd_file, "incidence_deg"),
     );
     let mut e: Vec<f64> = (0..kd.len())
         .filter(|&i| label[i] == 3.0 && kd[i].is_finite() && inc[i] >= lo && inc[i] < hi)

@@ -63,3 +63,9 @@ pub fn ground_auc(file: &str, score: &str) -> f64 {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("roc json");
     v["auc"].as_f64().expect("auc")
 }
+
+/// A field of a file albedo wrote, as f64 (NaN where missing).
+pub fn field_of(path: &str, name: &str) -> Vec<f64> {
+    let c = albedo::io::read(path, &Default::default()).unwrap().cloud;
+    c.field(name).expect(name).data.to_f64_vec()
+}
