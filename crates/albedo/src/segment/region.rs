@@ -202,21 +202,30 @@ struct Grower<'a> {
 }
 
 impl Grower<'_> {
-    /// The seeds, most reliable (least relative standard error) first.
+    /// The seeds, most reliable (least relative standard error) first, ties
+    /// by position. The key is computed once per point and packed with the
+    /// position into one u64 (a non-negative f32's bits order like the
+    /// value), so the sort compares integers: a comparison closure that
+    /// divided twice per call was an eighth of the whole command's time.
     fn seeds(&self) -> Vec<u32> {
-        let mut seeds: Vec<u32> = (0..self.kd.len() as u32)
-            .filter(|&j| self.kd[j as usize].is_finite())
-            .collect();
-        let reliability = |j: u32| {
-            let (a, s) = (self.kd[j as usize], self.se[j as usize]);
-            if s.is_finite() && a > 0.0 {
-                s / a
+        let reliability = |j: usize| {
+            let (a, s) = (self.kd[j], self.se[j]);
+            let r = s / a;
+            if s.is_finite() && a > 0.0 && r >= 0.0 {
+                r
             } else {
                 f32::INFINITY
             }
         };
-        seeds.sort_by(|&a, &b| reliability(a).total_cmp(&reliability(b)).then(a.cmp(&b)));
-        seeds
+        let mut keys: Vec<u64> = self
+            .kd
+            .par_iter()
+            .enumerate()
+            .filter(|(_, a)| a.is_finite())
+            .map(|(j, _)| (u64::from(reliability(j).to_bits()) << 32) | j as u64)
+            .collect();
+        keys.par_sort_unstable();
+        keys.into_iter().map(|key| key as u32).collect()
     }
 
     /// Whether point q (k_d `b`) may join a region of running mean `mean`:
