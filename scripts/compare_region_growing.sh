@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Side-by-side region growing (issue 15): albedo vs PCL 1.13 RegionGrowing on
+# the same synthetic room scan with normals, in one run, alternating.
+#   albedo: `albedo segment kd.ply seg.ply --method region`, whole process
+#           (read, neighbour graph, growing, write), /usr/bin/time.
+#   PCL:    RegionGrowing::extract alone (its kd-tree, k-nearest search and
+#           growing; reading and PCL's normals not counted), on the same
+#           points and normals as a binary PCD (scripts/pcl_region_growing.cpp).
+#
+#   apt-get install libpcl-dev && pip install numpy
+#   scripts/compare_region_growing.sh [POINTS...]     (default: 2000000)
+#
+# REPS=N alternating pairs (default 3); K=k of the albedo graph and of PCL
+# (default 10, albedo's default; PCL's own default, 30, is run once too).
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+repo=$(dirname "$here")
+cargo build --release -q -p albedo-cli --manifest-path "$repo/Cargo.toml"
+albedo="$repo/target/release/albedo"
+work=${WORK:-$(mktemp -d)}
+mkdir -p "$work"
+k=${K:-10}
+sizes=("$@")
+[ ${#sizes[@]} -gt 0 ] || sizes=(2000000)
+pcl="$work/pcl_region_growing"
+if [ ! -x "$pcl" ]; then
+  # shellcheck disable=SC2046
+  g++ -O3 -march=native "$here/pcl_region_growing.cpp" -o "$pcl" \
+    $(pkg-config --cflags --libs pcl_segmentation pcl_io pcl_search pcl_kdtree pcl_common)
+fi
+for n in "${sizes[@]}"; do
+  room="$work/room_$n.ply" kd="$work/kd_$n.ply" pcd="$work/kd_$n.pcd"
+  [ -f "$room" ] || python3 "$here/room_scan.py" "$n" "$room"
+  [ -f "$kd" ] || "$albedo" reflectance "$room" "$kd" --k-normals 16 2> /dev/null
+  [ -f "$pcd" ] || "$albedo" convert "$kd" "$pcd" --encoding binary > /dev/null
+  echo "== $n points ($(nproc) cores), k = $k"
+  for _ in $(seq "${REPS:-3}"); do
+    rm -f "$work/seg.ply"; sync
+    /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --k "$k" > /dev/null 2>&1
+    t=$(tail -1 "$work/time.txt")
+    a=${t% *}
+    printf 'albedo segment --method region (whole process) %8s s %6s MiB\n' "$a" "$(( ${t#* } / 1024 ))"
+    p=$("$pcl" "$pcd" "$k" | sed 's/.*extract_s //')
+    printf 'PCL RegionGrowing extract (k = %s)             %8s s   ratio %.2fx\n' "$k" "$p" "$(echo "$p / $a" | bc -l)"
+  done
+  p30=$("$pcl" "$pcd" 30 | sed 's/.*extract_s //')
+  printf 'PCL RegionGrowing extract (k = 30, its default) %7s s\n' "$p30"
+done
