@@ -229,7 +229,7 @@ pub(crate) fn write_rows<W: std::io::Write>(
     // A chunk's records fit in a core's L2 cache, so the column-by-column
     // passes over them stay there.
     const ROWS_PER_CHUNK: usize = 1 << 12;
-    const CHUNKS_PER_WINDOW: usize = 256;
+    const CHUNKS_PER_WINDOW: usize = 16;
     let row_bytes: usize = cols.iter().map(|c| c.scalar_type().size()).sum();
     let encode = |range: std::ops::Range<usize>, buf: &mut Vec<u8>| {
         buf.clear();
