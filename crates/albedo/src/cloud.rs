@@ -280,38 +280,53 @@ impl FieldData {
         offset: usize,
         big_endian: bool,
     ) -> Self {
+        let mut out = FieldData::with_capacity(ty, n);
+        out.extend_from_records(data, n, stride, offset, big_endian);
+        out
+    }
+
+    /// Appends the values at `offset` of up to `n` fixed-size records of
+    /// `stride` bytes (a chunked reader's step: one match per chunk).
+    pub fn extend_from_records(
+        &mut self,
+        data: &[u8],
+        n: usize,
+        stride: usize,
+        offset: usize,
+        big_endian: bool,
+    ) {
         macro_rules! read {
-            ($variant:ident, $t:ty) => {{
+            ($v:expr, $t:ty) => {{
                 const SIZE: usize = std::mem::size_of::<$t>();
                 let records = data.get(offset..).unwrap_or_default();
-                FieldData::$variant(
+                $v.extend(
                     records
                         .chunks(stride.max(1))
                         .take(n)
+                        .filter_map(|r| r.get(..SIZE))
                         .map(|r| {
                             let mut a = [0u8; SIZE];
-                            a.copy_from_slice(&r[..SIZE]);
+                            a.copy_from_slice(r);
                             if big_endian {
                                 <$t>::from_be_bytes(a)
                             } else {
                                 <$t>::from_le_bytes(a)
                             }
-                        })
-                        .collect(),
+                        }),
                 )
             }};
         }
-        match ty {
-            ScalarType::U8 => read!(U8, u8),
-            ScalarType::I8 => read!(I8, i8),
-            ScalarType::U16 => read!(U16, u16),
-            ScalarType::I16 => read!(I16, i16),
-            ScalarType::U32 => read!(U32, u32),
-            ScalarType::I32 => read!(I32, i32),
-            ScalarType::U64 => read!(U64, u64),
-            ScalarType::I64 => read!(I64, i64),
-            ScalarType::F32 => read!(F32, f32),
-            ScalarType::F64 => read!(F64, f64),
+        match self {
+            FieldData::U8(v) => read!(v, u8),
+            FieldData::I8(v) => read!(v, i8),
+            FieldData::U16(v) => read!(v, u16),
+            FieldData::I16(v) => read!(v, i16),
+            FieldData::U32(v) => read!(v, u32),
+            FieldData::I32(v) => read!(v, i32),
+            FieldData::U64(v) => read!(v, u64),
+            FieldData::I64(v) => read!(v, i64),
+            FieldData::F32(v) => read!(v, f32),
+            FieldData::F64(v) => read!(v, f64),
         }
     }
 

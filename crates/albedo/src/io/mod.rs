@@ -159,17 +159,17 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<ReadOutput>
             notes.extend(n);
             c
         }
+        Format::Ply => {
+            let (c, n) = ply::read_file(path)?;
+            notes.extend(n);
+            c
+        }
         other => {
             let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
             if bytes.is_empty() {
                 return Err(Error::bad_input(path, "the file is empty"));
             }
             match other {
-                Format::Ply => {
-                    let (c, n) = ply::parse_with_notes(&bytes).map_err(bad)?;
-                    notes.extend(n);
-                    c
-                }
                 Format::Pcd => pcd::parse(&bytes).map_err(bad)?,
                 Format::Csv => csv::parse(&bytes).map_err(bad)?,
                 Format::Kitti => {

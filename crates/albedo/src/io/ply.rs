@@ -9,8 +9,9 @@ use super::columns::{assemble, columns, decode_columns, write_rows, ColourLayout
 use super::text::{parse_value, Tokens};
 use crate::bail_format;
 use crate::cloud::{FieldData, PointCloud, ScalarType, SensorOrigin};
-use crate::error::FormatError;
-use std::io::{self, Write};
+use crate::error::{Error, FormatError};
+use std::io::{self, Read, Write};
+use std::path::Path;
 
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum PlyFormat {
@@ -206,6 +207,104 @@ fn binary_record_len(
     Ok(len)
 }
 
+/// The most header bytes looked at before giving up on reading in chunks.
+const HEADER_PROBE_BYTES: u64 = 1 << 20;
+/// Records decoded per chunk of a binary body (a few MB: the columns are
+/// filled in parallel, one a task, while the chunk stays in cache).
+const ROWS_PER_READ: usize = 1 << 16;
+
+/// Reads a PLY file. A binary file whose first element is the vertex
+/// element, every property a scalar, is read in chunks of records straight
+/// into its columns, so the file is never held in memory beside the cloud
+/// (a 2M-point k_d map is 112 MB); any other file is read whole and parsed.
+pub fn read_file(path: &Path) -> crate::Result<(PointCloud, Vec<String>)> {
+    let io_error = |e| Error::io(path, e);
+    let mut file = std::fs::File::open(path).map_err(io_error)?;
+    let size = file.metadata().map_err(io_error)?.len();
+    let mut bytes = Vec::new();
+    (&mut file)
+        .take(HEADER_PROBE_BYTES)
+        .read_to_end(&mut bytes)
+        .map_err(io_error)?;
+    if let Some((header, stride)) = chunkable(&bytes, size) {
+        let cols = read_vertices_in_chunks(&header, stride, &bytes, &mut file).map_err(io_error)?;
+        return finish(&header, cols).map_err(|e| Error::bad_input(path, e.0));
+    }
+    file.read_to_end(&mut bytes).map_err(io_error)?;
+    if bytes.is_empty() {
+        return Err(Error::bad_input(path, "the file is empty"));
+    }
+    parse_with_notes(&bytes).map_err(|e| Error::bad_input(path, e.0))
+}
+
+/// The header and record size of a binary file that starts with its
+/// vertex element of scalars and holds all of its records; None for
+/// anything the whole-file parser must see (it also words the errors).
+fn chunkable(head: &[u8], file_size: u64) -> Option<(Header, usize)> {
+    let header = parse_header(head).ok()?;
+    let vertex = header.elements.first().filter(|e| e.name == "vertex")?;
+    let scalars = vertex
+        .properties
+        .iter()
+        .all(|p| matches!(p, Property::Scalar(..)));
+    if header.format == PlyFormat::Ascii || vertex.properties.is_empty() || !scalars {
+        return None;
+    }
+    let stride = vertex.scalar_bytes();
+    let body = vertex.count.checked_mul(stride)? as u64;
+    (file_size >= (header.body_start as u64).checked_add(body)?).then_some((header, stride))
+}
+
+/// The vertex columns, decoded chunk by chunk: the header probe's bytes
+/// past the header first, then the rest of the file.
+fn read_vertices_in_chunks(
+    header: &Header,
+    stride: usize,
+    probe: &[u8],
+    file: &mut std::fs::File,
+) -> io::Result<Vec<(String, FieldData)>> {
+    use rayon::prelude::*;
+    let big = header.format == PlyFormat::BigEndian;
+    let Some(vertex) = header.elements.first() else {
+        return Ok(Vec::new());
+    };
+    let n = vertex.count;
+    let mut layout = Vec::new();
+    let mut offset = 0;
+    for p in &vertex.properties {
+        if let Property::Scalar(name, t) = p {
+            layout.push((name.clone(), offset, *t));
+            offset += t.size();
+        }
+    }
+    let mut cols: Vec<(String, FieldData)> = layout
+        .iter()
+        .map(|(name, _, t)| (name.clone(), FieldData::with_capacity(*t, n)))
+        .collect();
+    let mut pending = probe.get(header.body_start..).unwrap_or_default().to_vec();
+    let remaining = n.saturating_mul(stride).saturating_sub(pending.len());
+    let mut body = file.take(remaining as u64);
+    let mut done = 0;
+    while done < n {
+        let rows = ROWS_PER_READ.min(n - done);
+        let need = rows * stride;
+        let have = pending.len();
+        if have < need {
+            pending.resize(need, 0);
+            body.read_exact(&mut pending[have..])?;
+        }
+        let chunk = &pending[..need];
+        cols.par_iter_mut()
+            .zip(&layout)
+            .for_each(|((_, col), (_, at, _))| {
+                col.extend_from_records(chunk, rows, stride, *at, big)
+            });
+        pending.drain(..need);
+        done += rows;
+    }
+    Ok(cols)
+}
+
 pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {
     parse_with_notes(bytes).map(|(c, _)| c)
 }
@@ -246,6 +345,15 @@ pub fn parse_with_notes(bytes: &[u8]) -> Result<(PointCloud, Vec<String>), Forma
             binary_vertices(&header, vertex_index, body)?
         }
     };
+    finish(&header, cols)
+}
+
+/// The cloud from its vertex columns and the header's comments, with a
+/// note for every other element (not points, not read).
+fn finish(
+    header: &Header,
+    cols: Vec<(String, FieldData)>,
+) -> Result<(PointCloud, Vec<String>), FormatError> {
     let mut cloud = assemble(cols)?;
     apply_comments(&mut cloud, &header.comments);
     let notes = header
@@ -521,6 +629,90 @@ pub fn write<W: Write>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A binary PLY of `n` vertices (float x y z, uchar tag, double w) and,
+    /// when asked, a face element after them.
+    fn binary_ply(n: usize, big: bool, faces: bool) -> Vec<u8> {
+        let order = if big { "big" } else { "little" };
+        let mut out = format!(
+            "ply\nformat binary_{order}_endian 1.0\ncomment albedo_origin 1 2 3\n\
+             element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n\
+             property uchar tag\nproperty double w\n{}end_header\n",
+            if faces {
+                "element face 1\nproperty list uchar int vertex_indices\n"
+            } else {
+                ""
+            }
+        )
+        .into_bytes();
+        for i in 0..n {
+            let v = i as f32 * 0.001;
+            for f in [v, -v, 2.0 * v] {
+                out.extend(if big {
+                    f.to_be_bytes()
+                } else {
+                    f.to_le_bytes()
+                });
+            }
+            out.push((i % 251) as u8);
+            let w = i as f64 * 1e-7;
+            out.extend(if big {
+                w.to_be_bytes()
+            } else {
+                w.to_le_bytes()
+            });
+        }
+        if faces {
+            out.push(3);
+            for q in [0i32, 1, 2] {
+                out.extend(if big {
+                    q.to_be_bytes()
+                } else {
+                    q.to_le_bytes()
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_binary_file_read_in_chunks_is_the_file_parsed_whole() {
+        let dir = std::env::temp_dir().join(format!("albedo_ply_chunks_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        // More records than one chunk and more bytes than the header probe.
+        let n = 3 * ROWS_PER_READ + 17;
+        for (big, faces) in [(false, false), (true, false), (false, true)] {
+            let bytes = binary_ply(n, big, faces);
+            assert!(bytes.len() as u64 > HEADER_PROBE_BYTES);
+            let path = dir.join(format!("c_{big}_{faces}.ply"));
+            std::fs::write(&path, &bytes).expect("write");
+            let whole = parse_with_notes(&bytes).expect("parse");
+            let chunked = read_file(&path).expect("read");
+            assert!(chunkable(&bytes, bytes.len() as u64).is_some());
+            assert_eq!(chunked.0, whole.0, "big {big} faces {faces}");
+            assert_eq!(chunked.1, whole.1);
+            assert_eq!(chunked.0.len(), n);
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_short_binary_file_is_refused_by_the_whole_file_parser_s_words() {
+        let dir = std::env::temp_dir().join(format!("albedo_ply_short_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut bytes = binary_ply(1000, false, false);
+        bytes.truncate(bytes.len() - 10);
+        assert!(chunkable(&bytes, bytes.len() as u64).is_none());
+        let path = dir.join("short.ply");
+        std::fs::write(&path, &bytes).expect("write");
+        let message = read_file(&path).expect_err("short").to_string();
+        assert!(
+            message.contains("header says 1000 vertices, data holds 999"),
+            "{message}"
+        );
+        assert!(message.contains("short.ply"), "{message}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn faces_before_vertices_are_skipped_in_binary() {

@@ -82,7 +82,11 @@ pub fn region_grow(
         Some(se) => index.sorted.iter().map(|&i| se[i as usize]).collect(),
         None => vec![0.0; m],
     };
+    crate::timing::mark("graph inputs");
     let graph = Graph::new(&index, k);
+    // The tree and the local coordinates (~30 bytes a point) are done with:
+    // their memory goes to the growing's arrays instead of adding to them.
+    let order = index.sorted;
     crate::timing::mark("graph");
     let tolerance = options
         .tolerance
@@ -90,10 +94,7 @@ pub fn region_grow(
     let cos_max = options.max_normal_angle_deg.map(|a| a.to_radians().cos());
     let agree = |a: u32, b: u32| match (normals, cos_max) {
         (Some([x, y, z]), Some(c)) => {
-            let (a, b) = (
-                index.sorted[a as usize] as usize,
-                index.sorted[b as usize] as usize,
-            );
+            let (a, b) = (order[a as usize] as usize, order[b as usize] as usize);
             let dot = (x[a] * x[b] + y[a] * y[b] + z[a] * z[b]) as f64;
             dot.abs() >= c
         }
@@ -120,7 +121,7 @@ pub fn region_grow(
     crate::timing::mark("adjacency");
     let mut segment = vec![NO_SEGMENT; n];
     for (j, &s) in seg.iter().enumerate() {
-        segment[index.sorted[j] as usize] = s;
+        segment[order[j] as usize] = s;
     }
     let unassigned = segment.iter().filter(|&&s| s == NO_SEGMENT).count();
     Regions {
@@ -192,6 +193,10 @@ fn noise_tolerance(graph: &Graph, kd: &[f32], factor: f64) -> f64 {
     (factor * *med).max(0.005)
 }
 
+/// A seed key's high half for a point without k_d: above every f32's bits
+/// that a reliability (non-negative, or +∞) can have.
+const NO_KD_KEY: u32 = u32::MAX;
+
 /// Seeded growing over the graph, on k_d in the index's order.
 struct Grower<'a> {
     graph: &'a Graph,
@@ -203,11 +208,11 @@ struct Grower<'a> {
 
 impl Grower<'_> {
     /// The seeds, most reliable (least relative standard error) first, ties
-    /// by position. The key is computed once per point and packed with the
+    /// by position; a seed's position is its key's low 32 bits. The key is computed once per point and packed with the
     /// position into one u64 (a non-negative f32's bits order like the
     /// value), so the sort compares integers: a comparison closure that
     /// divided twice per call was an eighth of the whole command's time.
-    fn seeds(&self) -> Vec<u32> {
+    fn seeds(&self) -> Vec<u64> {
         let reliability = |j: usize| {
             let (a, s) = (self.kd[j], self.se[j]);
             let r = s / a;
@@ -217,15 +222,25 @@ impl Grower<'_> {
                 f32::INFINITY
             }
         };
+        // Points without k_d get the top key and are cut off after the sort
+        // (a filter before collecting would gather pieces and copy them).
         let mut keys: Vec<u64> = self
             .kd
             .par_iter()
             .enumerate()
-            .filter(|(_, a)| a.is_finite())
-            .map(|(j, _)| (u64::from(reliability(j).to_bits()) << 32) | j as u64)
+            .map(|(j, a)| {
+                let high = if a.is_finite() {
+                    reliability(j).to_bits()
+                } else {
+                    NO_KD_KEY
+                };
+                (u64::from(high) << 32) | j as u64
+            })
             .collect();
         keys.par_sort_unstable();
-        keys.into_iter().map(|key| key as u32).collect()
+        let seeds = keys.partition_point(|&key| (key >> 32) as u32 != NO_KD_KEY);
+        keys.truncate(seeds);
+        keys
     }
 
     /// Whether point q (k_d `b`) may join a region of running mean `mean`:
@@ -247,7 +262,8 @@ impl Grower<'_> {
         let mut region = vec![NONE; self.kd.len()];
         let mut size: Vec<u32> = Vec::new();
         let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
-        for seed in self.seeds() {
+        for key in self.seeds() {
+            let seed = key as u32;
             if region[seed as usize] != NONE {
                 continue;
             }
