@@ -124,6 +124,65 @@ fn merging_without_incidence_or_into_a_missing_folder_fails_cleanly() {
     );
 }
 
+/// Issue 15's bad inputs: no kd field, one point, a segment table that
+/// cannot be written (a folder in its place): exit 2, the file named,
+/// nothing written.
+#[test]
+fn no_kd_one_point_and_an_unwritable_table_fail_cleanly() {
+    let d = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = d.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let no_kd = write("no_kd.csv", "x,y,z,intensity\n0,0,0,0.5\n1,0,0,0.4\n");
+    let one = write("one.csv", "x,y,z,intensity,kd\n0,0,0,0.5,0.3\n");
+    let three = write(
+        "three.csv",
+        "x,y,z,intensity,kd\n0,0,0,0.5,0.3\n1,0,0,0.5,0.3\n0,1,0,0.5,0.3\n",
+    );
+    let out_dir = d.path().join("out");
+    std::fs::create_dir(&out_dir).unwrap();
+    let a_folder = out_dir.join("table.csv");
+    std::fs::create_dir(&a_folder).unwrap();
+    let out = out_dir.join("s.ply").display().to_string();
+    let region = |input: &str, extra: &[&str]| {
+        let o = albedo(&[&["segment", input, &out, "--method", "region"][..], extra].concat());
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (code, err) = region(&no_kd, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("no_kd.csv") && err.contains("no kd field"),
+        "{err}"
+    );
+    let (code, err) = region(&one, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("one.csv") && err.contains("only one point"),
+        "{err}"
+    );
+    let table = a_folder.display().to_string();
+    let (code, err) = region(&three, &["--segments", &table]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("table.csv") && err.contains("it is a folder"),
+        "{err}"
+    );
+    let left: Vec<_> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("table.csv")],
+        "nothing written"
+    );
+}
+
 /// Median of |k_d / k_d,true − 1| over the bronze (label 3) seen at
 /// incidence in [lo, hi) degrees.
 fn bronze_kd_error(kd_file: &str, (lo, hi): (f64, f64)) -> f64 {

@@ -80,6 +80,12 @@ pub fn check_output(path: &Path) -> Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    if path.is_dir() {
+        return Err(crate::Error::bad_input(
+            path,
+            "cannot be written: it is a folder (give a file name)",
+        ));
+    }
     if dir.is_dir() {
         return Ok(());
     }

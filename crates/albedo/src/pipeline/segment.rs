@@ -142,6 +142,12 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
             "no point has a finite kd (all NaN): nothing to segment",
         ));
     }
+    if job.method == SegmentMethod::Region && kd.iter().filter(|v| v.is_finite()).count() < 2 {
+        return Err(Error::bad_input(
+            &job.input,
+            "only one point has a finite kd: region growing needs neighbours to grow into",
+        ));
+    }
     let mut report = SegmentReport {
         input: job.input.display().to_string(),
         output: job.output.display().to_string(),
