@@ -2,7 +2,8 @@
 # Side-by-side region growing (issue 15): albedo vs PCL 1.13 RegionGrowing on
 # the same synthetic room scan with normals, in one run, alternating.
 #   albedo: `albedo segment kd.ply seg.ply --method region`, whole process
-#           (read, neighbour graph, growing, write), /usr/bin/time.
+#           (read, neighbour graph, growing, write), /usr/bin/time; and with
+#           `--neighbours grid` (the scan's own row × column grid).
 #   PCL:    RegionGrowing::extract alone (its kd-tree, k-nearest search and
 #           growing; reading and PCL's normals not counted), on the same
 #           points and normals as a binary PCD (scripts/pcl_region_growing.cpp).
@@ -30,7 +31,8 @@ if [ ! -x "$pcl" ]; then
 fi
 for n in "${sizes[@]}"; do
   room="$work/room_$n.ply" kd="$work/kd_$n.ply" pcd="$work/kd_$n.pcd"
-  [ -f "$room" ] || python3 "$here/room_scan.py" "$n" "$room"
+  # With its scan grid (row, column), so `--neighbours grid` can be timed too.
+  [ -f "$room" ] || python3 "$here/room_scan.py" "$n" "$room" --grid
   [ -f "$kd" ] || "$albedo" reflectance "$room" "$kd" --k-normals 16 2> /dev/null
   [ -f "$pcd" ] || "$albedo" convert "$kd" "$pcd" --encoding binary > /dev/null
   echo "== $n points ($(nproc) cores), k = $k"
@@ -40,8 +42,12 @@ for n in "${sizes[@]}"; do
     t=$(tail -1 "$work/time.txt")
     a=${t% *}
     printf 'albedo segment --method region (whole process) %8s s %6s MiB\n' "$a" "$(( ${t#* } / 1024 ))"
+    /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --neighbours grid > /dev/null 2>&1
+    t=$(tail -1 "$work/time.txt")
+    g=${t% *}
+    printf 'albedo segment --method region --neighbours grid %6s s %6s MiB\n' "$g" "$(( ${t#* } / 1024 ))"
     p=$("$pcl" "$pcd" "$k" | sed 's/.*extract_s //')
-    printf 'PCL RegionGrowing extract (k = %s)             %8s s   ratio %.2fx\n' "$k" "$p" "$(echo "$p / $a" | bc -l)"
+    printf 'PCL RegionGrowing extract (k = %s)             %8s s   ratio %.2fx (grid %.2fx)\n' "$k" "$p" "$(echo "$p / $a" | bc -l)" "$(echo "$p / $g" | bc -l)"
   done
   p30=$("$pcl" "$pcd" 30 | sed 's/.*extract_s //')
   printf 'PCL RegionGrowing extract (k = 30, its default) %7s s\n' "$p30"

@@ -3,7 +3,10 @@
 (scanner at (0, 0, 1.5), 4 mm range noise) as a binary little-endian PLY with
 float x y z and intensity: the input of scripts/compare_normals.sh.
 
-usage: room_scan.py POINTS OUT.ply"""
+usage: room_scan.py POINTS OUT.ply [--grid]
+
+--grid adds uint row and column properties (the scanner's elevation and
+azimuth steps), so albedo reads the scan as organized (`--neighbours grid`)."""
 import sys
 import numpy as np
 
@@ -31,16 +34,25 @@ def room_scan(n, seed=1):
     t = t + np.random.default_rng(seed).normal(0, 0.004, n)
     return o + t[:, None] * d
 
-def write_ply(path, xyz):
+def write_ply(path, xyz, grid=False):
     n = len(xyz)
-    rec = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "<f4")])
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "<f4")]
+    if grid:
+        fields += [("row", "<u4"), ("column", "<u4")]
+    rec = np.zeros(n, dtype=fields)
     rec["x"], rec["y"], rec["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     rec["intensity"] = 0.5
+    extra = ""
+    if grid:
+        # room_scan's rays run elevation-major: index = row * cols + column.
+        cols = -(-n // max(1, int(round((n / 2) ** 0.5))))
+        rec["row"], rec["column"] = np.arange(n) // cols, np.arange(n) % cols
+        extra = "property uint row\nproperty uint column\n"
     with open(path, "wb") as f:
         f.write(("ply\nformat binary_little_endian 1.0\ncomment albedo_origin 0 0 1.5\n"
                  f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
-                 "property float intensity\nend_header\n").encode())
+                 f"property float intensity\n{extra}end_header\n").encode())
         f.write(rec.tobytes())
 
 if __name__ == "__main__":
-    write_ply(sys.argv[2], room_scan(int(sys.argv[1])))
+    write_ply(sys.argv[2], room_scan(int(sys.argv[1])), grid="--grid" in sys.argv[3:])

@@ -540,6 +540,11 @@ pub struct SegmentArgs {
     /// region: neighbours per point in the graph (at most 16).
     #[arg(long, default_value_t = 10)]
     pub k: usize,
+    /// region: the graph. knn: the k nearest (any cloud). grid: an organized scan's eight row ×
+    /// column neighbours, cut where the gap exceeds 5 % of the range (E57/PTX/PCD grids, Ouster;
+    /// no neighbour search: the graph costs one pass, ~15× less than the k nearest)
+    #[arg(long, value_enum, default_value_t = NeighboursArg::Knn)]
+    pub neighbours: NeighboursArg,
     /// region/materials: write the segment table here (.csv or .json).
     #[arg(long, value_name = "FILE")]
     pub segments: Option<std::path::PathBuf>,

@@ -45,6 +45,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             tolerance: args.tolerance,
             max_normal_angle_deg: args.normal_angle,
             min_size: args.min_size,
+            grid: matches!(args.neighbours, crate::cli::NeighboursArg::Grid),
             ..Default::default()
         },
         segments: args.segments.clone(),

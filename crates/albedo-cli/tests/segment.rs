@@ -125,8 +125,8 @@ fn merging_without_incidence_or_into_a_missing_folder_fails_cleanly() {
 }
 
 /// Issue 15's bad inputs: no kd field, one point, a segment table that
-/// cannot be written (a folder in its place): exit 2, the file named,
-/// nothing written.
+/// cannot be written (a folder in its place), and a grid graph asked of a
+/// cloud with no grid: exit 2, the file named, nothing written.
 #[test]
 fn no_kd_one_point_and_an_unwritable_table_fail_cleanly() {
     let d = tempfile::tempdir().unwrap();
@@ -163,6 +163,12 @@ fn no_kd_one_point_and_an_unwritable_table_fail_cleanly() {
     assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("one.csv") && err.contains("only one point"),
+        "{err}"
+    );
+    let (code, err) = region(&three, &["--neighbours", "grid"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("three.csv") && err.contains("no row × column grid"),
         "{err}"
     );
     let table = a_folder.display().to_string();

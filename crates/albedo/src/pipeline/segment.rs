@@ -142,6 +142,12 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
             "no point has a finite kd (all NaN): nothing to segment",
         ));
     }
+    if job.region.grid && cloud.grid.is_none() && job.method != SegmentMethod::Threshold {
+        return Err(Error::bad_input(
+            &job.input,
+            "has no row × column grid: --neighbours grid needs an organized scan (E57, PTX, an organized PCD, Ouster); use the default k nearest",
+        ));
+    }
     if job.method == SegmentMethod::Region && kd.iter().filter(|v| v.is_finite()).count() < 2 {
         return Err(Error::bad_input(
             &job.input,

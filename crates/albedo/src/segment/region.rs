@@ -32,6 +32,11 @@ pub struct RegionOptions {
     /// Give points without k_d, and those of dissolved regions, the segment
     /// most of their neighbours belong to.
     pub attach_leftovers: bool,
+    /// Walk the scan's row × column grid (an organized scan) instead of the
+    /// k nearest: each point's eight grid neighbours, cut where the 3D gap
+    /// exceeds [`GRID_GAP`] of the range. No search: the graph costs one
+    /// pass. A cloud without a grid falls back to the k nearest.
+    pub grid: bool,
 }
 
 impl Default for RegionOptions {
@@ -45,6 +50,7 @@ impl Default for RegionOptions {
             max_tolerance: 0.05,
             min_size: 50,
             attach_leftovers: true,
+            grid: false,
         }
     }
 }
@@ -74,19 +80,15 @@ pub fn region_grow(
     options: &RegionOptions,
 ) -> Regions {
     let n = cloud.len();
-    let k = options.k.clamp(2, MAX_K);
-    let index = KnnIndex::build(cloud, |i| cloud.is_valid(i));
-    let m = index.len();
-    let kd_sorted: Vec<f32> = index.sorted.iter().map(|&i| kd[i as usize]).collect();
-    let se_sorted: Vec<f32> = match kd_stderr {
-        Some(se) => index.sorted.iter().map(|&i| se[i as usize]).collect(),
-        None => vec![0.0; m],
+    let (graph, order) = match cloud.grid.as_ref().filter(|_| options.grid) {
+        Some(grid) => grid_graph(cloud, grid),
+        None => knn_graph(cloud, options.k.clamp(2, MAX_K)),
     };
-    crate::timing::mark("graph inputs");
-    let graph = Graph::new(&index, k);
-    // The tree and the local coordinates (~30 bytes a point) are done with:
-    // their memory goes to the growing's arrays instead of adding to them.
-    let order = index.sorted;
+    let kd_sorted: Vec<f32> = order.iter().map(|&i| kd[i as usize]).collect();
+    let se_sorted: Vec<f32> = match kd_stderr {
+        Some(se) => order.iter().map(|&i| se[i as usize]).collect(),
+        None => vec![0.0; order.len()],
+    };
     crate::timing::mark("graph");
     let tolerance = options
         .tolerance
@@ -132,6 +134,100 @@ pub fn region_grow(
         unassigned,
         adjacency,
     }
+}
+
+/// The k-nearest graph over the valid points in Hilbert order, and that
+/// order (position → cloud index).
+fn knn_graph(cloud: &PointCloud, k: usize) -> (Graph, Vec<u32>) {
+    let index = KnnIndex::build(cloud, |i| cloud.is_valid(i));
+    crate::timing::mark("graph inputs");
+    let graph = Graph::new(&index, k);
+    // The tree and the local coordinates (~30 bytes a point) are done with:
+    // their memory goes to the growing's arrays instead of adding to them.
+    (graph, index.sorted)
+}
+
+/// Grid neighbours farther apart than this fraction of the point's range
+/// are not joined: a depth jump (an edge in front of a wall) or the seam of
+/// a scan that does not close its circle. A scanner's angular step is far
+/// below 5 % (3°).
+pub const GRID_GAP: f64 = 0.05;
+
+/// The eight grid neighbours, edge neighbours first.
+const GRID_STEPS: [(i64, i64); 8] = [
+    (0, -1),
+    (0, 1),
+    (-1, 0),
+    (1, 0),
+    (-1, -1),
+    (-1, 1),
+    (1, -1),
+    (1, 1),
+];
+
+/// The grid graph over the valid points in the cloud's order (columns
+/// wrap, as a full turn of a terrestrial scanner does; the gap test cuts
+/// the seam where it does not close).
+fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> (Graph, Vec<u32>) {
+    let (rows, cols) = (grid.rows as usize, grid.cols as usize);
+    let order: Vec<u32> = (0..cloud.len() as u32)
+        .filter(|&i| cloud.is_valid(i as usize))
+        .collect();
+    let mut cell = vec![NONE; rows * cols];
+    for (j, &i) in order.iter().enumerate() {
+        let (Some(&r), Some(&c)) = (grid.row.get(i as usize), grid.col.get(i as usize)) else {
+            continue;
+        };
+        let (r, c) = (r as usize, c as usize);
+        if let Some(slot) = (r < rows && c < cols)
+            .then(|| cell.get_mut(r * cols + c))
+            .flatten()
+        {
+            *slot = j as u32;
+        }
+    }
+    let at = |j: u32| {
+        let i = order[j as usize] as usize;
+        [cloud.x[i], cloud.y[i], cloud.z[i]]
+    };
+    let range = |i: usize| {
+        let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
+        ((cloud.x[i] - o[0]).powi(2) + (cloud.y[i] - o[1]).powi(2) + (cloud.z[i] - o[2]).powi(2))
+            .sqrt()
+    };
+    let k = GRID_STEPS.len();
+    let mut ids = crate::cloud::filled(order.len() * k, NONE);
+    ids.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
+        let i = order[j] as usize;
+        let (Some(&r), Some(&c)) = (grid.row.get(i), grid.col.get(i)) else {
+            return;
+        };
+        let (r, c) = (i64::from(r), i64::from(c));
+        let p = at(j as u32);
+        let limit2 = (GRID_GAP * range(i)).powi(2);
+        let mut slots = row.iter_mut();
+        for (dr, dc) in GRID_STEPS {
+            let (rr, cc) = (r + dr, (c + dc).rem_euclid(cols.max(1) as i64));
+            if rr < 0 || rr >= rows as i64 {
+                continue;
+            }
+            let q = cell
+                .get(rr as usize * cols + cc as usize)
+                .copied()
+                .unwrap_or(NONE);
+            if q == NONE || q as usize == j {
+                continue;
+            }
+            let d = at(q);
+            let gap2 = (d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2) + (d[2] - p[2]).powi(2);
+            if gap2 <= limit2 {
+                if let Some(slot) = slots.next() {
+                    *slot = q;
+                }
+            }
+        }
+    });
+    (Graph { k, ids }, order)
 }
 
 /// No neighbour in a row of the graph.
@@ -502,6 +598,71 @@ pub fn segment_table(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An organized scan seen from the origin: a 60 × 80 grid of rays onto
+    /// a wall at 10 m whose right half (columns ≥ 40) is a board 3 m in
+    /// front of it, all of one k_d, and a darker patch on the wall.
+    fn wall_and_board() -> (PointCloud, Vec<f32>) {
+        let (rows, cols) = (60u32, 80u32);
+        let mut c = PointCloud {
+            origin: crate::SensorOrigin::Single([0.0; 3]),
+            ..Default::default()
+        };
+        let (mut row, mut col, mut kd) = (Vec::new(), Vec::new(), Vec::new());
+        for r in 0..rows {
+            for q in 0..cols {
+                let (az, el) = ((q as f64 - 40.0) * 0.004, (r as f64 - 30.0) * 0.004);
+                let depth = if q >= 40 { 7.0 } else { 10.0 };
+                c.x.push(depth);
+                c.y.push(depth * az.tan());
+                c.z.push(depth * el.tan());
+                row.push(r);
+                col.push(q);
+                let e = (((r * 31 + q * 17) % 41) as f32 / 40.0 - 0.5) * 0.02;
+                let dark = q < 20 && r < 30;
+                kd.push(if dark { 0.25 } else { 0.5 } * (1.0 + e));
+            }
+        }
+        c.grid = Some(crate::cloud::Grid {
+            rows,
+            cols,
+            row,
+            col,
+        });
+        (c, kd)
+    }
+
+    #[test]
+    fn the_grid_graph_cuts_at_depth_jumps_and_at_kd_edges() {
+        let (c, kd) = wall_and_board();
+        let grid = RegionOptions {
+            grid: true,
+            min_size: 20,
+            ..Default::default()
+        };
+        let r = region_grow(&c, &kd, None, None, &grid);
+        // Wall, board (same k_d, 3 m apart) and the dark patch; the grid's
+        // columns wrap, but the seam between column 79 (board) and 0 (wall)
+        // is far more than 5 % of the range apart.
+        assert_eq!(r.count, 3, "{:?}", r.adjacency);
+        let at = |row: usize, q: usize| r.segment[row * 80 + q];
+        assert_ne!(at(50, 10), at(50, 60), "wall and board");
+        assert_ne!(at(5, 5), at(50, 10), "dark patch");
+        assert!(r.segment.iter().all(|&s| s != NO_SEGMENT));
+        // The k nearest join the board to the wall nowhere either (3 m gap),
+        // and without a grid the option falls back to them.
+        let mut ungridded = c.clone();
+        ungridded.grid = None;
+        let knn = region_grow(&ungridded, &kd, None, None, &grid);
+        assert_eq!(knn.count, 3);
+        assert_eq!(
+            (r.adjacency.len(), knn.adjacency.len()),
+            (1, 1),
+            "only the patch touches the wall: {:?} {:?}",
+            r.adjacency,
+            knn.adjacency
+        );
+    }
 
     /// Two touching 1 m squares of k_d 0.3 and 0.6 with 2 % noise.
     #[test]
