@@ -133,8 +133,12 @@ def segment(
     tolerance: Optional[float] = None,
     k: int = 10,
     min_size: int = 50,
+    neighbours: str = "knn",
 ) -> npt.NDArray[np.int32]:
-    """Region growing by k_d: a segment id per point, largest first (-1: none)."""
+    """Region growing by k_d: a segment id per point, largest first (-1: none).
+
+    neighbours="grid" grows over an organized cloud's row × column grid (the
+    CLI's ``--neighbours grid``); UsageError where the cloud has none."""
 
 def compare(
     *paths: _Path,

@@ -529,8 +529,10 @@ fn reflectance<'py>(
 }
 
 /// Region growing by k_d over the neighbour graph: a segment id per point (-1: none).
+/// `neighbours="grid"` grows over an organized cloud's row × column grid (as the CLI's
+/// `--neighbours grid`).
 #[pyfunction]
-#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50))]
+#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn"))]
 fn segment<'py>(
     py: Python<'py>,
     cloud: &Cloud,
@@ -538,7 +540,22 @@ fn segment<'py>(
     tolerance: Option<f64>,
     k: usize,
     min_size: usize,
+    neighbours: &str,
 ) -> PyResult<Bound<'py, PyArray1<i32>>> {
+    let grid = match neighbours {
+        "knn" => false,
+        "grid" if cloud.inner.grid.is_some() => true,
+        "grid" => {
+            return Err(UsageError::new_err(
+                "neighbours='grid' needs an organized cloud (it has no row × column grid)",
+            ))
+        }
+        other => {
+            return Err(UsageError::new_err(format!(
+                "neighbours must be 'knn' or 'grid', not {other:?}"
+            )))
+        }
+    };
     let kd: Vec<f32> = kd.as_slice()?.iter().map(|&v| v as f32).collect();
     if kd.len() != cloud.inner.len() {
         return Err(UsageError::new_err(format!(
@@ -552,6 +569,7 @@ fn segment<'py>(
         tolerance,
         k,
         min_size,
+        grid,
         ..Default::default()
     };
     let regions = run(py, move |_| {

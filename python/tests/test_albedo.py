@@ -96,6 +96,24 @@ def test_normals_segment_roc_and_write(tmp_path):
     assert any("grazing" in str(w.message) for w in said), [str(w.message) for w in said]
     segments = albedo.segment(cloud, out["kd"])
     assert segments.dtype == np.int32 and segments.max() >= 1
+    # The simulated scan is organized: its grid graph segments it too (here,
+    # without standard errors, the bronze's largest segment covers it 0.31
+    # against 0.37 with the k nearest).
+    on_grid = albedo.segment(cloud, out["kd"], neighbours="grid")
+    bronze = cloud["label"] == 3
+
+    def best_iou(seg):
+        ids, counts = np.unique(seg[bronze & (seg >= 0)], return_counts=True)
+        top = ids[np.argmax(counts)]
+        return (bronze & (seg == top)).sum() / (bronze | (seg == top)).sum()
+
+    assert on_grid.max() >= 1 and not np.array_equal(on_grid, segments)
+    assert best_iou(on_grid) > 0.25 and best_iou(segments) > 0.25, (best_iou(on_grid), best_iou(segments))
+    flat = albedo.from_arrays(cloud["x"], cloud["y"], cloud["z"], intensity=cloud.intensity)
+    with pytest.raises(albedo.UsageError, match="organized"):
+        albedo.segment(flat, out["kd"], neighbours="grid")
+    with pytest.raises(albedo.UsageError, match="'knn' or 'grid'"):
+        albedo.segment(cloud, out["kd"], neighbours="octree")
     r = albedo.roc(out["kd"], cloud["label"], positive=[3])
     assert 0.5 < r["auc"] <= 1.0
     assert set(r["youden"]) >= {"accuracy", "sensitivity", "specificity", "iou"}

@@ -111,6 +111,7 @@ segment = region id (largest first, -1 none).\nmaterials: labels each segment (g
 with the nearest material of a materials.toml by its whole intensity-angle curve, or unknown (-1) beyond \
 --max-distance: fields material, material_distance and, with --match NAME, match_NAME (how much better NAME fits than the next best material, -1..1).\n\n\
 Examples:\n  albedo segment kd.ply seg.ply --method region --segments segments.csv\n  \
+albedo segment scan_kd.e57 seg.ply --method region --neighbours grid   (an organized scan)\n  \
 albedo segment kd.ply seg.ply --method threshold --lo 0.35 --hi 0.45\n  \
 albedo segment kd.ply seg.ply --method threshold --train labelled.ply --truth label --positive 3\n  \
 albedo segment seg.ply mat.ply --method materials --materials materials.toml --calibration calibration.toml --match bronze\n  \
