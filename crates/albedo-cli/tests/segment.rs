@@ -171,6 +171,33 @@ fn no_kd_one_point_and_an_unwritable_table_fail_cleanly() {
         err.contains("three.csv") && err.contains("no row × column grid"),
         "{err}"
     );
+    // A grid whose header dimensions dwarf its points: refused, not a
+    // table of 10^19 cells.
+    let sparse = write(
+        "sparse.ply",
+        "ply\nformat ascii 1.0\ncomment albedo_grid 4000000000 4000000000\nelement vertex 3\n\
+         property float x\nproperty float y\nproperty float z\nproperty float intensity\n\
+         property float kd\nproperty uint row\nproperty uint column\nend_header\n\
+         1 0 0 0.5 0.3 0 0\n1 0.01 0 0.5 0.3 0 1\n1 0 0.01 0.5 0.3 1 0\n",
+    );
+    let (code, err) = region(&sparse, &["--neighbours", "grid"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("sparse.ply") && err.contains("too sparse"),
+        "{err}"
+    );
+    let o = albedo(&[
+        "normals",
+        &sparse,
+        &out,
+        "--neighbours",
+        "grid",
+        "--origin",
+        "0,0,0",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("too sparse"), "{err}");
     let table = a_folder.display().to_string();
     let (code, err) = region(&three, &["--segments", &table]);
     assert_eq!(code, Some(2), "{err}");

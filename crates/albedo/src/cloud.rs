@@ -585,6 +585,15 @@ pub struct Grid {
 }
 
 impl Grid {
+    /// rows × cols, where that is a table worth building for `points`
+    /// points: None where it overflows or far exceeds them (a header's
+    /// dimensions, not the scan's, must not size a cell table).
+    pub fn cells_for(&self, points: usize) -> Option<usize> {
+        (self.rows as usize)
+            .checked_mul(self.cols as usize)
+            .filter(|&c| c <= 16 * points + 1024)
+    }
+
     /// A dense row-major grid where point i is at (i / cols, i % cols).
     pub fn dense(rows: u32, cols: u32) -> Grid {
         let n = rows as usize * cols as usize;

@@ -38,6 +38,8 @@ pub enum GeometryError {
     UnknownOrigin,
     #[error("grid neighbours need an organized scan (an E57 with row/column indices or an organized PCD)")]
     NoGrid,
+    #[error("the grid is {0} × {1} cells for {2} points: too sparse for grid neighbours (use the k nearest)")]
+    SparseGrid(u32, u32, usize),
     #[error("k must be at least 3, got {0}")]
     BadK(usize),
 }

@@ -429,6 +429,9 @@ pub fn estimate_normals(
         }
         NeighbourMode::Grid => {
             let grid = cloud.grid.as_ref().ok_or(GeometryError::NoGrid)?;
+            if grid.cells_for(cloud.len()).is_none() {
+                return Err(GeometryError::SparseGrid(grid.rows, grid.cols, cloud.len()));
+            }
             let window = GridWindow::new(grid, &valid, k_query, options.depth_jump);
             (
                 (0..cloud.len() as u32).collect(),

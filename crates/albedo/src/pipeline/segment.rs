@@ -148,6 +148,19 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
             "has no row × column grid: --neighbours grid needs an organized scan (E57, PTX, an organized PCD, Ouster); use the default k nearest",
         ));
     }
+    if let Some(g) = cloud.grid.as_ref().filter(|_| job.region.grid) {
+        if g.cells_for(cloud.len()).is_none() {
+            return Err(Error::bad_input(
+                &job.input,
+                format!(
+                    "its grid is {} × {} cells for {} points: too sparse for --neighbours grid (use the default k nearest)",
+                    g.rows,
+                    g.cols,
+                    cloud.len()
+                ),
+            ));
+        }
+    }
     if job.method == SegmentMethod::Region && kd.iter().filter(|v| v.is_finite()).count() < 2 {
         return Err(Error::bad_input(
             &job.input,

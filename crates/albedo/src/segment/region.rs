@@ -80,8 +80,9 @@ pub fn region_grow(
     options: &RegionOptions,
 ) -> Regions {
     let n = cloud.len();
-    let (graph, order) = match cloud.grid.as_ref().filter(|_| options.grid) {
-        Some(grid) => grid_graph(cloud, grid),
+    let on_grid = cloud.grid.as_ref().filter(|_| options.grid);
+    let (graph, order) = match on_grid.and_then(|grid| grid_graph(cloud, grid)) {
+        Some(g) => g,
         None => knn_graph(cloud, options.k.clamp(2, MAX_K)),
     };
     let kd_sorted: Vec<f32> = order.iter().map(|&i| kd[i as usize]).collect();
@@ -167,13 +168,15 @@ const GRID_STEPS: [(i64, i64); 8] = [
 
 /// The grid graph over the valid points in the cloud's order (columns
 /// wrap, as a full turn of a terrestrial scanner does; the gap test cuts
-/// the seam where it does not close).
-fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> (Graph, Vec<u32>) {
+/// the seam where it does not close). None where the grid's cells would
+/// far outnumber the points (a header's dimensions, not the scan's).
+fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> Option<(Graph, Vec<u32>)> {
     let (rows, cols) = (grid.rows as usize, grid.cols as usize);
     let order: Vec<u32> = (0..cloud.len() as u32)
         .filter(|&i| cloud.is_valid(i as usize))
         .collect();
-    let mut cell = vec![NONE; rows * cols];
+    let cells = grid.cells_for(cloud.len())?;
+    let mut cell = vec![NONE; cells];
     for (j, &i) in order.iter().enumerate() {
         let (Some(&r), Some(&c)) = (grid.row.get(i as usize), grid.col.get(i as usize)) else {
             continue;
@@ -227,7 +230,7 @@ fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> (Graph, Vec<u32>
             }
         }
     });
-    (Graph { k, ids }, order)
+    Some((Graph { k, ids }, order))
 }
 
 /// No neighbour in a row of the graph.
