@@ -269,14 +269,7 @@ fn read_vertices_in_chunks(
         return Ok(Vec::new());
     };
     let n = vertex.count;
-    let mut layout = Vec::new();
-    let mut offset = 0;
-    for p in &vertex.properties {
-        if let Property::Scalar(name, t) = p {
-            layout.push((name.clone(), offset, *t));
-            offset += t.size();
-        }
-    }
+    let layout = scalar_layout(vertex);
     let mut cols: Vec<(String, FieldData)> = layout
         .iter()
         .map(|(name, _, t)| (name.clone(), FieldData::with_capacity(*t, n)))
@@ -411,6 +404,19 @@ fn ascii_vertices(
     Ok(cols)
 }
 
+/// (name, byte offset, type) of each scalar property of a fixed-size record.
+fn scalar_layout(e: &Element) -> Vec<(String, usize, ScalarType)> {
+    let mut layout = Vec::new();
+    let mut offset = 0;
+    for p in &e.properties {
+        if let Property::Scalar(name, t) = p {
+            layout.push((name.clone(), offset, *t));
+            offset += t.size();
+        }
+    }
+    layout
+}
+
 /// The vertex element's columns from binary data (either byte order).
 fn binary_vertices(
     header: &Header,
@@ -449,15 +455,7 @@ fn binary_vertices(
         bail_format!("header says {n} vertices, data holds {available}");
     }
     let data = &body[at..];
-    let mut offset = 0;
-    let mut layout = Vec::new();
-    for p in &vertex.properties {
-        if let Property::Scalar(name, t) = p {
-            layout.push((name.clone(), offset, *t));
-            offset += t.size();
-        }
-    }
-    cols.extend(decode_columns(data, n, stride, &layout, big));
+    cols.extend(decode_columns(data, n, stride, &scalar_layout(vertex), big));
     Ok(cols)
 }
 
