@@ -113,6 +113,7 @@ with the nearest material of a materials.toml by its whole intensity-angle curve
 Examples:\n  albedo segment kd.ply seg.ply --method region --segments segments.csv\n  \
 albedo segment scan_kd.e57 seg.ply --method region --neighbours grid   (an organized scan)\n  \
 albedo segment kd.ply seg.ply --method threshold --lo 0.35 --hi 0.45\n  \
+albedo segment big_kd.laz seg.laz --method region --max-memory 1GiB   (out of core, same segments)\n  \
 albedo segment kd.ply seg.ply --method threshold --train labelled.ply --truth label --positive 3\n  \
 albedo segment seg.ply mat.ply --method materials --materials materials.toml --calibration calibration.toml --match bronze\n  \
 albedo segment kd.ply seg.ply --method region --merge-by-model --segments models.json --truth label --positive 3"
@@ -574,6 +575,12 @@ pub struct SegmentArgs {
     /// for NAME over the next best material (positive where NAME fits best; a score for `albedo roc`).
     #[arg(long = "match", value_name = "NAME")]
     pub r#match: Vec<String>,
+    /// Work out of core within this memory (e.g. 1GiB, 512MiB, 4G; LAS/LAZ out): region growing
+    /// holds each point's neighbours and k_d (~68 bytes a point at k = 10) and finds the neighbours
+    /// in tiles with halos: the same segments as in memory. region and threshold only.
+    /// Default: in memory, unless a LAS/LAZ input would not fit in half the available memory.
+    #[arg(long, value_name = "SIZE", value_parser = albedo::pipeline::tiles::parse_size)]
+    pub max_memory: Option<u64>,
     #[command(flatten)]
     pub output: OutputArgs,
     /// Print a JSON summary.

@@ -63,6 +63,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             )),
             _ => None,
         },
+        max_memory: args.max_memory,
     };
     let r = with_terminal(|log| segment::run(&job, log))?;
     if args.json {

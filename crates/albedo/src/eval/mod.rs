@@ -10,6 +10,6 @@ mod roc;
 mod stripes;
 
 pub use controls::{smoothed_intensity, smoothed_intensity_within};
-pub use regions::best_region;
+pub use regions::{best_region, RegionOverlap};
 pub use roc::{roc, Confusion, Direction, Roc};
 pub use stripes::stripe_contrast;

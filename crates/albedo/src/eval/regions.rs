@@ -5,26 +5,61 @@
 /// `Some(true)` (`None`: unlabelled, counted in no segment's union), and
 /// that IoU; (0, NaN) without segments.
 pub fn best_region(segment: &[i32], class: &[Option<bool>], count: usize) -> (usize, f64) {
-    let mut inter = vec![0usize; count];
-    let mut size = vec![0usize; count];
-    let positives = class.iter().filter(|c| **c == Some(true)).count();
-    for (&s, c) in segment.iter().zip(class) {
-        if let Some(s) = usize::try_from(s).ok().filter(|&s| s < count) {
-            size[s] += 1;
-            if *c == Some(true) {
-                inter[s] += 1;
+    let mut overlap = RegionOverlap::new(count);
+    overlap.add(segment, class);
+    overlap.best()
+}
+
+/// The counts behind [`best_region`], added chunk by chunk.
+#[derive(Clone, Debug)]
+pub struct RegionOverlap {
+    inter: Vec<usize>,
+    size: Vec<usize>,
+    positives: usize,
+}
+
+impl RegionOverlap {
+    pub fn new(count: usize) -> RegionOverlap {
+        RegionOverlap {
+            inter: vec![0; count],
+            size: vec![0; count],
+            positives: 0,
+        }
+    }
+
+    pub fn add(&mut self, segment: &[i32], class: &[Option<bool>]) {
+        let count = self.size.len();
+        self.positives += class.iter().filter(|c| **c == Some(true)).count();
+        for (&s, c) in segment.iter().zip(class) {
+            if let Some(s) = usize::try_from(s).ok().filter(|&s| s < count) {
+                self.size[s] += 1;
+                if *c == Some(true) {
+                    self.inter[s] += 1;
+                }
             }
         }
     }
-    (0..count)
-        .map(|s| {
-            (
-                s,
-                inter[s] as f64 / (size[s] + positives - inter[s]).max(1) as f64,
-            )
-        })
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0, f64::NAN))
+
+    /// The true points seen so far.
+    pub fn positives(&self) -> usize {
+        self.positives
+    }
+
+    /// (segment, IoU) of the best segment; (0, NaN) where there is none.
+    pub fn best(&self) -> (usize, f64) {
+        (0..self.size.len())
+            .map(|s| {
+                let union = (self.size[s] + self.positives - self.inter[s]).max(1);
+                (s, self.inter[s] as f64 / union as f64)
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((0, f64::NAN))
+    }
+
+    /// Segments holding at least one true point.
+    pub fn touched(&self) -> usize {
+        self.inter.iter().filter(|&&c| c > 0).count()
+    }
 }
 
 #[cfg(test)]

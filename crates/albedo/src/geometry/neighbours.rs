@@ -540,8 +540,11 @@ impl KnnIndex {
     /// Every sorted point's `k` nearest others (itself left out), as sorted
     /// positions in one flat table of `len() × k` (row j at `j·k`), padded
     /// with `u32::MAX` where the cloud has fewer points: a neighbour graph
-    /// at 4k bytes per point, with no per-row allocation.
-    pub fn knn_table(&self, k: usize) -> Vec<u32> {
+    /// at 4k bytes per point, with no per-row allocation. With
+    /// `nearest_first` each row is in order of distance, ties by position
+    /// (the same order whatever tree found them: a tile's table in the
+    /// whole cloud's frame is the whole cloud's); otherwise in no order.
+    pub fn knn_table(&self, k: usize, nearest_first: bool) -> Vec<u32> {
         use rayon::prelude::*;
         let (n, k) = (self.len(), k.max(1));
         let mut out = vec![u32::MAX; n * k];
@@ -553,7 +556,7 @@ impl KnnIndex {
                 for (b, chunk) in group.chunks_mut(BLOCK * k).enumerate() {
                     let start = (g * GROUP + b) * BLOCK;
                     let end = start + chunk.len() / k;
-                    self.block_knn(start..end, search, false, s, &mut |j, nb| {
+                    self.block_knn(start..end, search, nearest_first, s, &mut |j, nb| {
                         let at = (j - start) * k;
                         if let Some(row) = chunk.get_mut(at..at + k) {
                             let others = nb.iter().filter(|&&q| q as usize != j);

@@ -73,6 +73,9 @@ pub struct SegmentJob {
     /// region/materials: report the best single segment's IoU with the
     /// points whose `truth` field holds one of these ids.
     pub evaluate: Option<(String, Vec<i64>)>,
+    /// Work out of core within this many bytes (LAS/LAZ out); None: in
+    /// memory unless a LAS/LAZ input would not fit.
+    pub max_memory: Option<u64>,
 }
 
 /// Points per material (the CLI's `points_per_material`).
@@ -115,6 +118,12 @@ pub struct SegmentReport {
     /// With `evaluate`: the segment that best matches the truth.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub best_segment: Option<BestSegment>,
+    /// With `--max-memory`: the tiles the neighbours were found in, and the
+    /// points whose neighbourhood reached past their tile's halo.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tiles: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub points_past_halo: Option<usize>,
 }
 
 /// The single segment that best covers the true object.
@@ -131,6 +140,14 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
     super::check_output(&job.output)?;
     if let Some(p) = &job.segments {
         super::check_output(p)?;
+    }
+    if let Some(budget) = super::normals::tile_budget(
+        (&job.input, &job.output),
+        (&job.read, &job.write),
+        job.max_memory,
+        log,
+    )? {
+        return super::tiles::run_segment(job, budget, log);
     }
     crate::timing::mark("start");
     let mut cloud = read_cloud(&job.input, &job.read, log)?.cloud;
@@ -192,7 +209,12 @@ fn kd_of(cloud: &PointCloud, path: &Path) -> Result<Vec<f32>> {
 }
 
 /// Positive flags from a truth field and ids.
-fn positives(cloud: &PointCloud, path: &Path, truth: &str, ids: &[i64]) -> Result<Vec<bool>> {
+pub(crate) fn positives(
+    cloud: &PointCloud,
+    path: &Path,
+    truth: &str,
+    ids: &[i64],
+) -> Result<Vec<bool>> {
     let Some(f) = cloud.field(truth) else {
         return Err(Error::bad_input(
             path,
@@ -209,7 +231,7 @@ fn positives(cloud: &PointCloud, path: &Path, truth: &str, ids: &[i64]) -> Resul
 
 /// The interval: given, or the one that best separates a labelled cloud.
 /// Returns (lo, hi, Youden's J when trained).
-fn interval_of(job: &SegmentJob, log: &mut Log) -> Result<(f64, f64, Option<f64>)> {
+pub(crate) fn interval_of(job: &SegmentJob, log: &mut Log) -> Result<(f64, f64, Option<f64>)> {
     match &job.interval {
         Some(Interval::Trained {
             train,
@@ -645,7 +667,7 @@ fn points_per_material(
 }
 
 /// The segment table as CSV (by extension) or JSON.
-fn write_table(
+pub(crate) fn write_table(
     path: &Path,
     table: &[SegmentRow],
     material: &[Option<String>],

@@ -21,9 +21,11 @@ use crate::io::WriteOptions;
 use std::io::{BufReader, BufWriter, Read, Write};
 
 mod reflectance;
+mod segment;
 mod source;
 mod store;
 pub use reflectance::{run_reflectance, run_reflectance_tiles};
+pub use segment::run_segment;
 use source::Source;
 pub use source::TileInput;
 use std::path::Path;
@@ -133,6 +135,16 @@ impl Survey {
 }
 
 pub(super) fn survey(src: Source, log: &mut Log) -> Result<Survey> {
+    survey_with(src, log, &mut |_, _| Ok(()))
+}
+
+/// [`survey`], with `each` also given every chunk (and its first point's
+/// index), for a run that keeps some columns of the whole cloud.
+pub(super) fn survey_with(
+    src: Source,
+    log: &mut Log,
+    each: &mut dyn FnMut(u64, &PointCloud) -> Result<()>,
+) -> Result<Survey> {
     let mut s = Survey {
         points: 0,
         valid: 0,
@@ -163,7 +175,7 @@ pub(super) fn survey(src: Source, log: &mut Log) -> Result<Survey> {
         if let Some(n) = s.counts.get_mut(k) {
             *n += c.len();
         }
-        Ok(())
+        each(start, &c)
     })?;
     notes.into_iter().for_each(|n| log.note(n));
     Ok(s)

@@ -2,18 +2,22 @@
 //! over the neighbour graph, and labelling segments against known material
 //! signatures.
 
+mod graph;
 mod materials;
 mod model_merge;
 mod region;
 mod threshold;
 
+pub(crate) use graph::Graph;
 pub use materials::{label_segments, merge_and_label, MaterialLabels, MergeLimits};
 pub use model_merge::{
     fit_segments, medians as segment_medians, merge_by_model, ModelMerge, ModelMergeOptions,
     SegmentModel,
 };
+pub(crate) use region::{grow_over_graph, Rows};
 pub use region::{
-    region_grow, segment_adjacency, segment_table, RegionOptions, Regions, SegmentRow,
+    region_grow, segment_adjacency, segment_table, RegionOptions, Regions, SegmentRow, SegmentSums,
+    MAX_K,
 };
 pub use threshold::{threshold, train_interval, Interval};
 

@@ -3,13 +3,14 @@
 //! tolerance (and, optionally, when the normals agree). The tolerance defaults to a multiple of the k_d noise,
 //! measured on the scan itself as the spread of neighbour differences.
 
+use super::graph::{graph_adjacency, grid_graph, knn_graph, Graph, NONE};
 use super::NO_SEGMENT;
 use crate::geometry::neighbours::KnnIndex;
 use crate::PointCloud;
 use rayon::prelude::*;
 
 /// Graph degree: enough to bridge the anisotropic spacing of scan lines.
-const MAX_K: usize = 16;
+pub const MAX_K: usize = 16;
 
 #[derive(Clone, Debug)]
 pub struct RegionOptions {
@@ -79,53 +80,106 @@ pub fn region_grow(
     normals: Option<[&[f32]; 3]>,
     options: &RegionOptions,
 ) -> Regions {
-    let n = cloud.len();
     let on_grid = cloud.grid.as_ref().filter(|_| options.grid);
     let (graph, order) = match on_grid.and_then(|grid| grid_graph(cloud, grid)) {
         Some(g) => g,
         None => knn_graph(cloud, options.k.clamp(2, MAX_K)),
     };
-    let kd_sorted: Vec<f32> = order.iter().map(|&i| kd[i as usize]).collect();
-    let se_sorted: Vec<f32> = match kd_stderr {
-        Some(se) => order.iter().map(|&i| se[i as usize]).collect(),
-        None => vec![0.0; order.len()],
-    };
+    let rows = Rows::Sorted(order);
     crate::timing::mark("graph");
+    grow_over_graph(&graph, &rows, (kd, kd_stderr), normals, options)
+}
+
+/// Which point each row of a graph is: the cloud's points in another
+/// order (`Sorted(order)`, row j is point `order[j]`), or every point of
+/// the cloud in its own order (`Cloud`: a graph assembled tile by tile).
+pub(crate) enum Rows {
+    Sorted(Vec<u32>),
+    Cloud,
+}
+
+impl Rows {
+    /// The cloud index of row j.
+    fn id(&self, j: usize) -> usize {
+        match self {
+            Rows::Sorted(order) => order.get(j).map_or(usize::MAX, |&i| i as usize),
+            Rows::Cloud => j,
+        }
+    }
+
+    /// A per-point column in the rows' order (borrowed where it is the
+    /// cloud's own order).
+    fn column<'a>(&self, v: &'a [f32]) -> std::borrow::Cow<'a, [f32]> {
+        match self {
+            Rows::Sorted(order) => order
+                .iter()
+                .map(|&i| v.get(i as usize).copied().unwrap_or(f32::NAN))
+                .collect(),
+            Rows::Cloud => std::borrow::Cow::Borrowed(v),
+        }
+    }
+}
+
+/// Region growing over a graph built beforehand (`kd` and `kd_stderr` are
+/// the cloud's, in its order, one per point). Nothing here depends on the
+/// order of the graph's rows — seeds tie by cloud index, the noise is
+/// sampled by cloud index — so a graph assembled tile by tile in the
+/// cloud's order grows the same segments as the Hilbert-ordered one.
+pub(crate) fn grow_over_graph(
+    graph: &Graph,
+    rows: &Rows,
+    (kd, kd_stderr): (&[f32], Option<&[f32]>),
+    normals: Option<[&[f32]; 3]>,
+    options: &RegionOptions,
+) -> Regions {
+    let n = kd.len();
+    let kd_rows = rows.column(kd);
+    let se_rows = match kd_stderr {
+        Some(se) => rows.column(se),
+        None => std::borrow::Cow::Owned(vec![0.0; graph.len()]),
+    };
     let tolerance = options
         .tolerance
-        .unwrap_or_else(|| noise_tolerance(&graph, &kd_sorted, options.noise_factor));
+        .unwrap_or_else(|| noise_tolerance(graph, rows, &kd_rows, options.noise_factor));
     let cos_max = options.max_normal_angle_deg.map(|a| a.to_radians().cos());
     let agree = |a: u32, b: u32| match (normals, cos_max) {
         (Some([x, y, z]), Some(c)) => {
-            let (a, b) = (order[a as usize] as usize, order[b as usize] as usize);
-            let dot = (x[a] * x[b] + y[a] * y[b] + z[a] * z[b]) as f64;
-            dot.abs() >= c
+            let (a, b) = (rows.id(a as usize), rows.id(b as usize));
+            dot_of([x, y, z], a, b).is_some_and(|dot| dot.abs() >= c)
         }
         _ => true,
     };
     let grower = Grower {
-        graph: &graph,
-        kd: &kd_sorted,
-        se: &se_sorted,
+        graph,
+        kd: &kd_rows,
+        se: &se_rows,
         tolerance,
         options,
     };
     crate::timing::mark("tolerance");
-    let (region, size) = grower.grow(&agree);
+    let (region, size) = grower.grow(rows, &agree);
     crate::timing::mark("grow");
     let (mut seg, count) = numbered_by_size(&region, &size, options.min_size);
     let attached = if options.attach_leftovers {
-        attach_leftovers(&graph, &mut seg, &kd_sorted)
+        attach_leftovers(graph, &mut seg, &kd_rows)
     } else {
         0
     };
     crate::timing::mark("attach");
-    let adjacency = graph_adjacency(&graph, &seg);
+    let adjacency = graph_adjacency(graph, &seg);
     crate::timing::mark("adjacency");
-    let mut segment = vec![NO_SEGMENT; n];
-    for (j, &s) in seg.iter().enumerate() {
-        segment[order[j] as usize] = s;
-    }
+    let segment = match rows {
+        Rows::Sorted(order) => {
+            let mut segment = vec![NO_SEGMENT; n];
+            for (&i, &s) in order.iter().zip(&seg) {
+                if let Some(slot) = segment.get_mut(i as usize) {
+                    *slot = s;
+                }
+            }
+            segment
+        }
+        Rows::Cloud => seg,
+    };
     let unassigned = segment.iter().filter(|&&s| s == NO_SEGMENT).count();
     Regions {
         segment,
@@ -137,132 +191,12 @@ pub fn region_grow(
     }
 }
 
-/// The k-nearest graph over the valid points in Hilbert order, and that
-/// order (position → cloud index).
-fn knn_graph(cloud: &PointCloud, k: usize) -> (Graph, Vec<u32>) {
-    let index = KnnIndex::build(cloud, |i| cloud.is_valid(i));
-    crate::timing::mark("graph inputs");
-    let graph = Graph::new(&index, k);
-    // The tree and the local coordinates (~30 bytes a point) are done with:
-    // their memory goes to the growing's arrays instead of adding to them.
-    (graph, index.sorted)
-}
-
-/// Grid neighbours farther apart than this fraction of the point's range
-/// are not joined: a depth jump (an edge in front of a wall) or the seam of
-/// a scan that does not close its circle. A scanner's angular step is far
-/// below 5 % (3°).
-pub const GRID_GAP: f64 = 0.05;
-
-/// The eight grid neighbours, edge neighbours first.
-const GRID_STEPS: [(i64, i64); 8] = [
-    (0, -1),
-    (0, 1),
-    (-1, 0),
-    (1, 0),
-    (-1, -1),
-    (-1, 1),
-    (1, -1),
-    (1, 1),
-];
-
-/// The grid graph over the valid points in the cloud's order (columns
-/// wrap, as a full turn of a terrestrial scanner does; the gap test cuts
-/// the seam where it does not close). None where the grid's cells would
-/// far outnumber the points (a header's dimensions, not the scan's).
-fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> Option<(Graph, Vec<u32>)> {
-    let (rows, cols) = (grid.rows as usize, grid.cols as usize);
-    let order: Vec<u32> = (0..cloud.len() as u32)
-        .filter(|&i| cloud.is_valid(i as usize))
-        .collect();
-    let cells = grid.cells_for(cloud.len())?;
-    let mut cell = vec![NONE; cells];
-    for (j, &i) in order.iter().enumerate() {
-        let (Some(&r), Some(&c)) = (grid.row.get(i as usize), grid.col.get(i as usize)) else {
-            continue;
-        };
-        let (r, c) = (r as usize, c as usize);
-        if let Some(slot) = (r < rows && c < cols)
-            .then(|| cell.get_mut(r * cols + c))
-            .flatten()
-        {
-            *slot = j as u32;
-        }
-    }
-    let at = |j: u32| {
-        let i = order[j as usize] as usize;
-        [cloud.x[i], cloud.y[i], cloud.z[i]]
-    };
-    let range = |i: usize| {
-        let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
-        ((cloud.x[i] - o[0]).powi(2) + (cloud.y[i] - o[1]).powi(2) + (cloud.z[i] - o[2]).powi(2))
-            .sqrt()
-    };
-    let k = GRID_STEPS.len();
-    let mut ids = crate::cloud::filled(order.len() * k, NONE);
-    ids.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
-        let i = order[j] as usize;
-        let (Some(&r), Some(&c)) = (grid.row.get(i), grid.col.get(i)) else {
-            return;
-        };
-        let (r, c) = (i64::from(r), i64::from(c));
-        let p = at(j as u32);
-        let limit2 = (GRID_GAP * range(i)).powi(2);
-        let mut slots = row.iter_mut();
-        for (dr, dc) in GRID_STEPS {
-            let (rr, cc) = (r + dr, (c + dc).rem_euclid(cols.max(1) as i64));
-            if rr < 0 || rr >= rows as i64 {
-                continue;
-            }
-            let q = cell
-                .get(rr as usize * cols + cc as usize)
-                .copied()
-                .unwrap_or(NONE);
-            if q == NONE || q as usize == j {
-                continue;
-            }
-            let d = at(q);
-            let gap2 = (d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2) + (d[2] - p[2]).powi(2);
-            if gap2 <= limit2 {
-                if let Some(slot) = slots.next() {
-                    *slot = q;
-                }
-            }
-        }
-    });
-    Some((Graph { k, ids }, order))
-}
-
-/// No neighbour in a row of the graph.
-const NONE: u32 = u32::MAX;
-
-/// The k nearest of every point (itself left out), as sorted positions:
-/// one flat table (4k bytes a point), rows padded with [`NONE`].
-struct Graph {
-    k: usize,
-    ids: Vec<u32>,
-}
-
-impl Graph {
-    fn new(index: &KnnIndex, k: usize) -> Graph {
-        Graph {
-            k,
-            ids: index.knn_table(k),
-        }
-    }
-
-    /// Point j's neighbours (empty past the end).
-    fn row(&self, j: usize) -> &[u32] {
-        self.ids.get(j * self.k..(j + 1) * self.k).unwrap_or(&[])
-    }
-
-    fn rows(&self) -> std::slice::Chunks<'_, u32> {
-        self.ids.chunks(self.k)
-    }
-
-    fn neighbours(&self, j: usize) -> impl Iterator<Item = &u32> {
-        self.row(j).iter().take_while(|&&q| q != NONE)
-    }
+/// The dot product of points a's and b's normals (None where either is
+/// out of range).
+fn dot_of([x, y, z]: [&[f32]; 3], a: usize, b: usize) -> Option<f64> {
+    let v = |c: &[f32], i: usize| c.get(i).copied();
+    let dot = v(x, a)? * v(x, b)? + v(y, a)? * v(y, b)? + v(z, a)? * v(z, b)?;
+    Some(dot as f64)
 }
 
 fn relative(a: f32, b: f32) -> f64 {
@@ -272,12 +206,14 @@ fn relative(a: f32, b: f32) -> f64 {
 /// Noise: the median relative difference across edges (most edges lie
 /// inside a surface, so the median is the within-surface spread), times
 /// `factor`.
-fn noise_tolerance(graph: &Graph, kd: &[f32], factor: f64) -> f64 {
+fn noise_tolerance(graph: &Graph, rows: &Rows, kd: &[f32], factor: f64) -> f64 {
+    // One point in seven by its cloud index, so that the sample does not
+    // depend on the order of the graph's rows.
     let mut d: Vec<f64> = graph
         .ids
-        .par_chunks(graph.k)
+        .par_chunks(graph.k.max(1))
         .enumerate()
-        .step_by(7)
+        .filter(|(j, _)| rows.id(*j).is_multiple_of(7))
         .filter_map(|(j, row)| {
             let q = *row.first().filter(|&&q| q != NONE)?;
             let (a, b) = (*kd.get(j)?, *kd.get(q as usize)?);
@@ -306,12 +242,15 @@ struct Grower<'a> {
 }
 
 impl Grower<'_> {
-    /// The seeds, most reliable (least relative standard error) first, ties
-    /// by position; a seed's position is its key's low 32 bits. The key is computed once per point and packed with the
-    /// position into one u64 (a non-negative f32's bits order like the
-    /// value), so the sort compares integers: a comparison closure that
-    /// divided twice per call was an eighth of the whole command's time.
-    fn seeds(&self) -> Vec<u64> {
+    /// The seeds' rows, most reliable (least relative standard error)
+    /// first, ties by cloud index (not by row, so that the order of the
+    /// graph's rows does not matter). The key is computed once per point
+    /// and packed with the cloud index into one u64 (a non-negative f32's
+    /// bits order like the value), so the sort compares integers: a
+    /// comparison closure that divided twice per call was an eighth of the
+    /// whole command's time. The indices are turned into rows after the
+    /// sort.
+    fn seeds(&self, rows: &Rows) -> Vec<u32> {
         let reliability = |j: usize| {
             let (a, s) = (self.kd[j], self.se[j]);
             let r = s / a;
@@ -333,13 +272,27 @@ impl Grower<'_> {
                 } else {
                     NO_KD_KEY
                 };
-                (u64::from(high) << 32) | j as u64
+                (u64::from(high) << 32) | rows.id(j) as u32 as u64
             })
             .collect();
         keys.par_sort_unstable();
         let seeds = keys.partition_point(|&key| (key >> 32) as u32 != NO_KD_KEY);
         keys.truncate(seeds);
-        keys
+        match rows {
+            Rows::Cloud => keys.into_par_iter().map(|key| key as u32).collect(),
+            Rows::Sorted(order) => {
+                let mut row_of = crate::cloud::filled(
+                    order.iter().map(|&i| i as usize + 1).max().unwrap_or(0),
+                    NONE,
+                );
+                for (j, &i) in order.iter().enumerate() {
+                    row_of[i as usize] = j as u32;
+                }
+                keys.into_par_iter()
+                    .map(|key| row_of.get(key as u32 as usize).copied().unwrap_or(NONE))
+                    .collect()
+            }
+        }
     }
 
     /// Whether point q (k_d `b`) may join a region of running mean `mean`:
@@ -357,13 +310,12 @@ impl Grower<'_> {
     /// of the neighbour it is reached from, which would let a region drift
     /// across a gradual boundary). Returns each point's region and the
     /// regions' sizes.
-    fn grow(&self, agree: &impl Fn(u32, u32) -> bool) -> (Vec<u32>, Vec<u32>) {
+    fn grow(&self, rows: &Rows, agree: &impl Fn(u32, u32) -> bool) -> (Vec<u32>, Vec<u32>) {
         let mut region = vec![NONE; self.kd.len()];
         let mut size: Vec<u32> = Vec::new();
         let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
-        for key in self.seeds() {
-            let seed = key as u32;
-            if region[seed as usize] != NONE {
+        for seed in self.seeds(rows) {
+            if region.get(seed as usize) != Some(&NONE) {
                 continue;
             }
             let id = size.len() as u32;
@@ -477,28 +429,6 @@ fn majority_of_neighbours(row: &[u32], seg: &[i32]) -> i32 {
     }
 }
 
-/// Edges between segments: which segments touch, and how strongly, as
-/// (a, b, edges) with a < b, sorted.
-fn graph_adjacency(graph: &Graph, seg: &[i32]) -> Vec<(i32, i32, u32)> {
-    let mut touching: std::collections::HashMap<(i32, i32), u32> = std::collections::HashMap::new();
-    for (j, row) in graph.rows().enumerate() {
-        let a = seg[j];
-        if a == NO_SEGMENT {
-            continue;
-        }
-        for &q in row.iter().take_while(|&&q| q != NONE) {
-            let b = seg[q as usize];
-            if b != NO_SEGMENT && b != a {
-                *touching.entry((a.min(b), a.max(b))).or_insert(0) += 1;
-            }
-        }
-    }
-    let mut adjacency: Vec<(i32, i32, u32)> =
-        touching.into_iter().map(|((a, b), c)| (a, b, c)).collect();
-    adjacency.sort_unstable();
-    adjacency
-}
-
 /// (a, b, edges) for each pair of segments a < b that touch in the
 /// k-nearest-neighbour graph.
 pub fn segment_adjacency(cloud: &PointCloud, segment: &[i32], k: usize) -> Vec<(i32, i32, u32)> {
@@ -547,55 +477,81 @@ pub fn segment_table(
     ks: Option<&[f32]>,
     count: usize,
 ) -> Vec<SegmentRow> {
-    #[derive(Clone)]
-    struct Acc {
-        n: usize,
-        kd: (f64, usize),
-        ks: (f64, usize),
-        sum: [f64; 3],
-        lo: [f64; 3],
-        hi: [f64; 3],
-    }
-    let empty = Acc {
-        n: 0,
-        kd: (0.0, 0),
-        ks: (0.0, 0),
-        sum: [0.0; 3],
-        lo: [f64::INFINITY; 3],
-        hi: [f64::NEG_INFINITY; 3],
-    };
-    let mut acc = vec![empty; count];
-    for (i, &s) in segment.iter().enumerate() {
-        let Some(a) = usize::try_from(s).ok().and_then(|s| acc.get_mut(s)) else {
-            continue;
+    let mut sums = SegmentSums::new(count);
+    sums.add(cloud, segment, kd, ks);
+    sums.rows()
+}
+
+/// The sums behind the segment table, added chunk by chunk (a tiled run
+/// writes its output a chunk at a time).
+#[derive(Clone, Debug)]
+pub struct SegmentSums(Vec<SegmentAcc>);
+
+#[derive(Clone, Debug)]
+struct SegmentAcc {
+    n: usize,
+    kd: (f64, usize),
+    ks: (f64, usize),
+    sum: [f64; 3],
+    lo: [f64; 3],
+    hi: [f64; 3],
+}
+
+impl SegmentSums {
+    pub fn new(count: usize) -> SegmentSums {
+        let empty = SegmentAcc {
+            n: 0,
+            kd: (0.0, 0),
+            ks: (0.0, 0),
+            sum: [0.0; 3],
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
         };
-        a.n += 1;
-        if kd[i].is_finite() {
-            a.kd.0 += kd[i] as f64;
-            a.kd.1 += 1;
-        }
-        if let Some(v) = ks.map(|k| k[i]).filter(|v| v.is_finite()) {
-            a.ks.0 += v as f64;
-            a.ks.1 += 1;
-        }
-        for (k, v) in [cloud.x[i], cloud.y[i], cloud.z[i]].into_iter().enumerate() {
-            a.sum[k] += v;
-            a.lo[k] = a.lo[k].min(v);
-            a.hi[k] = a.hi[k].max(v);
+        SegmentSums(vec![empty; count])
+    }
+
+    /// Adds the points of `cloud` (one per entry of `segment`, `kd`, `ks`).
+    pub fn add(&mut self, cloud: &PointCloud, segment: &[i32], kd: &[f32], ks: Option<&[f32]>) {
+        for (i, &s) in segment.iter().enumerate() {
+            let Some(a) = usize::try_from(s).ok().and_then(|s| self.0.get_mut(s)) else {
+                continue;
+            };
+            a.n += 1;
+            if let Some(v) = kd.get(i).copied().filter(|v| v.is_finite()) {
+                a.kd.0 += v as f64;
+                a.kd.1 += 1;
+            }
+            if let Some(v) = ks.and_then(|k| k.get(i).copied()).filter(|v| v.is_finite()) {
+                a.ks.0 += v as f64;
+                a.ks.1 += 1;
+            }
+            let (Some(&x), Some(&y), Some(&z)) = (cloud.x.get(i), cloud.y.get(i), cloud.z.get(i))
+            else {
+                continue;
+            };
+            for (k, v) in [x, y, z].into_iter().enumerate() {
+                a.sum[k] += v;
+                a.lo[k] = a.lo[k].min(v);
+                a.hi[k] = a.hi[k].max(v);
+            }
         }
     }
-    let mean = |(s, c): (f64, usize)| if c > 0 { s / c as f64 } else { f64::NAN };
-    acc.into_iter()
-        .enumerate()
-        .map(|(id, a)| SegmentRow {
-            segment: id as i32,
-            points: a.n,
-            mean_kd: mean(a.kd),
-            mean_ks: mean(a.ks),
-            centroid: a.sum.map(|v| v / a.n.max(1) as f64),
-            extent: [0, 1, 2].map(|k| (a.hi[k] - a.lo[k]).max(0.0)),
-        })
-        .collect()
+
+    pub fn rows(&self) -> Vec<SegmentRow> {
+        let mean = |(s, c): (f64, usize)| if c > 0 { s / c as f64 } else { f64::NAN };
+        self.0
+            .iter()
+            .enumerate()
+            .map(|(id, a)| SegmentRow {
+                segment: id as i32,
+                points: a.n,
+                mean_kd: mean(a.kd),
+                mean_ks: mean(a.ks),
+                centroid: a.sum.map(|v| v / a.n.max(1) as f64),
+                extent: [0, 1, 2].map(|k| (a.hi[k] - a.lo[k]).max(0.0)),
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]

@@ -71,7 +71,7 @@ fn the_neighbour_table_holds_each_points_k_nearest_but_itself() {
     let c = cloud(3000);
     let idx = KnnIndex::build(&c, |_| true);
     let k = 7;
-    let table = idx.knn_table(k);
+    let table = idx.knn_table(k, false);
     assert_eq!(table.len(), idx.len() * k);
     for j in (0..idx.len()).step_by(97) {
         let mut row = table[j * k..(j + 1) * k].to_vec();
@@ -117,11 +117,11 @@ fn neighbours_come_out_the_same_on_every_run() {
     // 200,000: a block's search margin came from the worker's last block).
     let c = cloud(200_000);
     let idx = KnnIndex::build(&c, |_| true);
-    let first = idx.knn_table(10);
+    let first = idx.knn_table(10, false);
     let rows = |_: &mut (), _: usize, ids: &[u32]| ids.to_vec();
     let listed = idx.map_knn(11, false, || (), rows);
     for _ in 0..4 {
-        assert!(idx.knn_table(10) == first);
+        assert!(idx.knn_table(10, false) == first);
         assert!(idx.map_knn(11, false, || (), rows) == listed);
     }
 }
