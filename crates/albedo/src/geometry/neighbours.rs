@@ -717,7 +717,7 @@ impl KnnIndex {
                         s.ids[..=pos].rotate_right(1);
                     }
                 } else {
-                    self.nearest(j, k, &mut s.ids);
+                    self.nearest_settled(j, k, &mut s.top, &mut s.ids);
                 }
                 visit(j, &s.ids);
             }
@@ -745,6 +745,48 @@ impl KnnIndex {
             out.y.push(q[1]);
             out.z.push(q[2]);
             out.ids.push(r.item);
+        }
+    }
+
+    /// [`nearest`](Self::nearest) with ties at the k-th distance settled as
+    /// the block search settles them, by position: the tree breaks them by
+    /// its own shape, which differs between a tile and the whole cloud (on
+    /// a 12M-point scan one such tie moved a point to another segment).
+    /// `keys` is scratch.
+    fn nearest_settled(&self, j: usize, k: usize, keys: &mut Vec<u64>, out: &mut Vec<u32>) {
+        self.nearest(j, k, out);
+        let Some(p) = self.local.get(j) else {
+            return;
+        };
+        let d2 = |q: u32| {
+            self.local
+                .get(q as usize)
+                .map_or(f32::INFINITY, |l| dist2(l, p))
+        };
+        let kth2 = out.iter().map(|&q| d2(q)).fold(0.0f32, f32::max);
+        let found = self
+            .tree
+            .query(p)
+            .within::<SquaredEuclidean<f32>>(kth2 * (1.0 + 1e-5) + f32::MIN_POSITIVE)
+            .unsorted()
+            .execute();
+        keys.clear();
+        keys.extend(
+            found
+                .iter()
+                .map(|r| (d2(r.item), r.item))
+                .filter(|&(d, _)| d <= kth2)
+                .map(|(d, q)| pack(d, q)),
+        );
+        if keys.len() < out.len() {
+            return;
+        }
+        keys.sort_unstable();
+        keys.truncate(out.len());
+        out.clear();
+        out.extend(keys.iter().map(|&t| t as u32));
+        if let Some(pos) = out.iter().position(|&q| q as usize == j) {
+            out[..=pos].rotate_right(1);
         }
     }
 
