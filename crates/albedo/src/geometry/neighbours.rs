@@ -646,6 +646,23 @@ impl KnnIndex {
             self.block_knn(mid..range.end, k, sorted, s, visit);
             return;
         }
+        if rho > compact {
+            // A handful of points far apart (the curve jumped): a ball about
+            // them all gathers much of the cloud (1.1M candidates, 5.6 m, for
+            // a few points of a 2M-point room scan: 50 MB and the time of
+            // their distances), so each is searched alone.
+            for j in range.clone() {
+                self.nearest_settled(j, k, &mut s.top, &mut s.ids);
+                visit(j, &s.ids);
+            }
+            let last = pts.len() - 1;
+            let kth = s
+                .ids
+                .last()
+                .map_or(dk, |&q| dist2(&self.local[q as usize], &pts[last]).sqrt());
+            s.last_dk = Some((range.end, kth));
+            return;
+        }
         // One tree query for the whole block; then each sub-block of SUB
         // points keeps only the candidates in its own, smaller ball, so the
         // per-point distance loop stays short while the tree is asked once
