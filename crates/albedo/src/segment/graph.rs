@@ -37,50 +37,42 @@ const GRID_STEPS: [(i64, i64); 8] = [
     (1, 1),
 ];
 
-/// The grid graph over the valid points in the cloud's order (columns
-/// wrap, as a full turn of a terrestrial scanner does; the gap test cuts
-/// the seam where it does not close). None where the grid's cells would
-/// far outnumber the points (a header's dimensions, not the scan's).
-pub(crate) fn grid_graph(
-    cloud: &PointCloud,
-    grid: &crate::cloud::Grid,
-) -> Option<(Graph, Vec<u32>)> {
+/// The grid graph, a row for every point of the cloud in its order (none
+/// for a point that is not a measurement; columns wrap, as a full turn of
+/// a terrestrial scanner does; the gap test cuts the seam where it does
+/// not close). None where the grid's cells would far outnumber the points
+/// (a header's dimensions, not the scan's).
+pub(crate) fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> Option<Graph> {
     let (rows, cols) = (grid.rows as usize, grid.cols as usize);
-    let order: Vec<u32> = (0..cloud.len() as u32)
-        .filter(|&i| cloud.is_valid(i as usize))
-        .collect();
-    let cells = grid.cells_for(cloud.len())?;
+    let n = cloud.len();
+    let cells = grid.cells_for(n)?;
     let mut cell = vec![NONE; cells];
-    for (j, &i) in order.iter().enumerate() {
-        let (Some(&r), Some(&c)) = (grid.row.get(i as usize), grid.col.get(i as usize)) else {
-            continue;
-        };
+    for (i, (&r, &c)) in grid.row.iter().zip(&grid.col).enumerate().take(n) {
         let (r, c) = (r as usize, c as usize);
-        if let Some(slot) = (r < rows && c < cols)
-            .then(|| cell.get_mut(r * cols + c))
-            .flatten()
-        {
-            *slot = j as u32;
+        if !cloud.is_valid(i) || r >= rows || c >= cols {
+            continue;
+        }
+        if let Some(slot) = cell.get_mut(r * cols + c) {
+            *slot = i as u32;
         }
     }
-    let at = |j: u32| {
-        let i = order[j as usize] as usize;
-        [cloud.x[i], cloud.y[i], cloud.z[i]]
-    };
+    let at = |i: usize| [cloud.x[i], cloud.y[i], cloud.z[i]];
     let range = |i: usize| {
         let o = cloud.origin.of_point(i).unwrap_or([0.0; 3]);
         ((cloud.x[i] - o[0]).powi(2) + (cloud.y[i] - o[1]).powi(2) + (cloud.z[i] - o[2]).powi(2))
             .sqrt()
     };
     let k = GRID_STEPS.len();
-    let mut ids = crate::cloud::filled(order.len() * k, NONE);
-    ids.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
-        let i = order[j] as usize;
+    let mut ids = crate::cloud::filled(n * k, NONE);
+    ids.par_chunks_mut(k).enumerate().for_each(|(i, row)| {
         let (Some(&r), Some(&c)) = (grid.row.get(i), grid.col.get(i)) else {
             return;
         };
+        if !cloud.is_valid(i) {
+            return;
+        }
         let (r, c) = (i64::from(r), i64::from(c));
-        let p = at(j as u32);
+        let p = at(i);
         let limit2 = (GRID_GAP * range(i)).powi(2);
         let mut slots = row.iter_mut();
         for (dr, dc) in GRID_STEPS {
@@ -92,10 +84,10 @@ pub(crate) fn grid_graph(
                 .get(rr as usize * cols + cc as usize)
                 .copied()
                 .unwrap_or(NONE);
-            if q == NONE || q as usize == j {
+            if q == NONE || q as usize == i {
                 continue;
             }
-            let d = at(q);
+            let d = at(q as usize);
             let gap2 = (d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2) + (d[2] - p[2]).powi(2);
             if gap2 <= limit2 {
                 if let Some(slot) = slots.next() {
@@ -104,7 +96,7 @@ pub(crate) fn grid_graph(
             }
         }
     });
-    Some((Graph { k, ids }, order))
+    Some(Graph { k, ids })
 }
 
 /// No neighbour in a row of the graph.

@@ -81,13 +81,28 @@ pub fn region_grow(
     options: &RegionOptions,
 ) -> Regions {
     let on_grid = cloud.grid.as_ref().filter(|_| options.grid);
-    let (graph, order) = match on_grid.and_then(|grid| grid_graph(cloud, grid)) {
-        Some(g) => g,
-        None => knn_graph(cloud, options.k.clamp(2, MAX_K)),
-    };
-    let rows = Rows::Sorted(order);
+    if let Some(graph) = on_grid.and_then(|grid| grid_graph(cloud, grid)) {
+        // Rows in the cloud's order: the k_d column as it is, unless a point
+        // that is no measurement has one (it must not seed a region).
+        let stray = |i: usize| kd.get(i).is_some_and(|v| v.is_finite()) && !cloud.is_valid(i);
+        let masked: Option<Vec<f32>> = (0..cloud.len()).into_par_iter().any(stray).then(|| {
+            (0..kd.len())
+                .map(|i| if stray(i) { f32::NAN } else { kd[i] })
+                .collect()
+        });
+        crate::timing::mark("graph");
+        let kd = masked.as_deref().unwrap_or(kd);
+        return grow_over_graph(&graph, &Rows::Cloud, (kd, kd_stderr), normals, options);
+    }
+    let (graph, order) = knn_graph(cloud, options.k.clamp(2, MAX_K));
     crate::timing::mark("graph");
-    grow_over_graph(&graph, &rows, (kd, kd_stderr), normals, options)
+    grow_over_graph(
+        &graph,
+        &Rows::Sorted(order),
+        (kd, kd_stderr),
+        normals,
+        options,
+    )
 }
 
 /// Which point each row of a graph is: the cloud's points in another
@@ -314,7 +329,9 @@ impl Grower<'_> {
         let mut region = vec![NONE; self.kd.len()];
         let mut size: Vec<u32> = Vec::new();
         let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
-        for seed in self.seeds(rows) {
+        let seeds = self.seeds(rows);
+        crate::timing::mark("seeds");
+        for seed in seeds {
             if region.get(seed as usize) != Some(&NONE) {
                 continue;
             }
