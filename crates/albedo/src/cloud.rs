@@ -299,21 +299,26 @@ impl FieldData {
             ($v:expr, $t:ty) => {{
                 const SIZE: usize = std::mem::size_of::<$t>();
                 let records = data.get(offset..).unwrap_or_default();
-                $v.extend(
-                    records
-                        .chunks(stride.max(1))
-                        .take(n)
-                        .filter_map(|r| r.get(..SIZE))
-                        .map(|r| {
-                            let mut a = [0u8; SIZE];
-                            a.copy_from_slice(r);
-                            if big_endian {
-                                <$t>::from_be_bytes(a)
-                            } else {
-                                <$t>::from_le_bytes(a)
-                            }
-                        }),
-                )
+                let stride = stride.max(1);
+                // The records that hold the whole value, counted first: an
+                // iterator of known length extends without a capacity test
+                // per value (filtering them as they came halved the speed).
+                let whole = records
+                    .len()
+                    .checked_sub(SIZE)
+                    .map_or(0, |rest| rest / stride + 1)
+                    .min(n);
+                $v.extend(records.chunks(stride).take(whole).map(|r| {
+                    let mut a = [0u8; SIZE];
+                    if let Some(bytes) = r.get(..SIZE) {
+                        a.copy_from_slice(bytes);
+                    }
+                    if big_endian {
+                        <$t>::from_be_bytes(a)
+                    } else {
+                        <$t>::from_le_bytes(a)
+                    }
+                }))
             }};
         }
         match self {

@@ -232,12 +232,18 @@ pub(crate) fn write_rows<W: std::io::Write>(
     const CHUNKS_PER_WINDOW: usize = 16;
     let row_bytes: usize = cols.iter().map(|c| c.scalar_type().size()).sum();
     let encode = |range: std::ops::Range<usize>, buf: &mut Vec<u8>| {
-        buf.clear();
         match encoding {
             RowEncoding::LittleEndian | RowEncoding::BigEndian => {
-                // Column by column into fixed-size records.
+                // Column by column into fixed-size records. The columns
+                // cover every byte of a record, so a reused buffer of the
+                // right size is not cleared first (zeroing the whole output
+                // once more was a tenth of a grid segment run).
                 let big = matches!(encoding, RowEncoding::BigEndian);
-                buf.resize(range.len() * row_bytes, 0);
+                let need = range.len() * row_bytes;
+                if buf.len() != need {
+                    buf.clear();
+                    buf.resize(need, 0);
+                }
                 let mut offset = 0;
                 for c in cols {
                     c.data
@@ -246,6 +252,7 @@ pub(crate) fn write_rows<W: std::io::Write>(
                 }
             }
             RowEncoding::Text(sep) => {
+                buf.clear();
                 let mut line = String::new();
                 for i in range {
                     line.clear();
