@@ -577,7 +577,7 @@ pub struct SegmentArgs {
     pub r#match: Vec<String>,
     /// Work out of core within this memory (e.g. 1GiB, 512MiB, 4G; LAS/LAZ out): region growing
     /// holds each point's neighbours and k_d (~68 bytes a point at k = 10) and finds the neighbours
-    /// in tiles with halos: the same segments as in memory. region and threshold only.
+    /// in tiles with halos: the same segments as in memory (--merge-by-model too). region and threshold only.
     /// Default: in memory, unless a LAS/LAZ input would not fit in half the available memory.
     #[arg(long, value_name = "SIZE", value_parser = albedo::pipeline::tiles::parse_size)]
     pub max_memory: Option<u64>,

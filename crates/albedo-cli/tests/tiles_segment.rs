@@ -75,6 +75,7 @@ fn same_in_tiles(dir: &Path, kd: &Path, extra: &[&str]) -> serde_json::Value {
         assert!(past * 10_000 <= b["points"].as_u64().unwrap(), "{b}");
     }
     for key in [
+        "merged",
         "points",
         "segments",
         "unassigned",
@@ -123,6 +124,8 @@ fn region_growing_in_tiles_grows_the_in_memory_segments() {
         &kd,
         &["--method", "region", "--normal-angle", "30", "--k", "6"],
     );
+    let merged = same_in_tiles(dir.path(), &kd, &["--method", "region", "--merge-by-model"]);
+    assert!(merged["merged"].as_u64().unwrap() > 0, "{merged}");
     same_in_tiles(
         dir.path(),
         &kd,
@@ -143,10 +146,6 @@ fn what_a_tiled_segment_run_cannot_do_is_refused_and_nothing_is_written() {
     let (k, o) = (kd.to_str().unwrap(), out.to_str().unwrap());
     for (extra, says) in [
         (vec!["--method", "materials"], "materials"),
-        (
-            vec!["--method", "region", "--merge-by-model"],
-            "merge-by-model",
-        ),
         (vec!["--method", "region", "--neighbours", "grid"], "grid"),
         (
             vec!["--method", "region", "--max-memory", "100MiB"],

@@ -389,9 +389,35 @@ fn merge_regions(
     adjacency: Option<&[(i32, i32, u32)]>,
     log: &mut Log,
 ) -> Result<ModelMerge> {
+    let (theta, y) = merge_samples(cloud, kd, &job.input)?;
+    let computed;
+    let adjacency = match adjacency {
+        Some(a) => a,
+        None => {
+            computed = segment_adjacency(cloud, segment, job.region.k);
+            &computed
+        }
+    };
+    Ok(merge_segments(
+        &job.input,
+        segment,
+        count,
+        (&theta, &y),
+        adjacency,
+        log,
+    ))
+}
+
+/// Each point's sample for the merge by model: (θ in radians, y = what
+/// the k_d map says it returns). Needs incidence_deg.
+pub(crate) fn merge_samples(
+    cloud: &PointCloud,
+    kd: &[f32],
+    input: &Path,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) else {
         return Err(Error::bad_input(
-            &job.input,
+            input,
             "needs incidence_deg to merge regions by reflectance behaviour (--merge-by-model); run `albedo reflectance` first",
         ));
     };
@@ -402,30 +428,39 @@ fn merge_regions(
     let under_curve = field_f32(cloud, "kd_material");
     let map_basis =
         crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
-    let (theta, y): (Vec<f64>, Vec<f64>) = (0..cloud.len())
-        .map(|i| {
-            let t = (inc[i] as f64).to_radians();
+    Ok(inc
+        .iter()
+        .zip(kd)
+        .enumerate()
+        .map(|(i, (&inc, &kd))| {
+            let t = (inc as f64).to_radians();
             let (fd, fs) = map_basis.terms(t);
-            let curve = under_curve.as_ref().is_some_and(|c| c[i] >= 0.0);
-            let s = match &ks {
-                Some(k) if !curve && k[i].is_finite() => k[i] as f64,
+            let curve = under_curve
+                .as_ref()
+                .is_some_and(|c| c.get(i).is_some_and(|&c| c >= 0.0));
+            let s = match ks.as_ref().and_then(|k| k.get(i)) {
+                Some(&k) if !curve && k.is_finite() => k as f64,
                 _ => 0.0,
             };
-            (t, kd[i] as f64 * fd + s * fs)
+            (t, kd as f64 * fd + s * fs)
         })
-        .unzip();
-    let computed;
-    let adjacency = match adjacency {
-        Some(a) => a,
-        None => {
-            computed = segment_adjacency(cloud, segment, job.region.k);
-            &computed
-        }
-    };
+        .unzip())
+}
+
+/// Merges touching segments that one fitted model explains as well, in
+/// place (the ids renumbered), and says how many.
+pub(crate) fn merge_segments(
+    input: &Path,
+    segment: &mut [i32],
+    count: usize,
+    (theta, y): (&[f64], &[f64]),
+    adjacency: &[(i32, i32, u32)],
+    log: &mut Log,
+) -> ModelMerge {
     let merged = merge_by_model(
         segment,
         count,
-        (&theta, &y),
+        (theta, y),
         adjacency,
         &ModelMergeOptions::default(),
     );
@@ -436,11 +471,11 @@ fn merge_regions(
     }
     log.info(format!(
         "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC); {} segments",
-        job.input.display(),
+        input.display(),
         merged.merges,
         merged.models.len()
     ));
-    Ok(merged)
+    merged
 }
 
 /// The cloud's own `segment` field, and the number of segments.

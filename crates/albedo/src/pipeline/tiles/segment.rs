@@ -13,8 +13,10 @@
 //! segments are the in-memory ones.
 //!
 //! Passes over the input: one to survey it and keep those columns, one to
-//! sort the points into the tiles' files, one to write the output (LAS or
-//! LAZ, chunk by chunk, in the input's order with all its fields).
+//! sort the points into the tiles' files, with `--merge-by-model` one for
+//! each point's (θ, I/Z) sample once the graph is gone, and one to write
+//! the output (LAS or LAZ, chunk by chunk, in the input's order with all
+//! its fields).
 
 use super::store::{distribute, gather_from_store, load_tile, TileMeta};
 use super::*;
@@ -22,7 +24,8 @@ use crate::cloud::names;
 use crate::eval::RegionOverlap;
 use crate::geometry::neighbours::KnnIndex;
 use crate::pipeline::segment::{
-    interval_of, positives, write_table, BestSegment, SegmentJob, SegmentMethod, SegmentReport,
+    interval_of, merge_samples, merge_segments, positives, write_table, BestSegment, SegmentJob,
+    SegmentMethod, SegmentReport,
 };
 use crate::segment::{grow_over_graph, Graph, Rows, SegmentSums, MAX_K};
 
@@ -87,30 +90,65 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
         .as_ref()
         .map(|[a, b, c]| [&a[..], &b[..], &c[..]]);
     let kd_se = (&cols.kd[..], cols.se.as_deref());
-    let r = grow_over_graph(&graph, &Rows::Cloud, kd_se, normals, &job.region);
+    let mut r = grow_over_graph(&graph, &Rows::Cloud, kd_se, normals, &job.region);
     drop(graph);
     drop(cols);
     report.tolerance = Some(r.tolerance);
     report.attached = Some(r.attached);
-    report.segments = Some(r.count);
     report.unassigned = Some(r.unassigned);
     report.tiles = Some(tiles);
     report.points_past_halo = Some(past);
+    let grown = r.count;
+    let models = if job.merge_by_model {
+        // The graph and the columns are gone: the samples (16 bytes a point)
+        // and the merge's sums fit where they were.
+        let (theta, y) = merge_samples_of(job, src, report.points)?;
+        let merged = merge_segments(
+            &job.input,
+            &mut r.segment,
+            r.count,
+            (&theta, &y),
+            &r.adjacency,
+            log,
+        );
+        report.merged = Some(merged.merges);
+        r.count = merged.models.len();
+        Some(merged.models)
+    } else {
+        None
+    };
     log.info(format!(
-        "{}: {} segments (kd tolerance {:.2} % relative{}), {} points in none, {} attached to their neighbours' segment; neighbours found in {tiles} tiles",
+        "{}: {grown} segments grown (kd tolerance {:.2} % relative{}), {} points in none, {} attached to their neighbours' segment; neighbours found in {tiles} tiles",
         job.input.display(),
-        r.count,
         100.0 * r.tolerance,
         if job.region.tolerance.is_none() { ", from the kd noise" } else { "" },
         r.unassigned,
         r.attached
     ));
+    report.segments = Some(r.count);
     let (sums, overlap) = write_segments(job, src, (&r.segment, r.count), log)?;
     report.best_segment = overlap.map(best_of);
     if let Some(path) = &job.segments {
-        write_table(path, &sums.rows(), &vec![None; r.count], None)?;
+        write_table(path, &sums.rows(), &vec![None; r.count], models.as_deref())?;
     }
     Ok(report)
+}
+
+/// Every point's merge sample, chunk by chunk (one more pass).
+fn merge_samples_of(job: &SegmentJob, src: Source, points: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    // Sized once: grown by doubling they held up to twice as much, and
+    // three times while a doubling copied.
+    let (mut theta, mut y) = (Vec::with_capacity(points), Vec::with_capacity(points));
+    let quiet = crate::pipeline::log::Quiet;
+    let mut quiet = Log::new(&quiet);
+    src.chunks(&mut quiet, &mut |_, _, c| {
+        let kd = crate::pipeline::inputs::field_f32(&c, names::KD).unwrap_or_default();
+        let (t, v) = merge_samples(&c, &kd, &job.input)?;
+        theta.extend(t);
+        y.extend(v);
+        Ok(())
+    })?;
+    Ok((theta, y))
 }
 
 /// What a tiled segment run cannot do, refused before anything is read.
@@ -121,9 +159,6 @@ fn check_segment(job: &SegmentJob, budget: u64) -> Result<()> {
     match job.method {
         SegmentMethod::Materials => {
             return refuse("--method materials labels segments against the whole cloud's returns; run it without --max-memory")
-        }
-        _ if job.merge_by_model => {
-            return refuse("--merge-by-model fits every segment's returns at once; run it without --max-memory")
         }
         _ if job.region.grid => {
             return refuse("grid neighbours need the whole scan's grid; use the default k nearest, or no --max-memory")
@@ -155,6 +190,12 @@ fn keep_columns(job: &SegmentJob, c: &PointCloud, cols: &mut Columns) -> Result<
             "has no kd field; run `albedo reflectance` first",
         ));
     };
+    if job.merge_by_model && c.field(names::INCIDENCE_DEG).is_none() {
+        return Err(Error::bad_input(
+            &job.input,
+            "needs incidence_deg to merge regions by reflectance behaviour (--merge-by-model); run `albedo reflectance` first",
+        ));
+    }
     if let Some((truth, _)) = &job.evaluate {
         if c.field(truth).is_none() {
             return Err(Error::bad_input(
