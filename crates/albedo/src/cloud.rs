@@ -300,9 +300,7 @@ impl FieldData {
                 const SIZE: usize = std::mem::size_of::<$t>();
                 let records = data.get(offset..).unwrap_or_default();
                 let stride = stride.max(1);
-                // The records that hold the whole value, counted first: an
-                // iterator of known length extends without a capacity test
-                // per value (filtering them as they came halved the speed).
+                // Whole values counted first: a known length extends faster.
                 let whole = records
                     .len()
                     .checked_sub(SIZE)
