@@ -141,10 +141,6 @@ impl Graph {
         self.ids.len() / self.k.max(1)
     }
 
-    pub fn rows(&self) -> std::slice::Chunks<'_, u32> {
-        self.ids.chunks(self.k.max(1))
-    }
-
     pub fn neighbours(&self, j: usize) -> impl Iterator<Item = &u32> {
         self.row(j).iter().take_while(|&&q| q != NONE)
     }
@@ -153,19 +149,35 @@ impl Graph {
 /// Edges between segments: which segments touch, and how strongly, as
 /// (a, b, edges) with a < b, sorted.
 pub(crate) fn graph_adjacency(graph: &Graph, seg: &[i32]) -> Vec<(i32, i32, u32)> {
-    let mut touching: std::collections::HashMap<(i32, i32), u32> = std::collections::HashMap::new();
-    for (j, row) in graph.rows().enumerate() {
-        let a = seg[j];
-        if a == NO_SEGMENT {
-            continue;
-        }
-        for &q in row.iter().take_while(|&&q| q != NONE) {
-            let b = seg[q as usize];
-            if b != NO_SEGMENT && b != a {
-                *touching.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+    type Touching = std::collections::HashMap<(i32, i32), u32>;
+    // Rows in parallel runs, each into its own map (few edges cross
+    // segments, so the maps stay small), merged at the end.
+    const RUN: usize = 1 << 14;
+    let touching = graph
+        .ids
+        .par_chunks(graph.k.max(1) * RUN)
+        .enumerate()
+        .fold(Touching::new, |mut touching, (r, rows)| {
+            for (j, row) in rows.chunks(graph.k.max(1)).enumerate() {
+                let a = seg.get(r * RUN + j).copied().unwrap_or(NO_SEGMENT);
+                if a == NO_SEGMENT {
+                    continue;
+                }
+                for &q in row.iter().take_while(|&&q| q != NONE) {
+                    let b = seg.get(q as usize).copied().unwrap_or(NO_SEGMENT);
+                    if b != NO_SEGMENT && b != a {
+                        *touching.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+                    }
+                }
             }
-        }
-    }
+            touching
+        })
+        .reduce(Touching::new, |mut a, b| {
+            for (pair, c) in b {
+                *a.entry(pair).or_insert(0) += c;
+            }
+            a
+        });
     let mut adjacency: Vec<(i32, i32, u32)> =
         touching.into_iter().map(|((a, b), c)| (a, b, c)).collect();
     adjacency.sort_unstable();
