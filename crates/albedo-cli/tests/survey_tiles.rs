@@ -4,16 +4,10 @@
 //! alone (`--no-halos`) they are not, which shows the test can fail.
 
 mod common;
-use common::{albedo, ok, shared, stderr};
+use common::{albedo, ok, read_back as read, shared, stderr};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn read(path: &Path) -> albedo::PointCloud {
-    albedo::io::read(path, &Default::default())
-        .expect("read")
-        .cloud
-}
 
 /// Writes `source` as one LAZ (`whole.laz`) and as four LAZ tiles cut at
 /// the median x and y (`tiles/a.laz` …), each in the source's order.

@@ -3,14 +3,7 @@
 //! fields, and refuse what they cannot do with exit 2 and nothing written.
 
 mod common;
-use common::{albedo, ok, shared, stderr};
-use std::process::Command;
-
-fn read(path: &std::path::Path) -> albedo::PointCloud {
-    albedo::io::read(path, &Default::default())
-        .expect("read output")
-        .cloud
-}
+use common::{albedo, ok, read_back as read, shared, stderr, tiled};
 
 fn field(c: &albedo::PointCloud, name: &str) -> Vec<f64> {
     c.field(name).expect(name).data.to_f64_vec()
@@ -32,16 +25,6 @@ fn share_of(a: &albedo::PointCloud, b: &albedo::PointCloud, fields: &[&str]) -> 
         .filter(|&i| cols.iter().all(|(u, v)| same(u[i], v[i])))
         .count();
     agree as f64 / n as f64
-}
-
-fn tiled(args: &[&str], tile_points: &str) -> std::process::Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_albedo"))
-        .args(args)
-        .env("ALBEDO_TILE_POINTS", tile_points)
-        .output()
-        .expect("run albedo");
-    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
-    o
 }
 
 /// `command` on the pump room in memory and in tiles of 40,000 points:

@@ -4,25 +4,8 @@
 //! exit 2 and nothing written.
 
 mod common;
-use common::{albedo, ok, shared, stderr};
+use common::{albedo, ok, read_back as read, shared, stderr, tiled};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn read(path: &Path) -> albedo::PointCloud {
-    albedo::io::read(path, &Default::default())
-        .expect("read output")
-        .cloud
-}
-
-fn tiled(args: &[&str], tile_points: &str) -> std::process::Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_albedo"))
-        .args(args)
-        .env("ALBEDO_TILE_POINTS", tile_points)
-        .output()
-        .expect("run albedo");
-    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
-    o
-}
 
 /// The pump room's k_d map as LAZ (in memory), in `dir`.
 fn pump_kd(dir: &Path) -> Option<PathBuf> {

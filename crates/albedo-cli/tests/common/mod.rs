@@ -13,6 +13,25 @@ pub fn albedo(args: &[&str]) -> Output {
         .expect("run albedo")
 }
 
+/// Runs albedo with `ALBEDO_TILE_POINTS` (small tiles on small files) and
+/// asserts it succeeded.
+pub fn tiled(args: &[&str], tile_points: &str) -> Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_albedo"))
+        .args(args)
+        .env("ALBEDO_TILE_POINTS", tile_points)
+        .output()
+        .expect("run albedo");
+    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+    o
+}
+
+/// A written cloud, read back with the library.
+pub fn read_back(path: &std::path::Path) -> albedo::PointCloud {
+    albedo::io::read(path, &Default::default())
+        .expect("read output")
+        .cloud
+}
+
 /// What the command printed on stderr.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
