@@ -71,6 +71,16 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
     let mut cols = Columns::default();
     let mut s = survey_with(src, log, &mut |_, c| keep_columns(job, c, &mut cols))?;
     check_kd(&job.input, &cols.kd)?;
+    if u32::try_from(s.points).map_or(true, |n| n >= u32::MAX - 1) {
+        // The graph's ids are 32-bit, and u32::MAX marks no neighbour.
+        return Err(Error::bad_input(
+            &job.input,
+            format!(
+                "{} points: region growing numbers points in 32 bits; split the survey into files of fewer than 4,294,967,294",
+                s.points
+            ),
+        ));
+    }
     report.points = s.points;
     let held = cloud_bytes(k, cols.normals.is_some()) * s.points as u64;
     let per_tile = (TILE_BYTES + 4 * k as u64).max(1);
