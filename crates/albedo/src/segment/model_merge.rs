@@ -13,6 +13,13 @@
 //! nothing beyond its parts'. Samples come from the k_d map, which averages
 //! about `effective` neighbours per point, so the criterion counts
 //! m / `effective` independent samples.
+//!
+//! With thousands of samples the criterion alone splits one material
+//! wherever its parts differ by a per cent or two (the calibration's own
+//! error, a normal bias on one side of a curved object, Oren–Nayar read
+//! through Blinn–Phong): so parts are also merged where the union's model,
+//! fitted with each part weighted by its own precision, predicts each part
+//! within [`EQUIVALENT_MISFIT`] of its signal beyond that part's own model.
 
 use super::{find, touching_roots, NO_SEGMENT};
 use rayon::prelude::*;
@@ -33,12 +40,21 @@ pub const SHAPE_MIN: f64 = 2.0;
 pub const SHAPE_MAX: f64 = 300.0;
 const SHAPE_STEP: f64 = 1.06;
 
+/// The relative RMS by which a union's model may miss a part beyond the
+/// part's own model and the two still count as one material: 3 %, about
+/// what a calibrated scan's k_d is good to (a 1–2 % range or gain error,
+/// a degree of normal error at 60°). Two materials that differ by less are
+/// not told apart by k_d anyway.
+pub const EQUIVALENT_MISFIT: f64 = 0.03;
+
 #[derive(Clone, Debug)]
 pub struct ModelMergeOptions {
     /// Samples per independent one (the k_d map's neighbourhood).
     pub effective: f64,
     /// Segments must share at least this many graph edges.
     pub min_edges: u32,
+    /// See [`EQUIVALENT_MISFIT`]; 0 merges by the information criterion alone.
+    pub equivalent_misfit: f64,
 }
 
 impl Default for ModelMergeOptions {
@@ -46,6 +62,7 @@ impl Default for ModelMergeOptions {
         ModelMergeOptions {
             effective: 20.0,
             min_edges: 3,
+            equivalent_misfit: EQUIVALENT_MISFIT,
         }
     }
 }
@@ -137,11 +154,62 @@ impl Sums {
         best
     }
 
+    /// The cost of merging `a` and `b`, ≤ 0 where they may merge (the
+    /// cheapest first). Where the union's model misses neither part by
+    /// more than `options.equivalent_misfit`, that excess's share of it,
+    /// less one (in [−1, 0]: the most alike first); else the information
+    /// criterion's change. So the pairs the criterion merges by a wide
+    /// margin — small fragments, whose few samples cannot pay for their
+    /// own model — go first, then alike parts by likeness.
+    fn merge_cost(a: &Sums, b: &Sums, shapes: &[f64], options: &ModelMergeOptions) -> f64 {
+        if options.equivalent_misfit > 0.0 {
+            let excess = Self::union_excess(a, b, shapes);
+            if excess <= options.equivalent_misfit {
+                return excess / options.equivalent_misfit - 1.0;
+            }
+        }
+        Self::bic_change(a, b, shapes, options.effective)
+    }
+
+    /// How much worse than its own model the union's model fits the worse
+    /// fitted of the two parts (relative RMS, the root of the extra mean
+    /// square). The union is fitted with each part weighted by its own
+    /// precision (1 / its mean square misfit), so that a large noisy part
+    /// does not decide the model of a small clean one.
+    fn union_excess(a: &Sums, b: &Sums, shapes: &[f64]) -> f64 {
+        let (ra, rb) = (a.fit(shapes).0, b.fit(shapes).0);
+        let (ma, mb) = (a.m.max(1) as f64, b.m.max(1) as f64);
+        let (wa, wb) = (ma / ra.max(1e-300), mb / rb.max(1e-300));
+        let mut best = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        for (k, (sa, sb)) in a.per_shape.iter().zip(&b.per_shape).enumerate() {
+            let union: [f64; 5] = std::array::from_fn(|i| wa * sa[i] + wb * sb[i]);
+            let Some((kd, ks)) = bounded_solution(&union) else {
+                continue;
+            };
+            let (ua, ub) = (a.rss_under(k, kd, ks), b.rss_under(k, kd, ks));
+            let total = wa * ua + wb * ub;
+            if total < best.0 {
+                best = (total, ua, ub);
+            }
+        }
+        let extra = |under: f64, own: f64, m: f64| ((under - own) / m).max(0.0).sqrt();
+        extra(best.1, ra, ma).max(extra(best.2, rb, mb))
+    }
+
+    /// The residual sum of these samples under (k_d, k_s) at shape `k`.
+    fn rss_under(&self, k: usize, kd: f64, ks: f64) -> f64 {
+        let Some(&[dd, ds, ss, yd, ys]) = self.per_shape.get(k) else {
+            return f64::INFINITY;
+        };
+        let cross = kd * kd * dd + 2.0 * kd * ks * ds + ks * ks * ss;
+        (self.yy - 2.0 * (kd * yd + ks * ys) + cross).max(0.0)
+    }
+
     /// The change of the Bayesian information criterion when one model
     /// replaces a model for each of `a` and `b` (nested models with one
     /// error variance, m / `effective` samples): negative where the union
     /// is explained about as well with three parameters fewer.
-    fn merge_cost(a: &Sums, b: &Sums, shapes: &[f64], effective: f64) -> f64 {
+    fn bic_change(a: &Sums, b: &Sums, shapes: &[f64], effective: f64) -> f64 {
         let mut u = a.clone();
         u.add(b);
         let apart = a.fit(shapes).0 + b.fit(shapes).0;
@@ -149,6 +217,24 @@ impl Sums {
         let m = (u.m as f64 / effective).max(2.0);
         m * (together.max(1e-300) / apart.max(1e-300)).ln() - 3.0 * m.ln()
     }
+}
+
+/// The weighted least-squares (k_d, k_s) of one shape's sums [Σw fd²,
+/// Σw fd fs, Σw fs², Σw y fd, Σw y fs] within eq. 2's bounds (k_d, k_s ≥ 0,
+/// k_s ≤ 10), else k_d alone; none without samples.
+fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64)> {
+    let [dd, ds, ss, yd, ys] = *s;
+    if dd.is_nan() || dd <= 0.0 {
+        return None;
+    }
+    let det = dd * ss - ds * ds;
+    if det > 1e-12 * dd * ss {
+        let (kd, ks) = ((ss * yd - ds * ys) / det, (dd * ys - ds * yd) / det);
+        if kd >= 0.0 && (0.0..=10.0).contains(&ks) {
+            return Some((kd, ks));
+        }
+    }
+    Some((yd / dd, 0.0))
 }
 
 /// Each segment's sums from its points' (θ in radians, y = I/Z), under
@@ -258,7 +344,7 @@ pub fn merge_by_model(
             .into_iter()
             .filter(|&(_, e)| e >= options.min_edges)
             .filter_map(|((a, b), _)| {
-                let delta = Sums::merge_cost(&sums[a], &sums[b], &shapes, options.effective);
+                let delta = Sums::merge_cost(&sums[a], &sums[b], &shapes, options);
                 (delta <= 0.0).then_some((delta, a, b))
             })
             .collect();
@@ -355,6 +441,13 @@ mod tests {
     }
 
     fn case(parts: &[(f64, f64, f64, std::ops::Range<u32>)]) -> ModelMerge {
+        case_with(parts, &Default::default())
+    }
+
+    fn case_with(
+        parts: &[(f64, f64, f64, std::ops::Range<u32>)],
+        options: &ModelMergeOptions,
+    ) -> ModelMerge {
         let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
         for (s, (kd, ks, n, angles)) in parts.iter().enumerate() {
             let (t, v) = samples(*kd, *ks, *n, angles.clone());
@@ -364,13 +457,7 @@ mod tests {
         }
         let adjacency: Vec<(i32, i32, u32)> =
             (1..parts.len() as i32).map(|b| (b - 1, b, 50)).collect();
-        merge_by_model(
-            &seg,
-            parts.len(),
-            (&theta, &y),
-            &adjacency,
-            &Default::default(),
-        )
+        merge_by_model(&seg, parts.len(), (&theta, &y), &adjacency, options)
     }
 
     #[test]
@@ -417,6 +504,37 @@ mod tests {
         let f = &m.models[0];
         // The fit itself still leans a little towards them (k_d 0.26).
         assert!((f.kd - 0.3).abs() < 0.05 && f.ks > 0.25, "{f:?}");
+    }
+
+    #[test]
+    fn parts_closer_than_a_calibration_can_tell_are_one() {
+        // One matte surface whose far part reads 2 % darker (a range or
+        // gain error), 1,200 samples a part: the information criterion
+        // alone keeps them apart, the equivalence merges them.
+        let strict = ModelMergeOptions {
+            equivalent_misfit: 0.0,
+            ..Default::default()
+        };
+        let parts = [(0.300, 0.0, 1.0, 0..120), (0.294, 0.0, 1.0, 0..120)];
+        assert_eq!(case_with(&parts, &strict).merges, 0);
+        let m = case(&parts);
+        assert_eq!(m.merges, 1, "{m:?}");
+        assert!((m.models[0].kd - 0.297).abs() < 0.002, "{:?}", m.models[0]);
+        // A large noisy part does not decide for a small clean one: stone
+        // 0.33 (a few samples) beside a 20 %-noisy bronze of k_d 0.30.
+        let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        let (t, v) = samples(0.33, 0.0, 1.0, 0..40);
+        seg.extend(std::iter::repeat_n(0, t.len()));
+        theta.extend(t);
+        y.extend(v);
+        let (t, v) = samples(0.30, 0.4, 30.0, 0..140);
+        for (k, (t, v)) in t.into_iter().zip(v).enumerate() {
+            seg.push(1);
+            theta.push(t);
+            y.push(v * (1.0 + 0.2 * (((k * 37) % 19) as f64 / 9.0 - 1.0)));
+        }
+        let m = merge_by_model(&seg, 2, (&theta, &y), &[(0, 1, 50)], &Default::default());
+        assert_eq!(m.merges, 0, "{m:?}");
     }
 
     #[test]
