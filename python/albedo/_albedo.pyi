@@ -134,11 +134,18 @@ def segment(
     k: int = 10,
     min_size: int = 50,
     neighbours: str = "knn",
+    merge_by_model: bool = False,
+    incidence_deg: Optional[npt.ArrayLike] = None,
+    ks: Optional[npt.ArrayLike] = None,
 ) -> npt.NDArray[np.int32]:
     """Region growing by k_d: a segment id per point, largest first (-1: none).
 
     neighbours="grid" grows over an organized cloud's row × column grid (the
-    CLI's ``--neighbours grid``); UsageError where the cloud has none."""
+    CLI's ``--neighbours grid``); UsageError where the cloud has none.
+    merge_by_model=True then merges touching regions that one fitted
+    reflectance model explains as well (the CLI's ``--merge-by-model``); the
+    cloud needs ``incidence_deg`` — its own field, or the array given here
+    with ``ks`` as ``albedo.reflectance`` returns them —, else BadInputError."""
 
 def compare(
     *paths: _Path,

@@ -530,9 +530,12 @@ fn reflectance<'py>(
 
 /// Region growing by k_d over the neighbour graph: a segment id per point (-1: none).
 /// `neighbours="grid"` grows over an organized cloud's row × column grid (as the CLI's
-/// `--neighbours grid`).
+/// `--neighbours grid`). `merge_by_model=True` then merges touching regions that one
+/// fitted reflectance model explains as well (as the CLI's `--merge-by-model`; the
+/// cloud needs `incidence_deg`, i.e. the output of `albedo.reflectance`).
 #[pyfunction]
-#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn"))]
+#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn", merge_by_model=false, incidence_deg=None, ks=None))]
+#[allow(clippy::too_many_arguments)]
 fn segment<'py>(
     py: Python<'py>,
     cloud: &Cloud,
@@ -541,6 +544,9 @@ fn segment<'py>(
     k: usize,
     min_size: usize,
     neighbours: &str,
+    merge_by_model: bool,
+    incidence_deg: Option<PyReadonlyArray1<'py, f64>>,
+    ks: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyArray1<i32>>> {
     let grid = match neighbours {
         "knn" => false,
@@ -564,7 +570,28 @@ fn segment<'py>(
             cloud.inner.len()
         )));
     }
-    let inner = &cloud.inner;
+    // The merge's samples come from the cloud's incidence_deg and ks, or
+    // from arrays given beside kd (as `albedo.reflectance` returns them).
+    let given = [
+        (albedo::cloud::names::INCIDENCE_DEG, incidence_deg),
+        (albedo::cloud::names::KS, ks),
+    ];
+    let mut with_fields = None;
+    for (name, values) in given {
+        let Some(values) = values else { continue };
+        let values: Vec<f32> = values.as_slice()?.iter().map(|&v| v as f32).collect();
+        if values.len() != cloud.inner.len() {
+            return Err(UsageError::new_err(format!(
+                "{name} has {} values for {} points",
+                values.len(),
+                cloud.inner.len()
+            )));
+        }
+        with_fields
+            .get_or_insert_with(|| cloud.inner.clone())
+            .set_field(name, albedo::cloud::FieldData::F32(values));
+    }
+    let inner = with_fields.as_ref().unwrap_or(&cloud.inner);
     let options = albedo::segment::RegionOptions {
         tolerance,
         k,
@@ -572,10 +599,13 @@ fn segment<'py>(
         grid,
         ..Default::default()
     };
-    let regions = run(py, move |_| {
-        Ok(albedo::segment::region_grow(
-            inner, &kd, None, None, &options,
-        ))
+    let source = std::path::PathBuf::from("the cloud");
+    let regions = run(py, move |log| {
+        let mut regions = albedo::segment::region_grow(inner, &kd, None, None, &options);
+        if merge_by_model {
+            pipeline::segment::merge_grown_regions(inner, &kd, &mut regions, &source, log)?;
+        }
+        Ok(regions)
     })?;
     Ok(PyArray1::from_vec(py, regions.segment))
 }

@@ -109,6 +109,17 @@ def test_normals_segment_roc_and_write(tmp_path):
 
     assert on_grid.max() >= 1 and not np.array_equal(on_grid, segments)
     assert best_iou(on_grid) > 0.25 and best_iou(segments) > 0.25, (best_iou(on_grid), best_iou(segments))
+    # Merged by reflectance behaviour (the CLI's --merge-by-model): fewer
+    # segments, and the bronze's largest holds more of it.
+    merged = albedo.segment(
+        cloud, out["kd"], merge_by_model=True, incidence_deg=out["incidence_deg"], ks=out["ks"]
+    )
+    assert 0 < merged.max() < segments.max(), (merged.max(), segments.max())
+    assert best_iou(merged) > best_iou(segments) + 0.1, (best_iou(merged), best_iou(segments))
+    with pytest.raises(albedo.BadInputError, match="incidence_deg"):
+        albedo.segment(cloud, out["kd"], merge_by_model=True)
+    with pytest.raises(albedo.UsageError, match="incidence_deg has 3 values"):
+        albedo.segment(cloud, out["kd"], merge_by_model=True, incidence_deg=np.array([1.0, 2.0, 3.0]))
     flat = albedo.from_arrays(cloud["x"], cloud["y"], cloud["z"], intensity=cloud.intensity)
     with pytest.raises(albedo.UsageError, match="organized"):
         albedo.segment(flat, out["kd"], neighbours="grid")

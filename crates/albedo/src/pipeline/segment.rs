@@ -408,6 +408,30 @@ fn merge_regions(
     ))
 }
 
+/// Grown regions merged by reflectance behaviour in place, as `albedo
+/// segment --method region --merge-by-model` does after its growing: for
+/// callers that grew them themselves (Python's `albedo.segment`). `source`
+/// names the cloud in messages; it needs incidence_deg.
+pub fn merge_grown_regions(
+    cloud: &PointCloud,
+    kd: &[f32],
+    regions: &mut crate::segment::Regions,
+    source: &Path,
+    log: &mut Log,
+) -> Result<ModelMerge> {
+    let (theta, y) = merge_samples(cloud, kd, source)?;
+    let merged = merge_segments(
+        source,
+        &mut regions.segment,
+        regions.count,
+        (&theta, &y),
+        &regions.adjacency,
+        log,
+    );
+    regions.count = merged.models.len();
+    Ok(merged)
+}
+
 /// Each point's sample for the merge by model: (θ in radians, y = what
 /// the k_d map says it returns). Needs incidence_deg.
 pub(crate) fn merge_samples(
@@ -470,7 +494,7 @@ pub(crate) fn merge_segments(
         }
     }
     log.info(format!(
-        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC); {} segments",
+        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC, or within 3 % of each part); {} segments",
         input.display(),
         merged.merges,
         merged.models.len()
