@@ -161,14 +161,20 @@ impl Sums {
     /// criterion's change. So the pairs the criterion merges by a wide
     /// margin — small fragments, whose few samples cannot pay for their
     /// own model — go first, then alike parts by likeness.
-    fn merge_cost(a: &Sums, b: &Sums, shapes: &[f64], options: &ModelMergeOptions) -> f64 {
+    /// `own`: each part's residual sum under its own model.
+    fn merge_cost(
+        (a, b): (&Sums, &Sums),
+        own: (f64, f64),
+        shapes: &[f64],
+        options: &ModelMergeOptions,
+    ) -> f64 {
         if options.equivalent_misfit > 0.0 {
-            let excess = Self::union_excess(a, b, shapes);
+            let excess = Self::union_excess((a, b), own);
             if excess <= options.equivalent_misfit {
                 return excess / options.equivalent_misfit - 1.0;
             }
         }
-        Self::bic_change(a, b, shapes, options.effective)
+        Self::bic_change((a, b), own, shapes, options.effective)
     }
 
     /// How much worse than its own model the union's model fits the worse
@@ -176,8 +182,7 @@ impl Sums {
     /// square). The union is fitted with each part weighted by its own
     /// precision (1 / its mean square misfit), so that a large noisy part
     /// does not decide the model of a small clean one.
-    fn union_excess(a: &Sums, b: &Sums, shapes: &[f64]) -> f64 {
-        let (ra, rb) = (a.fit(shapes).0, b.fit(shapes).0);
+    fn union_excess((a, b): (&Sums, &Sums), (ra, rb): (f64, f64)) -> f64 {
         let (ma, mb) = (a.m.max(1) as f64, b.m.max(1) as f64);
         let (wa, wb) = (ma / ra.max(1e-300), mb / rb.max(1e-300));
         let mut best = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
@@ -209,10 +214,10 @@ impl Sums {
     /// replaces a model for each of `a` and `b` (nested models with one
     /// error variance, m / `effective` samples): negative where the union
     /// is explained about as well with three parameters fewer.
-    fn bic_change(a: &Sums, b: &Sums, shapes: &[f64], effective: f64) -> f64 {
+    fn bic_change((a, b): (&Sums, &Sums), own: (f64, f64), shapes: &[f64], effective: f64) -> f64 {
         let mut u = a.clone();
         u.add(b);
-        let apart = a.fit(shapes).0 + b.fit(shapes).0;
+        let apart = own.0 + own.1;
         let together = u.fit(shapes).0;
         let m = (u.m as f64 / effective).max(2.0);
         m * (together.max(1e-300) / apart.max(1e-300)).ln() - 3.0 * m.ln()
@@ -338,22 +343,36 @@ pub fn merge_by_model(
     let mut sums = sums_of(segment, count, theta, y, &shapes);
     let mut parent: Vec<usize> = (0..count).collect();
     let mut merges = 0;
+    // Each segment's own residual sum, and last round's costs: a pair whose
+    // parts did not change keeps its cost (and its edges).
+    let mut own: Vec<f64> = sums.par_iter().map(|s| s.fit(&shapes).0).collect();
+    let mut known: std::collections::HashMap<(usize, usize), f64> = Default::default();
+    let mut touched = vec![false; count];
     loop {
         let edges = touching_roots(adjacency, count, &mut parent);
-        let mut gains: Vec<(f64, usize, usize)> = edges
-            .into_iter()
+        let costs: Vec<((usize, usize), f64)> = edges
+            .into_par_iter()
             .filter(|&(_, e)| e >= options.min_edges)
-            .filter_map(|((a, b), _)| {
-                let delta = Sums::merge_cost(&sums[a], &sums[b], &shapes, options);
-                (delta <= 0.0).then_some((delta, a, b))
+            .map(|((a, b), _)| {
+                let cost = match known.get(&(a, b)) {
+                    Some(&c) if !touched[a] && !touched[b] => c,
+                    _ => Sums::merge_cost((&sums[a], &sums[b]), (own[a], own[b]), &shapes, options),
+                };
+                ((a, b), cost)
             })
             .collect();
+        let mut gains: Vec<(f64, usize, usize)> = costs
+            .iter()
+            .filter(|&&(_, cost)| cost <= 0.0)
+            .map(|&((a, b), cost)| (cost, a, b))
+            .collect();
+        known = costs.into_iter().collect();
         if gains.is_empty() {
             break;
         }
         gains.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
         // Each segment merges at most once a round: its sums change.
-        let mut touched = vec![false; count];
+        touched.iter_mut().for_each(|t| *t = false);
         for (_, a, b) in gains {
             if touched[a] || touched[b] {
                 continue;
@@ -370,6 +389,16 @@ pub fn merge_by_model(
             touched[b] = true;
             merges += 1;
         }
+        for (r, t) in own.iter_mut().zip(&touched) {
+            if *t {
+                *r = f64::NAN;
+            }
+        }
+        own.par_iter_mut().enumerate().for_each(|(r, v)| {
+            if v.is_nan() {
+                *v = sums[r].fit(&shapes).0;
+            }
+        });
     }
     renumbered(segment, count, &mut parent, (&sums, &shapes), merges)
 }
