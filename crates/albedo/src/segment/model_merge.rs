@@ -112,37 +112,33 @@ impl Sums {
     fn fit(&self, shapes: &[f64]) -> (f64, SegmentModel) {
         let mut best = (f64::INFINITY, SegmentModel::default());
         for (k, s) in self.per_shape.iter().enumerate() {
-            let [dd, ds, ss, yd, ys] = *s;
-            let det = dd * ss - ds * ds;
-            let (kd, ks, rss, cov) = if det > 1e-12 * dd * ss && dd > 0.0 {
-                let kd = (ss * yd - ds * ys) / det;
-                let ks = (dd * ys - ds * yd) / det;
-                // Beyond the model's bounds (eq. 2's k_s ≤ 10): a lobe too
-                // narrow for any sample but one.
-                if ks >= 0.0 && kd >= 0.0 && ks <= 10.0 {
-                    let rss = self.yy - kd * yd - ks * ys;
-                    (kd, ks, rss, Some((ss / det, dd / det)))
-                } else {
-                    let kd = yd / dd;
-                    (kd, 0.0, self.yy - kd * yd, Some((1.0 / dd, f64::NAN)))
-                }
-            } else if dd > 0.0 {
-                let kd = yd / dd;
-                (kd, 0.0, self.yy - kd * yd, Some((1.0 / dd, f64::NAN)))
-            } else {
+            let Some((kd, ks, lobe)) = bounded_solution(s) else {
                 continue;
+            };
+            let [dd, ds, ss, yd, ys] = *s;
+            // Least squares leave yy − kd·yd − ks·ys; the variances of
+            // (k_d, k_s) are the inverse normal matrix's diagonal.
+            let (rss, cov) = if lobe {
+                let det = dd * ss - ds * ds;
+                (self.yy - kd * yd - ks * ys, (ss / det, dd / det))
+            } else {
+                (self.yy - kd * yd, (1.0 / dd, f64::NAN))
             };
             let rss = rss.max(0.0);
             if rss < best.0 {
                 let sigma2 = rss / (self.m.max(3) - 2) as f64;
-                let (vd, vs) = cov.unwrap_or((f64::NAN, f64::NAN));
+                let (vd, vs) = cov;
                 best = (
                     rss,
                     SegmentModel {
                         kd,
                         ks,
                         // Without a lobe the shape says nothing.
-                        shape: if ks > 0.0 { shapes[k] } else { f64::NAN },
+                        shape: if ks > 0.0 {
+                            shapes.get(k).copied().unwrap_or(f64::NAN)
+                        } else {
+                            f64::NAN
+                        },
                         kd_stderr: (vd * sigma2).sqrt(),
                         ks_stderr: (vs * sigma2).sqrt(),
                         rms: (rss / self.m.max(1) as f64).sqrt(),
@@ -188,7 +184,7 @@ impl Sums {
         let mut best = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
         for (k, (sa, sb)) in a.per_shape.iter().zip(&b.per_shape).enumerate() {
             let union: [f64; 5] = std::array::from_fn(|i| wa * sa[i] + wb * sb[i]);
-            let Some((kd, ks)) = bounded_solution(&union) else {
+            let Some((kd, ks, _)) = bounded_solution(&union) else {
                 continue;
             };
             let (ua, ub) = (a.rss_under(k, kd, ks), b.rss_under(k, kd, ks));
@@ -226,8 +222,9 @@ impl Sums {
 
 /// The weighted least-squares (k_d, k_s) of one shape's sums [Σw fd²,
 /// Σw fd fs, Σw fs², Σw y fd, Σw y fs] within eq. 2's bounds (k_d, k_s ≥ 0,
-/// k_s ≤ 10), else k_d alone; none without samples.
-fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64)> {
+/// k_s ≤ 10: beyond it, a lobe too narrow for any sample but one), else
+/// k_d alone; and whether the lobe was fitted. None without samples.
+fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64, bool)> {
     let [dd, ds, ss, yd, ys] = *s;
     if dd.is_nan() || dd <= 0.0 {
         return None;
@@ -236,10 +233,10 @@ fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64)> {
     if det > 1e-12 * dd * ss {
         let (kd, ks) = ((ss * yd - ds * ys) / det, (dd * ys - ds * yd) / det);
         if kd >= 0.0 && (0.0..=10.0).contains(&ks) {
-            return Some((kd, ks));
+            return Some((kd, ks, true));
         }
     }
-    Some((yd / dd, 0.0))
+    Some((yd / dd, 0.0, false))
 }
 
 /// Each segment's sums from its points' (θ in radians, y = I/Z), under
