@@ -286,6 +286,48 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
 }
 
 #[test]
+fn parts_of_one_statue_within_a_calibration_s_error_merge_and_its_plinth_stays() {
+    // Default normals and model: the statue's parts differ by a few per
+    // cent (its far side's normals err by a degree or two), which the
+    // information criterion alone, counting thousands of samples, reads as
+    // different materials (best IoU 0.779 before the 3 % rule); the stone
+    // plinth of k_d 0.36 beside the bronze of 0.30 must stay apart.
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/scenes/statue.toml"
+    );
+    ok(&["simulate", scene, &s("statue.ply")]);
+    let cal = s("statue.true_calibration.toml");
+    ok(&[
+        "reflectance",
+        &s("statue.ply"),
+        &s("kd.ply"),
+        "--calibration",
+        &cal,
+    ]);
+    let iou = |label: &str| {
+        let args = ["segment", &s("kd.ply"), &s("seg.ply"), "--method", "region"];
+        let truth = [
+            "--merge-by-model",
+            "--truth",
+            "label",
+            "--positive",
+            label,
+            "--json",
+        ];
+        json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
+            .as_f64()
+            .unwrap()
+    };
+    let (bronze, plinth) = (iou("3"), iou("2"));
+    eprintln!("statue, default normals, merged: bronze {bronze:.3}, plinth {plinth:.3}");
+    assert!(bronze >= 0.9, "{bronze}");
+    assert!(plinth >= 0.9, "{plinth}");
+}
+
+#[test]
 fn the_scene_s_own_curves_refuse_a_library_tiles_and_a_self_calibration() {
     let d = tempfile::tempdir().unwrap();
     let s = |p: &str| d.path().join(p).display().to_string();
