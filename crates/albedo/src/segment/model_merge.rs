@@ -179,6 +179,11 @@ impl Sums {
     /// precision (1 / its mean square misfit), so that a large noisy part
     /// does not decide the model of a small clean one.
     fn union_excess((a, b): (&Sums, &Sums), (ra, rb): (f64, f64)) -> f64 {
+        // A part with too few samples for its own model says nothing of
+        // likeness (its misfit would read as zero): the BIC decides.
+        if a.m < 3 || b.m < 3 || !(ra.is_finite() && rb.is_finite()) {
+            return f64::INFINITY;
+        }
         let (ma, mb) = (a.m.max(1) as f64, b.m.max(1) as f64);
         let (wa, wb) = (ma / ra.max(1e-300), mb / rb.max(1e-300));
         let mut best = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
