@@ -134,7 +134,7 @@ def segment(
     k: int = 10,
     min_size: int = 50,
     neighbours: str = "knn",
-    merge_by_model: bool = False,
+    merge_by_model: Optional[bool] = None,
     incidence_deg: Optional[npt.ArrayLike] = None,
     ks: Optional[npt.ArrayLike] = None,
 ) -> npt.NDArray[np.int32]:
@@ -142,10 +142,12 @@ def segment(
 
     neighbours="grid" grows over an organized cloud's row × column grid (the
     CLI's ``--neighbours grid``); UsageError where the cloud has none.
-    merge_by_model=True then merges touching regions that one fitted
-    reflectance model explains as well (the CLI's ``--merge-by-model``); the
-    cloud needs ``incidence_deg`` — its own field, or the array given here
-    with ``ks`` as ``albedo.reflectance`` returns them —, else BadInputError."""
+    Touching regions that one fitted reflectance model explains as well are
+    then merged, as the CLI's ``segment --method region`` does, where the
+    cloud has ``incidence_deg`` — its own field, or the array given here with
+    ``ks`` as ``albedo.reflectance`` returns them. merge_by_model=True
+    requires it (else BadInputError); False keeps the grown regions (the
+    CLI's ``--no-merge``)."""
 
 def compare(
     *paths: _Path,

@@ -530,11 +530,12 @@ fn reflectance<'py>(
 
 /// Region growing by k_d over the neighbour graph: a segment id per point (-1: none).
 /// `neighbours="grid"` grows over an organized cloud's row × column grid (as the CLI's
-/// `--neighbours grid`). `merge_by_model=True` then merges touching regions that one
-/// fitted reflectance model explains as well (as the CLI's `--merge-by-model`; the
-/// cloud needs `incidence_deg`, i.e. the output of `albedo.reflectance`).
+/// `--neighbours grid`). Touching regions that one fitted reflectance model explains as
+/// well are then merged, as the CLI's `segment --method region` does, where the cloud
+/// has `incidence_deg` (the output of `albedo.reflectance`); `merge_by_model=True`
+/// requires it, `False` keeps the grown regions (`--no-merge`).
 #[pyfunction]
-#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn", merge_by_model=false, incidence_deg=None, ks=None))]
+#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn", merge_by_model=None, incidence_deg=None, ks=None))]
 #[allow(clippy::too_many_arguments)]
 fn segment<'py>(
     py: Python<'py>,
@@ -544,7 +545,7 @@ fn segment<'py>(
     k: usize,
     min_size: usize,
     neighbours: &str,
-    merge_by_model: bool,
+    merge_by_model: Option<bool>,
     incidence_deg: Option<PyReadonlyArray1<'py, f64>>,
     ks: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyArray1<i32>>> {
@@ -600,9 +601,16 @@ fn segment<'py>(
         ..Default::default()
     };
     let source = std::path::PathBuf::from("the cloud");
+    let merging = match merge_by_model {
+        None => pipeline::segment::ModelMerging::WhereMapped,
+        Some(true) => pipeline::segment::ModelMerging::Required,
+        Some(false) => pipeline::segment::ModelMerging::Off,
+    };
+    let has_incidence = inner.field(albedo::cloud::names::INCIDENCE_DEG).is_some();
     let regions = run(py, move |log| {
+        let merge = merging.applies(has_incidence, &source, log)?;
         let mut regions = albedo::segment::region_grow(inner, &kd, None, None, &options);
-        if merge_by_model {
+        if merge {
             pipeline::segment::merge_grown_regions(inner, &kd, &mut regions, &source, log)?;
         }
         Ok(regions)

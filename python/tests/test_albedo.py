@@ -116,6 +116,11 @@ def test_normals_segment_roc_and_write(tmp_path):
     )
     assert 0 < merged.max() < segments.max(), (merged.max(), segments.max())
     assert best_iou(merged) > best_iou(segments) + 0.1, (best_iou(merged), best_iou(segments))
+    # The default merges where the incidence is there (as the CLI's region
+    # method); False keeps the grown regions (--no-merge).
+    mapped = dict(incidence_deg=out["incidence_deg"], ks=out["ks"])
+    assert np.array_equal(albedo.segment(cloud, out["kd"], **mapped), merged)
+    assert np.array_equal(albedo.segment(cloud, out["kd"], merge_by_model=False, **mapped), segments)
     with pytest.raises(albedo.BadInputError, match="incidence_deg"):
         albedo.segment(cloud, out["kd"], merge_by_model=True)
     with pytest.raises(albedo.UsageError, match="incidence_deg has 3 values"):

@@ -107,7 +107,9 @@ albedo reflectance frame.pcd kd.ply --self-calibrate --range-smoothness 1e-4   w
     #[command(
         after_help = "threshold: segment = 1 where lo <= kd <= hi (or the interval trained on a labelled file).\n\
 region: neighbours join when their kd differs by less than a tolerance (default: 4x the scan's own kd noise); \
-segment = region id (largest first, -1 none).\nmaterials: labels each segment (grown first if the input has none) \
+segment = region id (largest first, -1 none); then touching regions merge while one fitted reflectance model \
+(k_d, k_s, lobe) explains their union as well as each part (where the input has incidence_deg; --no-merge: \
+the grown regions).\nmaterials: labels each segment (grown first if the input has none) \
 with the nearest material of a materials.toml by its whole intensity-angle curve, or unknown (-1) beyond \
 --max-distance: fields material, material_distance and, with --match NAME, match_NAME (how much better NAME fits than the next best material, -1..1).\n\n\
 Examples:\n  albedo segment kd.ply seg.ply --method region --segments segments.csv\n  \
@@ -116,7 +118,8 @@ albedo segment kd.ply seg.ply --method threshold --lo 0.35 --hi 0.45\n  \
 albedo segment big_kd.laz seg.laz --method region --max-memory 1GiB   (out of core, same segments)\n  \
 albedo segment kd.ply seg.ply --method threshold --train labelled.ply --truth label --positive 3\n  \
 albedo segment seg.ply mat.ply --method materials --materials materials.toml --calibration calibration.toml --match bronze\n  \
-albedo segment kd.ply seg.ply --method region --merge-by-model --segments models.json --truth label --positive 3"
+albedo segment kd.ply seg.ply --method region --segments models.json --truth label --positive 3\n  \
+albedo segment kd.ply seg.ply --method region --no-merge   (the grown regions only)"
     )]
     Segment(SegmentArgs),
     /// ROC curve, AUC and TP/FP/TN/FN of a score field against a truth field.
@@ -559,12 +562,16 @@ pub struct SegmentArgs {
     /// materials: a segment misfitting every material by more than this (relative RMS) is unknown.
     #[arg(long, default_value_t = 0.25)]
     pub max_distance: f64,
-    /// materials: do not merge touching segments that one material explains as well.
+    /// Do not merge: materials: touching segments that one material explains as well;
+    /// region: touching regions that one fitted reflectance model explains as well (the default
+    /// where the input has incidence_deg).
     #[arg(long)]
     pub no_merge: bool,
     /// region: merge touching regions while one fitted reflectance model (k_d, k_s and the lobe's
     /// shape, Blinn-Phong, over the k_d map's I/Z and θ) explains their union as well as a model
-    /// each (BIC); --segments then gives each segment's model and standard errors. Experimental.
+    /// each (BIC) or misses neither part by more than 3 % beyond its own. The default where the
+    /// input has incidence_deg (the k_d map's fields); this flag refuses an input without it.
+    /// --segments then gives each segment's model and standard errors.
     #[arg(long, conflicts_with = "no_merge")]
     pub merge_by_model: bool,
 

@@ -2,7 +2,7 @@
 
 use crate::cli::{SegmentArgs, SegmentMethodArg};
 use crate::output::{print_json, with_terminal};
-use albedo::pipeline::segment::{self, Interval, SegmentJob, SegmentMethod};
+use albedo::pipeline::segment::{self, Interval, ModelMerging, SegmentJob, SegmentMethod};
 use albedo::segment::RegionOptions;
 
 fn interval_of(args: &SegmentArgs) -> anyhow::Result<Option<Interval>> {
@@ -53,7 +53,13 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         calibration: args.calibration.clone(),
         max_distance: args.max_distance,
         merge: !args.no_merge,
-        merge_by_model: args.merge_by_model,
+        merge_by_model: if args.no_merge {
+            ModelMerging::Off
+        } else if args.merge_by_model {
+            ModelMerging::Required
+        } else {
+            ModelMerging::WhereMapped
+        },
         grazing_limit_deg: args.grazing_limit,
         matches: args.r#match.clone(),
         evaluate: match (method, &args.truth, &args.positive) {

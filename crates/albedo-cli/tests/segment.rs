@@ -35,7 +35,14 @@ fn merging_by_fitted_models_reports_each_segments_model() {
     let d = tempfile::tempdir().unwrap();
     let kd = sculpture_kd(d.path());
     let s = |p: &str| d.path().join(p).display().to_string();
-    let base = ["segment", &kd, &s("plain.ply"), "--method", "region"];
+    let base = [
+        "segment",
+        &kd,
+        &s("plain.ply"),
+        "--method",
+        "region",
+        "--no-merge",
+    ];
     let truth = ["--truth", "label", "--positive", "3", "--json"];
     let plain = json(&[&base[..], &truth[..]].concat());
     let merged_out = s("merged.ply");
@@ -105,6 +112,13 @@ fn merging_without_incidence_or_into_a_missing_folder_fails_cleanly() {
         err.contains("incidence_deg") && err.contains("kd.csv"),
         "{err}"
     );
+    // Without the flag, a k_d field from elsewhere still segments: the
+    // grown regions, with a note that they were not merged.
+    let grown = d.path().join("grown.ply");
+    let o = albedo(&["segment", i, grown.to_str().unwrap(), "--method", "region"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("not merged") && grown.exists(), "{err}");
     let table = d.path().join("missing").join("t.csv");
     let o = albedo(&[
         "segment",
@@ -271,7 +285,8 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
             .unwrap()
     };
     let merge = ["--merge-by-model"];
-    let (grown_default, grown_auto) = (iou(&default, &[]), iou(&auto, &[]));
+    let grown = ["--no-merge"];
+    let (grown_default, grown_auto) = (iou(&default, &grown), iou(&auto, &grown));
     let merged_auto = iou(&auto, &merge);
     eprintln!(
         "statue best IoU: region default {grown_default:.3}, auto {grown_auto:.3}; merged by model, auto {merged_auto:.3}"

@@ -100,14 +100,23 @@ fn region_growing_in_tiles_grows_the_in_memory_segments() {
     let Some(kd) = pump_kd(dir.path()) else {
         return;
     };
-    let b = same_in_tiles(dir.path(), &kd, &["--method", "region"]);
+    let b = same_in_tiles(dir.path(), &kd, &["--method", "region", "--no-merge"]);
     assert!(b["segments"].as_u64().unwrap() > 50, "{b}");
     same_in_tiles(
         dir.path(),
         &kd,
-        &["--method", "region", "--normal-angle", "30", "--k", "6"],
+        &[
+            "--method",
+            "region",
+            "--normal-angle",
+            "30",
+            "--k",
+            "6",
+            "--no-merge",
+        ],
     );
-    let merged = same_in_tiles(dir.path(), &kd, &["--method", "region", "--merge-by-model"]);
+    // The default merges by model where the k_d map's incidence is there.
+    let merged = same_in_tiles(dir.path(), &kd, &["--method", "region"]);
     assert!(merged["merged"].as_u64().unwrap() > 0, "{merged}");
     same_in_tiles(
         dir.path(),

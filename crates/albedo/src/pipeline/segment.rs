@@ -8,12 +8,17 @@ use crate::error::{Error, Result};
 use crate::io::{ReadOptions, WriteOptions};
 use crate::reflectance::Signature;
 use crate::segment::{
-    label_segments, merge_and_label, merge_by_model, region_grow, segment_adjacency, segment_table,
-    threshold, train_interval, MaterialLabels, MergeLimits, ModelMerge, ModelMergeOptions,
-    RegionOptions, SegmentModel, SegmentRow, NO_SEGMENT,
+    label_segments, merge_and_label, region_grow, segment_adjacency, segment_table, threshold,
+    train_interval, MaterialLabels, MergeLimits, RegionOptions, SegmentModel, SegmentRow,
+    NO_SEGMENT,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+mod merge;
+use merge::merge_regions;
+pub use merge::{merge_grown_regions, ModelMerging};
+pub(crate) use merge::{merge_samples, merge_segments};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SegmentMethod {
@@ -67,9 +72,9 @@ pub struct SegmentJob {
     pub grazing_limit_deg: f64,
     /// materials: add `match_NAME`, each segment's margin for NAME.
     pub matches: Vec<String>,
-    /// region: merge touching regions that one fitted reflectance model
-    /// explains as well as a model each (no material library).
-    pub merge_by_model: bool,
+    /// region: whether touching regions that one fitted reflectance model
+    /// explains as well as a model each are merged (no material library).
+    pub merge_by_model: ModelMerging,
     /// region/materials: report the best single segment's IoU with the
     /// points whose `truth` field holds one of these ids.
     pub evaluate: Option<(String, Vec<i64>)>,
@@ -301,7 +306,13 @@ fn segment_by_regions(
         grow_regions(job, cloud, kd, report, log)?
     };
     let mut models = None;
-    if job.method == SegmentMethod::Region && job.merge_by_model {
+    if job.method == SegmentMethod::Region
+        && job.merge_by_model.applies(
+            cloud.field(names::INCIDENCE_DEG).is_some(),
+            &job.input,
+            log,
+        )?
+    {
         let merged = merge_regions(
             job,
             cloud,
@@ -374,132 +385,6 @@ fn best_segment(
         positives: pos.iter().filter(|&&p| p).count(),
         segments_touched: touched.len(),
     })
-}
-
-/// Merges touching regions that one fitted reflectance model explains as
-/// well as a model each (no material library): the samples are what the
-/// k_d map says each point returns, y = k_d f_d(θ) + k_s f_s(θ) (I/Z,
-/// smoothed over the map's neighbourhood), at its incidence θ.
-fn merge_regions(
-    job: &SegmentJob,
-    cloud: &PointCloud,
-    kd: &[f32],
-    segment: &mut [i32],
-    count: usize,
-    adjacency: Option<&[(i32, i32, u32)]>,
-    log: &mut Log,
-) -> Result<ModelMerge> {
-    let (theta, y) = merge_samples(cloud, kd, &job.input)?;
-    let computed;
-    let adjacency = match adjacency {
-        Some(a) => a,
-        None => {
-            computed = segment_adjacency(cloud, segment, job.region.k);
-            &computed
-        }
-    };
-    Ok(merge_segments(
-        &job.input,
-        segment,
-        count,
-        (&theta, &y),
-        adjacency,
-        log,
-    ))
-}
-
-/// Grown regions merged by reflectance behaviour in place, as `albedo
-/// segment --method region --merge-by-model` does after its growing: for
-/// callers that grew them themselves (Python's `albedo.segment`). `source`
-/// names the cloud in messages; it needs incidence_deg.
-pub fn merge_grown_regions(
-    cloud: &PointCloud,
-    kd: &[f32],
-    regions: &mut crate::segment::Regions,
-    source: &Path,
-    log: &mut Log,
-) -> Result<ModelMerge> {
-    let (theta, y) = merge_samples(cloud, kd, source)?;
-    let merged = merge_segments(
-        source,
-        &mut regions.segment,
-        regions.count,
-        (&theta, &y),
-        &regions.adjacency,
-        log,
-    );
-    regions.count = merged.models.len();
-    Ok(merged)
-}
-
-/// Each point's sample for the merge by model: (θ in radians, y = what
-/// the k_d map says it returns). Needs incidence_deg.
-pub(crate) fn merge_samples(
-    cloud: &PointCloud,
-    kd: &[f32],
-    input: &Path,
-) -> Result<(Vec<f64>, Vec<f64>)> {
-    let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) else {
-        return Err(Error::bad_input(
-            input,
-            "needs incidence_deg to merge regions by reflectance behaviour (--merge-by-model); run `albedo reflectance` first",
-        ));
-    };
-    let ks = field_f32(cloud, names::KS);
-    // A point inverted under a material's or the scene's own curve
-    // (`kd_material` ≥ 0) has its lobe out of k_d already: its sample is
-    // k_d cos θ, and its `ks` belongs to that curve's shape, not n = 20.
-    let under_curve = field_f32(cloud, "kd_material");
-    let map_basis =
-        crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
-    Ok(inc
-        .iter()
-        .zip(kd)
-        .enumerate()
-        .map(|(i, (&inc, &kd))| {
-            let t = (inc as f64).to_radians();
-            let (fd, fs) = map_basis.terms(t);
-            let curve = under_curve
-                .as_ref()
-                .is_some_and(|c| c.get(i).is_some_and(|&c| c >= 0.0));
-            let s = match ks.as_ref().and_then(|k| k.get(i)) {
-                Some(&k) if !curve && k.is_finite() => k as f64,
-                _ => 0.0,
-            };
-            (t, kd as f64 * fd + s * fs)
-        })
-        .unzip())
-}
-
-/// Merges touching segments that one fitted model explains as well, in
-/// place (the ids renumbered), and says how many.
-pub(crate) fn merge_segments(
-    input: &Path,
-    segment: &mut [i32],
-    count: usize,
-    (theta, y): (&[f64], &[f64]),
-    adjacency: &[(i32, i32, u32)],
-    log: &mut Log,
-) -> ModelMerge {
-    let merged = merge_by_model(
-        segment,
-        count,
-        (theta, y),
-        adjacency,
-        &ModelMergeOptions::default(),
-    );
-    for s in segment.iter_mut() {
-        if let Some(&new) = usize::try_from(*s).ok().and_then(|s| merged.remap.get(s)) {
-            *s = new;
-        }
-    }
-    log.info(format!(
-        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC, or within 3 % of each part); {} segments",
-        input.display(),
-        merged.merges,
-        merged.models.len()
-    ));
-    merged
 }
 
 /// The cloud's own `segment` field, and the number of segments.

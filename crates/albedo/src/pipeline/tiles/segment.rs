@@ -48,6 +48,8 @@ struct Columns {
     kd: Vec<f32>,
     se: Option<Vec<f32>>,
     normals: Option<[Vec<f32>; 3]>,
+    /// Whether every chunk carries incidence_deg (what the merge needs).
+    incidence: bool,
 }
 
 /// Runs the segment job within `budget` bytes (LAS/LAZ out).
@@ -68,9 +70,15 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
         return by_interval(job, src, report, log);
     }
     let k = job.region.k.clamp(2, MAX_K);
-    let mut cols = Columns::default();
+    let mut cols = Columns {
+        incidence: true,
+        ..Default::default()
+    };
     let mut s = survey_with(src, log, &mut |_, c| keep_columns(job, c, &mut cols))?;
     check_kd(&job.input, &cols.kd)?;
+    let merge = job
+        .merge_by_model
+        .applies(cols.incidence, &job.input, log)?;
     if u32::try_from(s.points).map_or(true, |n| n >= u32::MAX - 1) {
         // The graph's ids are 32-bit, and u32::MAX marks no neighbour.
         return Err(Error::bad_input(
@@ -109,7 +117,7 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
     report.tiles = Some(tiles);
     report.points_past_halo = Some(past);
     let grown = r.count;
-    let models = if job.merge_by_model {
+    let models = if merge {
         // The graph and the columns are gone: the samples (16 bytes a point)
         // and the merge's sums fit where they were.
         let (theta, y) = merge_samples_of(job, src, report.points)?;
@@ -200,12 +208,7 @@ fn keep_columns(job: &SegmentJob, c: &PointCloud, cols: &mut Columns) -> Result<
             "has no kd field; run `albedo reflectance` first",
         ));
     };
-    if job.merge_by_model && c.field(names::INCIDENCE_DEG).is_none() {
-        return Err(Error::bad_input(
-            &job.input,
-            "needs incidence_deg to merge regions by reflectance behaviour (--merge-by-model); run `albedo reflectance` first",
-        ));
-    }
+    cols.incidence &= c.field(names::INCIDENCE_DEG).is_some();
     if let Some((truth, _)) = &job.evaluate {
         if c.field(truth).is_none() {
             return Err(Error::bad_input(

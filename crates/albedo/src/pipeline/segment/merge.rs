@@ -1,0 +1,175 @@
+//! Merging grown regions by reflectance behaviour: touching segments that
+//! one fitted model explains as well as a model each become one.
+
+use super::SegmentJob;
+use crate::cloud::{names, PointCloud};
+use crate::error::{Error, Result};
+use crate::pipeline::inputs::field_f32;
+use crate::pipeline::Log;
+use crate::segment::{merge_by_model, segment_adjacency, ModelMerge, ModelMergeOptions};
+use std::path::Path;
+
+/// Whether region growing's segments are merged by one fitted reflectance
+/// model (`merge_by_model`). The merge needs each point's incidence, which
+/// the k_d map writes (`incidence_deg`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ModelMerging {
+    /// Not merged (`--no-merge`).
+    Off,
+    /// Merged where the cloud carries incidence_deg; a note, and the grown
+    /// regions as they are, where it does not (the default: a k_d field
+    /// from elsewhere still segments).
+    #[default]
+    WhereMapped,
+    /// Merged; a cloud without incidence_deg is refused (`--merge-by-model`).
+    Required,
+}
+
+impl ModelMerging {
+    /// Whether a cloud whose fields do (`has_incidence`) or do not carry
+    /// incidence_deg is merged; an error where the merge was required.
+    pub fn applies(self, has_incidence: bool, input: &Path, log: &mut Log) -> Result<bool> {
+        match (self, has_incidence) {
+            (Self::Off, _) => Ok(false),
+            (_, true) => Ok(true),
+            (Self::Required, false) => Err(no_incidence(input)),
+            (Self::WhereMapped, false) => {
+                log.note(format!(
+                    "{}: no incidence_deg, so the grown regions are not merged by reflectance behaviour (run `albedo reflectance` for the fields the merge needs; --no-merge silences this)",
+                    input.display()
+                ));
+                Ok(false)
+            }
+        }
+    }
+}
+
+fn no_incidence(input: &Path) -> Error {
+    Error::bad_input(
+        input,
+        "needs incidence_deg to merge regions by reflectance behaviour (--merge-by-model); run `albedo reflectance` first",
+    )
+}
+
+/// Merges touching regions that one fitted reflectance model explains as
+/// well as a model each (no material library): the samples are what the
+/// k_d map says each point returns, y = k_d f_d(θ) + k_s f_s(θ) (I/Z,
+/// smoothed over the map's neighbourhood), at its incidence θ.
+pub(super) fn merge_regions(
+    job: &SegmentJob,
+    cloud: &PointCloud,
+    kd: &[f32],
+    segment: &mut [i32],
+    count: usize,
+    adjacency: Option<&[(i32, i32, u32)]>,
+    log: &mut Log,
+) -> Result<ModelMerge> {
+    let (theta, y) = merge_samples(cloud, kd, &job.input)?;
+    let computed;
+    let adjacency = match adjacency {
+        Some(a) => a,
+        None => {
+            computed = segment_adjacency(cloud, segment, job.region.k);
+            &computed
+        }
+    };
+    Ok(merge_segments(
+        &job.input,
+        segment,
+        count,
+        (&theta, &y),
+        adjacency,
+        log,
+    ))
+}
+
+/// Grown regions merged by reflectance behaviour in place, as `albedo
+/// segment --method region --merge-by-model` does after its growing: for
+/// callers that grew them themselves (Python's `albedo.segment`). `source`
+/// names the cloud in messages; it needs incidence_deg.
+pub fn merge_grown_regions(
+    cloud: &PointCloud,
+    kd: &[f32],
+    regions: &mut crate::segment::Regions,
+    source: &Path,
+    log: &mut Log,
+) -> Result<ModelMerge> {
+    let (theta, y) = merge_samples(cloud, kd, source)?;
+    let merged = merge_segments(
+        source,
+        &mut regions.segment,
+        regions.count,
+        (&theta, &y),
+        &regions.adjacency,
+        log,
+    );
+    regions.count = merged.models.len();
+    Ok(merged)
+}
+
+/// Each point's sample for the merge by model: (θ in radians, y = what
+/// the k_d map says it returns). Needs incidence_deg.
+pub(crate) fn merge_samples(
+    cloud: &PointCloud,
+    kd: &[f32],
+    input: &Path,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) else {
+        return Err(no_incidence(input));
+    };
+    let ks = field_f32(cloud, names::KS);
+    // A point inverted under a material's or the scene's own curve
+    // (`kd_material` ≥ 0) has its lobe out of k_d already: its sample is
+    // k_d cos θ, and its `ks` belongs to that curve's shape, not n = 20.
+    let under_curve = field_f32(cloud, "kd_material");
+    let map_basis =
+        crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
+    Ok(inc
+        .iter()
+        .zip(kd)
+        .enumerate()
+        .map(|(i, (&inc, &kd))| {
+            let t = (inc as f64).to_radians();
+            let (fd, fs) = map_basis.terms(t);
+            let curve = under_curve
+                .as_ref()
+                .is_some_and(|c| c.get(i).is_some_and(|&c| c >= 0.0));
+            let s = match ks.as_ref().and_then(|k| k.get(i)) {
+                Some(&k) if !curve && k.is_finite() => k as f64,
+                _ => 0.0,
+            };
+            (t, kd as f64 * fd + s * fs)
+        })
+        .unzip())
+}
+
+/// Merges touching segments that one fitted model explains as well, in
+/// place (the ids renumbered), and says how many.
+pub(crate) fn merge_segments(
+    input: &Path,
+    segment: &mut [i32],
+    count: usize,
+    (theta, y): (&[f64], &[f64]),
+    adjacency: &[(i32, i32, u32)],
+    log: &mut Log,
+) -> ModelMerge {
+    let merged = merge_by_model(
+        segment,
+        count,
+        (theta, y),
+        adjacency,
+        &ModelMergeOptions::default(),
+    );
+    for s in segment.iter_mut() {
+        if let Some(&new) = usize::try_from(*s).ok().and_then(|s| merged.remap.get(s)) {
+            *s = new;
+        }
+    }
+    log.info(format!(
+        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC, or within 3 % of each part); {} segments",
+        input.display(),
+        merged.merges,
+        merged.models.len()
+    ));
+    merged
+}
