@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's merge-by-model table: five simulated scenes, default and jet
 # normals, true calibration, from the CLI. For each: the positives' (label 3)
-# best single-segment IoU after region growing and after --merge-by-model,
+# best single-segment IoU after region growing alone (--no-merge) and with the
+# default merge by model,
 # and the other labelled surfaces' best IoU after the merge (so that merging
 # too much shows: a surface swallowed by its neighbour loses its IoU).
 # Usage: bash scripts/merge_table.sh [OUT_DIR]   (ALBEDO=path/to/albedo to pick a build)
@@ -25,9 +26,9 @@ print(' '.join(str(i) for i in ids if i!=3))")
   for normals in default jet; do
     flag=(); [ $normals = jet ] && flag=(--jet)
     $A reflectance $s.ply kd.ply "${flag[@]}" --calibration $s.true_calibration.toml >/dev/null 2>&1
-    region=$(best kd.ply 3); merged=$(best kd.ply 3 --merge-by-model)
+    region=$(best kd.ply 3 --no-merge); merged=$(best kd.ply 3)
     others=""
-    for l in $labels; do others="$others L$l $(best kd.ply $l --merge-by-model | cut -d' ' -f2)"; done
+    for l in $labels; do others="$others L$l $(best kd.ply $l | cut -d' ' -f2)"; done
     echo "| $s | $normals | ${region/ /, } | ${merged/ /, } |$others |"
   done
 done
