@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Side-by-side region growing (issue 15): albedo vs PCL 1.13 RegionGrowing on
 # the same synthetic room scan with normals, in one run, alternating.
-#   albedo: `albedo segment kd.ply seg.ply --method region`, whole process
-#           (read, neighbour graph, growing, write), /usr/bin/time; and with
-#           `--neighbours grid` (the scan's own row × column grid).
+#   albedo: `albedo segment kd.ply seg.ply --method region --no-merge`, whole
+#           process (read, neighbour graph, growing, write), /usr/bin/time;
+#           and with `--neighbours grid` (the scan's own row × column grid).
+#           PCL grows regions only, so the default merge by reflectance model
+#           is left out of the pairs and timed once on its own.
 #   PCL:    RegionGrowing::extract alone (its kd-tree, k-nearest search and
 #           growing; reading and PCL's normals not counted), on the same
 #           points and normals as a binary PCD (scripts/pcl_region_growing.cpp).
@@ -38,17 +40,20 @@ for n in "${sizes[@]}"; do
   echo "== $n points ($(nproc) cores), k = $k"
   for _ in $(seq "${REPS:-3}"); do
     rm -f "$work/seg.ply"; sync
-    /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --k "$k" > /dev/null 2>&1
+    /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --no-merge --k "$k" > /dev/null 2>&1
     t=$(tail -1 "$work/time.txt")
     a=${t% *}
-    printf 'albedo segment --method region (whole process) %8s s %6s MiB\n' "$a" "$(( ${t#* } / 1024 ))"
-    /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --neighbours grid > /dev/null 2>&1
+    printf 'albedo segment --method region --no-merge (whole process) %8s s %6s MiB\n' "$a" "$(( ${t#* } / 1024 ))"
+    /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --no-merge --neighbours grid > /dev/null 2>&1
     t=$(tail -1 "$work/time.txt")
     g=${t% *}
-    printf 'albedo segment --method region --neighbours grid %6s s %6s MiB\n' "$g" "$(( ${t#* } / 1024 ))"
+    printf 'albedo segment --method region --no-merge --neighbours grid %6s s %6s MiB\n' "$g" "$(( ${t#* } / 1024 ))"
     p=$("$pcl" "$pcd" "$k" | sed 's/.*extract_s //')
     printf 'PCL RegionGrowing extract (k = %s)             %8s s   ratio %.2fx (grid %.2fx)\n' "$k" "$p" "$(echo "$p / $a" | bc -l)" "$(echo "$p / $g" | bc -l)"
   done
+  /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --k "$k" > /dev/null 2>&1
+  t=$(tail -1 "$work/time.txt")
+  printf 'albedo segment --method region (default: grown, then merged by model) %s s %s MiB\n' "${t% *}" "$(( ${t#* } / 1024 ))"
   p30=$("$pcl" "$pcd" 30 | sed 's/.*extract_s //')
   printf 'PCL RegionGrowing extract (k = 30, its default) %7s s\n' "$p30"
 done
