@@ -75,6 +75,23 @@ fn merging_by_fitted_models_reports_each_segments_model() {
         plain["best_segment"]["positives"],
         merged["best_segment"]["positives"]
     );
+    // The merge is the default where the input has incidence_deg (every
+    // k_d map does): the same segments as with the flag; `merged` is in the
+    // JSON only where the merge ran.
+    assert!(plain.get("merged").is_none(), "{plain}");
+    let default_out = s("default.ply");
+    let default = json(
+        &[
+            &["segment", &kd, &default_out, "--method", "region"][..],
+            &truth[..],
+        ]
+        .concat(),
+    );
+    assert_eq!(default["merged"], merged["merged"]);
+    assert_eq!(
+        std::fs::read(&default_out).unwrap(),
+        std::fs::read(&merged_out).unwrap()
+    );
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&table).unwrap()).unwrap();
     let rows = rows.as_array().unwrap();
