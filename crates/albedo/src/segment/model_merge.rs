@@ -47,6 +47,16 @@ const SHAPE_STEP: f64 = 1.06;
 /// not told apart by k_d anyway.
 pub const EQUIVALENT_MISFIT: f64 = 0.03;
 
+/// Parts whose spans of incidence (mean ± 1.645 sd, about the 5th to 95th
+/// percentile) lie farther apart than this (degrees) are not merged: with
+/// no angle in common, k_d and a broad lobe fit any two levels — a
+/// plinth's face seen at 10° and the ground at 75° read as one curve —,
+/// so the comparison says nothing of the material. Parts of one curved
+/// surface meet where their angles meet (its highlight at 0–40°, its
+/// flanks at 40–70°), and a crease that joins two surfaces is where θ
+/// jumps.
+pub const MAX_ANGLE_GAP_DEG: f64 = 10.0;
+
 #[derive(Clone, Debug)]
 pub struct ModelMergeOptions {
     /// Samples per independent one (the k_d map's neighbourhood).
@@ -55,6 +65,8 @@ pub struct ModelMergeOptions {
     pub min_edges: u32,
     /// See [`EQUIVALENT_MISFIT`]; 0 merges by the information criterion alone.
     pub equivalent_misfit: f64,
+    /// See [`MAX_ANGLE_GAP_DEG`]; infinite: no limit.
+    pub max_angle_gap_deg: f64,
 }
 
 impl Default for ModelMergeOptions {
@@ -63,6 +75,7 @@ impl Default for ModelMergeOptions {
             effective: 20.0,
             min_edges: 3,
             equivalent_misfit: EQUIVALENT_MISFIT,
+            max_angle_gap_deg: MAX_ANGLE_GAP_DEG,
         }
     }
 }
@@ -81,12 +94,14 @@ pub struct SegmentModel {
 }
 
 /// The weighted sums of one segment, per shape: Σw fd², Σw fd fs, Σw fs²,
-/// Σw y fd, Σw y fs; and Σw y² and the count.
+/// Σw y fd, Σw y fs; and Σw y², the count, and Σθ, Σθ² (degrees).
 #[derive(Clone, Debug)]
 struct Sums {
     per_shape: Vec<[f64; 5]>,
     yy: f64,
     m: usize,
+    theta: f64,
+    theta2: f64,
 }
 
 impl Sums {
@@ -95,6 +110,8 @@ impl Sums {
             per_shape: vec![[0.0; 5]; shapes],
             yy: 0.0,
             m: 0,
+            theta: 0.0,
+            theta2: 0.0,
         }
     }
 
@@ -106,6 +123,8 @@ impl Sums {
         }
         self.yy += other.yy;
         self.m += other.m;
+        self.theta += other.theta;
+        self.theta2 += other.theta2;
     }
 
     /// The best model over the shapes: (residual sum, model).
@@ -164,6 +183,9 @@ impl Sums {
         shapes: &[f64],
         options: &ModelMergeOptions,
     ) -> f64 {
+        if Self::angle_gap(a, b) > options.max_angle_gap_deg {
+            return f64::INFINITY;
+        }
         if options.equivalent_misfit > 0.0 {
             let excess = Self::union_excess((a, b), own);
             if excess <= options.equivalent_misfit {
@@ -200,6 +222,21 @@ impl Sums {
         }
         let extra = |under: f64, own: f64, m: f64| ((under - own) / m).max(0.0).sqrt();
         extra(best.1, ra, ma).max(extra(best.2, rb, mb))
+    }
+
+    /// The samples' span of incidence: mean ± 1.645 sd (degrees).
+    fn angle_span(&self) -> (f64, f64) {
+        let m = self.m.max(1) as f64;
+        let mean = self.theta / m;
+        let sd = (self.theta2 / m - mean * mean).max(0.0).sqrt();
+        (mean - 1.645 * sd, mean + 1.645 * sd)
+    }
+
+    /// How far apart (degrees) the two parts' spans of incidence lie; ≤ 0
+    /// where they overlap.
+    fn angle_gap(a: &Sums, b: &Sums) -> f64 {
+        let ((la, ha), (lb, hb)) = (a.angle_span(), b.angle_span());
+        (lb - ha).max(la - hb)
     }
 
     /// The residual sum of these samples under (k_d, k_s) at shape `k`.
@@ -283,10 +320,13 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
         })
         .collect();
     let mut sums = vec![Sums::empty(shapes.len()); count];
-    for &(s, w, _, _, v) in &samples {
+    for &(s, w, fd, _, v) in &samples {
         if let Some(acc) = sums.get_mut(s) {
             acc.yy += w * v * v;
             acc.m += 1;
+            let t = fd.acos().to_degrees();
+            acc.theta += t;
+            acc.theta2 += t * t;
         }
     }
     for (k, shape) in per_shape.iter().enumerate() {
@@ -566,6 +606,22 @@ mod tests {
         }
         let m = merge_by_model(&seg, 2, (&theta, &y), &[(0, 1, 50)], &Default::default());
         assert_eq!(m.merges, 0, "{m:?}");
+    }
+
+    #[test]
+    fn surfaces_that_share_no_angle_are_not_compared() {
+        // A plinth's face seen at 8–15° (k_d 0.45) beside the ground at
+        // 65–78° (0.25): k_d 0.25 and a broad lobe fit both, so without the
+        // angle limit they merge; with it they stay two.
+        let parts = [(0.45, 0.0, 1.0, 16..30), (0.25, 0.0, 1.0, 130..156)];
+        let unlimited = ModelMergeOptions {
+            max_angle_gap_deg: f64::INFINITY,
+            ..Default::default()
+        };
+        assert_eq!(case_with(&parts, &unlimited).merges, 1);
+        let m = case(&parts);
+        assert_eq!(m.merges, 0, "{m:?}");
+        assert_eq!(m.models.len(), 2);
     }
 
     #[test]
