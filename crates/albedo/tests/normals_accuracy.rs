@@ -369,3 +369,74 @@ fn robust_normals_hold_near_a_box_edge_where_pca_does_not() {
         "auto: median {dm:.2}° p90 {d90:.2}°"
     );
 }
+
+/// A vertical cylinder of radius `r` about (c, 0, z), `half` high each way.
+fn column(c: f64, r: f64, half: f64) -> impl Fn(V3) -> Option<Hit> {
+    move |d| {
+        // |(t dx − c, t dy)|² = r² in the horizontal plane.
+        let (a, b) = (d[0] * d[0] + d[1] * d[1], -2.0 * c * d[0]);
+        let disc = b * b - 4.0 * a * (c * c - r * r);
+        if a <= 0.0 || disc < 0.0 {
+            return None;
+        }
+        let t = (-b - disc.sqrt()) / (2.0 * a);
+        let p = scale(d, t);
+        (p[2].abs() <= half).then(|| Hit {
+            t,
+            normal: normalize([p[0] - c, p[1], 0.0]),
+            interior: p[2].abs() < half - 0.1,
+        })
+    }
+}
+
+/// The median signed incidence error (degrees) of points seen at 40–70°.
+fn flank_incidence_bias(
+    cloud: &PointCloud,
+    truth: &[V3],
+    keep: &[bool],
+    options: &NormalOptions,
+) -> f64 {
+    let normals = estimate_normals(cloud, options, &|_| {}).unwrap();
+    let ri = range_and_incidence(cloud, &normals);
+    let mut signed: Vec<f64> = (0..cloud.len())
+        .filter(|&i| keep[i])
+        .filter_map(|i| {
+            let ray = normalize([cloud.x[i], cloud.y[i], cloud.z[i]]);
+            let t = angle_deg(ray, truth[i]);
+            ((40.0..70.0).contains(&t)).then(|| ri.incidence_deg[i] as f64 - t)
+        })
+        .filter(|e| e.is_finite())
+        .collect();
+    assert!(signed.len() > 100, "{} flank points", signed.len());
+    percentile(&mut signed, 0.5)
+}
+
+/// On a slim column the variance alone lets the neighbourhood grow round
+/// the surface, and the scan samples its near side more densely, so the
+/// plane leans towards the scanner and the flanks' incidence reads low;
+/// weighing the bend's bias keeps it near the truth.
+#[test]
+fn slim_columns_keep_their_flanks_incidence() {
+    for (k, (dist, r)) in [(8.0f64, 0.3f64), (12.0, 0.5)].into_iter().enumerate() {
+        let span = f64::asin(r / dist).to_degrees() * 1.05;
+        let el = f64::atan(0.6 / dist).to_degrees();
+        let (cloud, truth, interior) = scan(
+            (-span, span),
+            (-el, el),
+            17 + k as u64,
+            column(dist, r, 0.6),
+        );
+        let bent = flank_incidence_bias(&cloud, &truth, &interior, &NormalOptions::default());
+        let unbent = NormalOptions {
+            bend: false,
+            ..Default::default()
+        };
+        let plain = flank_incidence_bias(&cloud, &truth, &interior, &unbent);
+        eprintln!("column r {r} m at {dist} m, incidence 40–70°: median error {bent:+.2}° (the variance alone {plain:+.2}°)");
+        assert!(bent.abs() <= 1.5, "bend weighed: {bent:+.2}°");
+        assert!(
+            plain.abs() >= 3.0 * bent.abs(),
+            "the variance alone: {plain:+.2}°"
+        );
+    }
+}

@@ -20,6 +20,7 @@
 use super::neighbours::KnnIndex;
 use super::GeometryError;
 use crate::cloud::PointCloud;
+use bend::{all_eigenvalues, bend_bias, BEND_STEP};
 use moments::{Moments, Plane, Scales};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -79,6 +80,14 @@ pub struct NormalOptions {
     /// default it moved the self-calibration of KITTI frames to another,
     /// equally good split of Z(r) from g(θ) (see the README).
     pub jet: bool,
+    /// The adaptive rule weighs, beside the normal's variance, its bias on
+    /// a bent surface (the plane through a one-sided neighbourhood's
+    /// centroid leans off the point; `bend::bend_bias`), so that it stops
+    /// growing the neighbourhood where the bias outweighs the noise. Off for
+    /// spinning scanners (`pipeline` decides: a `ring` field, or KITTI's
+    /// `.bin`): their beams are offset from each other by their own
+    /// calibration, which grows λ0 as a bend would.
+    pub bend: bool,
 }
 
 impl Default for NormalOptions {
@@ -98,6 +107,7 @@ impl Default for NormalOptions {
             frame: None,
             cells_for_large_sizes: false,
             jet: false,
+            bend: true,
         }
     }
 }
@@ -208,39 +218,84 @@ fn fit_pca_checked(
     pts: &[[f64; 3]],
     scales: &Scales,
     adaptive: bool,
-) -> Option<(Plane, Option<f64>)> {
+) -> Option<(Plane, Option<Growth>)> {
     let ks = &scales.ks;
     let mut m = Moments::default();
-    // (score, moments at the best size, size)
+    // (score, moments at the best size, size): by the variance alone, and
+    // with a bend's bias added.
     let mut best: Option<(f64, Moments, usize)> = None;
-    let mut probe: Option<f64> = None;
+    let mut best_bent: Option<(f64, Moments, usize)> = None;
+    let mut probe: Option<[f64; 3]> = None;
+    // λ0 and the size at the last candidate from the probe on, and whether
+    // λ0 ever jumped faster than a smooth bend lets it grow.
+    let mut last: Option<(f64, usize)> = None;
+    let mut stepped = false;
+    let point = pts.first().copied().unwrap_or_default();
     let mut next = 0;
     for (i, p) in pts.iter().enumerate() {
         m.add_unit(*p);
         let count = i + 1;
         if count == EDGE_PROBE_K {
-            probe = m.low_eigenvalues().map(|ev| ev[0]);
+            probe = all_eigenvalues(&m);
         }
-        if ks.get(next) == Some(&count) {
-            next += 1;
-            if !adaptive {
-                continue;
-            }
-            if let Some(ev) = m.low_eigenvalues() {
-                let score = normal_variance(&ev, count);
-                if score.is_finite() && best.as_ref().is_none_or(|(b, _, _)| score < *b) {
-                    best = Some((score, m, count));
-                }
-            }
+        if ks.get(next) != Some(&count) {
+            continue;
         }
+        next += 1;
+        if !adaptive {
+            continue;
+        }
+        let Some(ev) = m.low_eigenvalues() else {
+            continue;
+        };
+        let variance = normal_variance(&ev, count);
+        if variance.is_finite() && best.as_ref().is_none_or(|(b, _, _)| variance < *b) {
+            best = Some((variance, m, count));
+        }
+        if !scales.bend {
+            continue;
+        }
+        // Below the probe size the bend cannot be measured; it is also
+        // smallest there (it grows with the size).
+        let bias = probe.map_or(0.0, |probe| bend_bias(&m, &ev, probe, point));
+        let score = variance + bias;
+        if score.is_finite() && best_bent.as_ref().is_none_or(|(b, _, _)| score < *b) {
+            best_bent = Some((score, m, count));
+        }
+        if probe.is_none() {
+            continue;
+        }
+        if let Some((l0, k0)) = last {
+            let smooth = (count as f64 / k0 as f64).powi(2);
+            stepped |= ev[0] > BEND_STEP * smooth * l0;
+        }
+        last = Some((ev[0], count));
     }
-    let plane = match best {
+    // The edge test reads λ0's growth at the size the variance alone
+    // picks: the bend's smaller size would hide an edge from `auto`.
+    let unbent_l0 = best
+        .as_ref()
+        .and_then(|(_, m, _)| m.low_eigenvalues())
+        .map(|ev| ev[0]);
+    let chosen = if stepped { best } else { best_bent.or(best) };
+    let plane = match chosen {
         Some((_, moments, count)) => moments.plane(count)?,
         // Fixed k, or fewer neighbours than the smallest candidate: use them all.
         None => m.plane(pts.len())?,
     };
-    let growth = probe.map(|l0| plane.eigenvalues[0] / l0.max(1e-30));
+    let growth = probe.map(|[l0, _, _]| Growth {
+        chosen: plane.eigenvalues[0] / l0.max(1e-30),
+        unbent: unbent_l0.unwrap_or(plane.eigenvalues[0]) / l0.max(1e-30),
+    });
     Some((plane, growth))
+}
+
+/// λ0 at a chosen size over λ0 at the probe size: at the size the rule
+/// chose, and at the one the variance alone would have.
+#[derive(Clone, Copy, Debug)]
+struct Growth {
+    chosen: f64,
+    unbent: f64,
 }
 
 /// Plane through `centre` with unit `normal`: signed distance of `p`.
@@ -383,10 +438,15 @@ pub fn estimate_normals(
         NormalMethod::Auto => (*ks.last().unwrap_or(&20)).max(robust_k),
         _ => *ks.last().unwrap_or(&20),
     };
-    let (scales, robust_scales) = (Scales::new(ks), Scales::new(vec![robust_k]));
+    let scales = Scales {
+        bend: options.bend,
+        ..Scales::new(ks)
+    };
+    let robust_scales = Scales::new(vec![robust_k]);
     // The jet moves only PCA normals: the robust fit's plane is one side of
     // an edge, which a quadric over every neighbour would bend across.
-    let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<f64>)| {
+    let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<Growth>)| {
+        let growth = growth.map(|g| g.chosen);
         let bent = growth.is_none_or(|g| g > JET_RATIO);
         if !(options.jet && bent) {
             return plane;
@@ -398,7 +458,7 @@ pub fn estimate_normals(
             ..plane
         }
     };
-    let edge = |growth: Option<f64>| growth.is_some_and(|g| g > EDGE_RATIO);
+    let edge = |growth: Option<Growth>| growth.is_some_and(|g| g.unbent > EDGE_RATIO);
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
         NormalMethod::Pca => fit_pca_checked(pts, &scales, adaptive).map(|f| at_point(pts, f)),
         NormalMethod::Robust => fit_robust(pts, &scales, adaptive, buf),
@@ -695,6 +755,7 @@ fn scatter_fits(
     out
 }
 
+mod bend;
 mod coarse;
 mod jet;
 mod moments;

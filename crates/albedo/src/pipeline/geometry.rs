@@ -38,6 +38,24 @@ pub fn ensure_geometry(
     compute_geometry(cloud, path, options, write_trajectory, log)
 }
 
+/// The normal options for this scan: the adaptive rule's bend term
+/// (`NormalOptions::bend`) off for a spinning scanner's frame — a cloud
+/// with a `ring` field, or KITTI's ringless `.bin` —, whose beams sit
+/// apart by their own calibration: on the shared KITTI and Ouster frames
+/// the term moved 5 % of the normals by more than 1° for the worse (road
+/// normals' 99th percentile off vertical 12° → 19–23°; the OS2-128's
+/// Spearman with its reflectivity 0.973 → 0.967).
+pub fn options_for_scan(options: &NormalOptions, cloud: &PointCloud, path: &Path) -> NormalOptions {
+    let kitti = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bin"));
+    let spinning = kitti || cloud.field(names::RING).is_some();
+    NormalOptions {
+        bend: options.bend && !spinning,
+        ..options.clone()
+    }
+}
+
 /// The geometry stage with the given normal options, its fields added to
 /// the cloud (whatever it carried).
 pub fn compute_geometry(
@@ -48,8 +66,9 @@ pub fn compute_geometry(
     log: &mut Log,
 ) -> Result<Geometry> {
     super::trajectory::ensure_origin(cloud, path, write_trajectory, log)?;
+    let options = options_for_scan(options, cloud, path);
     let normals = log.with_progress("normals", cloud.len(), |p| {
-        in_file(path, estimate_normals(cloud, options, p))
+        in_file(path, estimate_normals(cloud, &options, p))
     })?;
     if normals.degenerate > 0 {
         log.warn(format!(
@@ -99,6 +118,7 @@ pub fn range_incidence_of(
         k,
         ..Default::default()
     };
+    let options = options_for_scan(&options, cloud, path);
     let normals = in_file(path, estimate_normals(cloud, &options, &|_| {}))?;
     Ok(range_and_incidence(cloud, &normals))
 }

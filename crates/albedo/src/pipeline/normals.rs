@@ -71,8 +71,9 @@ pub fn run(job: &NormalsJob, log: &mut Log) -> Result<NormalsReport> {
         log,
     )?;
     let n = cloud.len();
+    let options = super::geometry::options_for_scan(&job.normals, &cloud, &job.input);
     let normals = log.with_progress("normals", n, |p| {
-        in_file(&job.input, estimate_normals(&cloud, &job.normals, p))
+        in_file(&job.input, estimate_normals(&cloud, &options, p))
     })?;
     crate::timing::mark("normals");
     let geometry = range_and_incidence(&cloud, &normals);

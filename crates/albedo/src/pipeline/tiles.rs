@@ -274,7 +274,7 @@ pub(super) fn tile_geometry(
 ) -> Result<TileGeometry> {
     let options = crate::geometry::NormalOptions {
         frame: Some(frame),
-        ..options.clone()
+        ..super::geometry::options_for_scan(options, &t.cloud, src.name())
     };
     let normals =
         super::inputs::in_file(src.name(), estimate_normals(&t.cloud, &options, &|_| {}))?;

@@ -191,13 +191,15 @@ fn eigenvalues_of(cov: &[f64; 6]) -> [f64; 3] {
     [l0.max(0.0), l1.max(0.0), l2.max(0.0)]
 }
 
-/// The adaptive rule's candidate sizes, ascending.
+/// The adaptive rule's candidate sizes, ascending, and whether it weighs
+/// a bent surface's bias beside the variance (`NormalOptions::bend`).
 pub(super) struct Scales {
     pub(super) ks: Vec<usize>,
+    pub(super) bend: bool,
 }
 
 impl Scales {
     pub(super) fn new(ks: Vec<usize>) -> Scales {
-        Scales { ks }
+        Scales { ks, bend: false }
     }
 }

@@ -46,6 +46,7 @@ pub fn kd_of_real_scan(report: &mut Report, path: &Path, log: &mut Log) -> Resul
                 orient: rc.origin.is_known(),
                 ..Default::default()
             };
+            let options = crate::pipeline::geometry::options_for_scan(&options, &rc, path);
             let normals = in_file(path, estimate_normals(&rc, &options, &|_| {}))?;
             let g = range_and_incidence(&rc, &normals);
             let map = kd_map(
