@@ -152,7 +152,9 @@ def test_jet_normals_are_the_cli_s_and_closer_to_the_truth_on_the_bronze(tmp_pat
         e = np.degrees(np.arccos(np.clip(dot, 0.0, 1.0)))
         return np.nanmedian(e[cloud["label"] == 3])
 
-    assert error_deg(jet) < 0.5 * error_deg(plain), (error_deg(jet), error_deg(plain))
+    # The adaptive rule's bend term took the plain normals' median on the
+    # bronze from 2.20° to 1.10°; the jet's, at the point, is 0.75°.
+    assert error_deg(jet) < 0.8 * error_deg(plain) and error_deg(plain) < 1.5, (error_deg(jet), error_deg(plain))
 
 
 def test_model_auto_is_the_cli_s_and_flattens_the_statue_s_highlight(tmp_path):
