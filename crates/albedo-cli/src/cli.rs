@@ -281,7 +281,8 @@ pub struct NormalsArgs {
     #[command(flatten)]
     pub trajectory: TrajectoryOut,
     /// Fixed neighbourhood size. Default: PCA picks k per point in 10…400
-    /// (least predicted normal variance); robust uses 200.
+    /// (least predicted normal variance, plus the bias of a plane on a bent
+    /// surface, except on spinning scanners' frames); robust uses 200.
     #[arg(long)]
     pub k: Option<usize>,
     /// pca: PCA (adaptive k unless --k). robust: best half-neighbourhood plane refined by
