@@ -221,10 +221,10 @@ fn fit_pca_checked(
 ) -> Option<(Plane, Option<Growth>)> {
     let ks = &scales.ks;
     let mut m = Moments::default();
-    // (score, moments at the best size, size): by the variance alone, and
-    // with a bend's bias added.
-    let mut best: Option<(f64, Moments, usize)> = None;
-    let mut best_bent: Option<(f64, Moments, usize)> = None;
+    // (score, moments at the best size, size, its λ0): by the variance
+    // alone, and with a bend's bias added.
+    let mut best: Option<(f64, Moments, usize, f64)> = None;
+    let mut best_bent: Option<(f64, Moments, usize, f64)> = None;
     let mut probe: Option<[f64; 3]> = None;
     // λ0 and the size at the last candidate from the probe on, and whether
     // λ0 ever jumped faster than a smooth bend lets it grow.
@@ -249,8 +249,8 @@ fn fit_pca_checked(
             continue;
         };
         let variance = normal_variance(&ev, count);
-        if variance.is_finite() && best.as_ref().is_none_or(|(b, _, _)| variance < *b) {
-            best = Some((variance, m, count));
+        if variance.is_finite() && best.as_ref().is_none_or(|(b, _, _, _)| variance < *b) {
+            best = Some((variance, m, count, ev[0]));
         }
         if !scales.bend {
             continue;
@@ -259,8 +259,8 @@ fn fit_pca_checked(
         // smallest there (it grows with the size).
         let bias = probe.map_or(0.0, |probe| bend_bias(&m, &ev, probe, point));
         let score = variance + bias;
-        if score.is_finite() && best_bent.as_ref().is_none_or(|(b, _, _)| score < *b) {
-            best_bent = Some((score, m, count));
+        if score.is_finite() && best_bent.as_ref().is_none_or(|(b, _, _, _)| score < *b) {
+            best_bent = Some((score, m, count, ev[0]));
         }
         if probe.is_none() {
             continue;
@@ -273,13 +273,10 @@ fn fit_pca_checked(
     }
     // The edge test reads λ0's growth at the size the variance alone
     // picks: the bend's smaller size would hide an edge from `auto`.
-    let unbent_l0 = best
-        .as_ref()
-        .and_then(|(_, m, _)| m.low_eigenvalues())
-        .map(|ev| ev[0]);
+    let unbent_l0 = best.as_ref().map(|(_, _, _, l0)| *l0);
     let chosen = if stepped { best } else { best_bent.or(best) };
     let plane = match chosen {
-        Some((_, moments, count)) => moments.plane(count)?,
+        Some((_, moments, count, _)) => moments.plane(count)?,
         // Fixed k, or fewer neighbours than the smallest candidate: use them all.
         None => m.plane(pts.len())?,
     };
