@@ -280,9 +280,8 @@ pub struct NormalsArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub trajectory: TrajectoryOut,
-    /// Fixed neighbourhood size. Default: PCA picks k per point in 10…400
-    /// (least predicted normal variance, plus the bias of a plane on a bent
-    /// surface, except on spinning scanners' frames); robust uses 200.
+    /// Fixed neighbourhood size. Default: PCA picks k per point in 10…400 (least
+    /// predicted normal error: variance, plus a bent surface's bias); robust 200.
     #[arg(long)]
     pub k: Option<usize>,
     /// pca: PCA (adaptive k unless --k). robust: best half-neighbourhood plane refined by
