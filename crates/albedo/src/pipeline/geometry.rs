@@ -46,14 +46,18 @@ pub fn ensure_geometry(
 /// normals' 99th percentile off vertical 12° → 19–23°; the OS2-128's
 /// Spearman with its reflectivity 0.973 → 0.967).
 pub fn options_for_scan(options: &NormalOptions, cloud: &PointCloud, path: &Path) -> NormalOptions {
-    let kitti = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bin"));
-    let spinning = kitti || cloud.field(names::RING).is_some();
+    let spinning = kitti_bin(path) || cloud.field(names::RING).is_some();
     NormalOptions {
         bend: options.bend && !spinning,
         ..options.clone()
     }
+}
+
+/// A KITTI-style `.bin` frame: a spinning scanner's, stored without a ring
+/// field.
+pub(crate) fn kitti_bin(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bin"))
 }
 
 /// The geometry stage with the given normal options, its fields added to

@@ -607,10 +607,7 @@ pub fn ring_ids(cloud: &PointCloud, path: &Path, log: &mut Log) -> Option<Vec<u3
                 .collect(),
         );
     }
-    let kitti = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bin"));
-    let r = kitti
+    let r = super::geometry::kitti_bin(path)
         .then(|| crate::geometry::rings::rings_from_order(cloud))
         .flatten()?;
     let count = r.iter().max().map_or(0, |m| m + 1);
