@@ -404,15 +404,18 @@ fn all_fields<'py>(py: Python<'py>, cloud: &PointCloud) -> PyResult<Bound<'py, P
 }
 
 /// Normals, curvature, range and incidence (the geometry stage);
-/// `jet=True` is `albedo normals --jet`.
+/// `jet=True` is `albedo normals --jet`, `jet=False` `--no-jet`, and the
+/// default None the CLI's default (the jet with the adaptive size, not on
+/// spinning frames).
 #[pyfunction]
-#[pyo3(signature = (cloud, *, k=None, jet=false))]
+#[pyo3(signature = (cloud, *, k=None, jet=None))]
 fn normals<'py>(
     py: Python<'py>,
     cloud: &Cloud,
     k: Option<usize>,
-    jet: bool,
+    jet: Option<bool>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let jet = jet_mode(jet);
     let (inner, path) = (&cloud.inner, &cloud.path);
     let out = run(py, move |log| {
         let mut c = inner.clone();
@@ -433,11 +436,20 @@ fn normals<'py>(
     Ok(d)
 }
 
+/// `jet=` as `--jet` (True), `--no-jet` (False) or neither (None).
+fn jet_mode(jet: Option<bool>) -> albedo::geometry::JetMode {
+    match jet {
+        None => albedo::geometry::JetMode::Adaptive,
+        Some(true) => albedo::geometry::JetMode::Always,
+        Some(false) => albedo::geometry::JetMode::Never,
+    }
+}
+
 /// The k_d map: the same computation as `albedo reflectance`.
 #[pyfunction]
 #[pyo3(signature = (cloud, *, calibration=None, self_calibrate=false, materials=None, k=20,
     k_normals=None, model="blinn-phong", shape=None, grazing_limit=80.0, bilateral=true,
-    per_ring=false, no_per_ring=false, by=None, range_smoothness=None, jet=false))]
+    per_ring=false, no_per_ring=false, by=None, range_smoothness=None, jet=None))]
 #[allow(clippy::too_many_arguments)]
 fn reflectance<'py>(
     py: Python<'py>,
@@ -455,8 +467,9 @@ fn reflectance<'py>(
     no_per_ring: bool,
     by: Option<String>,
     range_smoothness: Option<f64>,
-    jet: bool,
+    jet: Option<bool>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let jet = jet_mode(jet);
     if self_calibrate && calibration.is_some() {
         return Err(UsageError::new_err(
             "give calibration= or self_calibrate=True, not both",

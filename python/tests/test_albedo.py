@@ -138,21 +138,24 @@ def test_normals_segment_roc_and_write(tmp_path):
     assert len(albedo.read(tmp_path / "copy.laz")) == len(cloud)
 
 
-def test_jet_normals_are_the_cli_s_and_closer_to_the_truth_on_the_bronze(tmp_path):
+def test_default_normals_are_the_cli_s_jet_and_closer_to_the_truth_on_the_bronze(tmp_path):
     scan = tmp_path / "scan.ply"
     albedo.simulate(scan, preset="sculpture")
     cloud = albedo.read(scan)
-    jet, plain = albedo.normals(cloud, jet=True), albedo.normals(cloud)
-    out = tmp_path / "n.ply"
-    subprocess.run([cli(), "normals", str(scan), str(out), "--jet"], check=True, capture_output=True)
-    assert np.allclose(albedo.read(out)["nx"], jet["nx"], atol=1e-6, equal_nan=True)
+    default, jet, plain = albedo.normals(cloud), albedo.normals(cloud, jet=True), albedo.normals(cloud, jet=False)
+    for flags, mine in ([], default), (["--jet"], jet), (["--no-jet"], plain):
+        out = tmp_path / "n.ply"
+        subprocess.run([cli(), "normals", str(scan), str(out), *flags], check=True, capture_output=True)
+        assert np.allclose(albedo.read(out)["nx"], mine["nx"], atol=1e-6, equal_nan=True), flags
+    # With the adaptive size (the default) the jet is on: --jet adds nothing here.
+    assert np.allclose(default["nx"], jet["nx"], atol=1e-6, equal_nan=True)
 
     def error_deg(g):
         dot = np.abs(g["nx"] * cloud["nx_true"] + g["ny"] * cloud["ny_true"] + g["nz"] * cloud["nz_true"])
         e = np.degrees(np.arccos(np.clip(dot, 0.0, 1.0)))
         return np.nanmedian(e[cloud["label"] == 3])
 
-    # The adaptive rule's bend term took the plain normals' median on the
+    # The adaptive rule's bend term took the plane's normals' median on the
     # bronze from 2.20° to 1.10°; the jet's, at the point, is 0.75°.
     assert error_deg(jet) < 0.8 * error_deg(plain) and error_deg(plain) < 1.5, (error_deg(jet), error_deg(plain))
 

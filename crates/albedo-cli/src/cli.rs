@@ -104,7 +104,7 @@ albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.
 albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each\n  \
 albedo reflectance big.laz kd.laz --calibration cal.toml --max-memory 1GiB   out of core, same k_d\n  \
 albedo reflectance tiles/*.laz --out-dir kd/ --calibration cal.toml   tiles of one survey, no seams\n  \
-albedo reflectance statue.ply kd.ply --jet --calibration cal.toml   normals at the point on curved surfaces\n  \
+albedo reflectance frame.bin kd.ply --jet --self-calibrate     the jet normals also on a spinning frame (off there by default)\n  \
 albedo reflectance frame.pcd kd.ply --self-calibrate --range-smoothness 1e-4   where one frame cannot choose Z's shape"
     )]
     Reflectance(ReflectanceArgs),
@@ -297,17 +297,20 @@ pub struct NormalsArgs {
     /// knn: nearest neighbours in space. grid: a row/column window of an organized scan, cut at depth jumps.
     #[arg(long, value_enum, default_value_t = NeighboursArg::Knn)]
     pub neighbours: NeighboursArg,
-    /// Adaptive PCA, with the largest size (400) taken from cells of points where the surface is clean, and the exact rule on exact neighbours elsewhere: 1.6× faster on a 1M-point room scan (less where edges and clutter abound), the default's accuracy (see the README)
+    /// Adaptive PCA, with the largest size (400) taken from cells of points where the surface is clean, and the exact rule on exact neighbours elsewhere: 1.6× faster on a 1M-point room scan (less where edges and clutter abound), the accuracy of --no-jet (PCA plane normals; see the README)
     #[arg(long, conflicts_with_all = ["k", "method", "neighbours", "jet"])]
     pub fast_adaptive: bool,
-    /// Where the surface bends more than its noise over the neighbourhood, take the normal at
-    /// the point itself from a quadric fitted to the same neighbours (a jet), not the PCA
-    /// plane's (the neighbourhood's mean): on curved surfaces near their limb the plane leans
-    /// towards the scanner (a 0.6 m column at 60–70°: incidence 3–12° low); flat surfaces keep
-    /// the PCA normal. Costs 1–14 % on a 1M-point room scan; not with --fast-adaptive. Opt-in: see the
-    /// README for what it changes and why it is not yet the default.
-    #[arg(long)]
+    /// Take the normal at the point also with a fixed --k (tried at every point) and on a
+    /// spinning scanner's frame. By default, with the adaptive size and not on spinning
+    /// frames (a ring field, KITTI .bin), where the surface bends more than its noise the
+    /// normal comes from a quadric fitted to the same neighbours at the point itself (a jet),
+    /// not from the PCA plane through their mean, which near a curved surface's limb leans
+    /// towards the scanner (a 0.6 m column at 60–70°: incidence 3–12° low). See the README.
+    #[arg(long, conflicts_with = "no_jet")]
     pub jet: bool,
+    /// The PCA plane's normal everywhere (no jet), as albedo's normals were before the jet became the default.
+    #[arg(long)]
+    pub no_jet: bool,
     /// Do not orient normals toward the sensor (allowed without a known origin).
     #[arg(long)]
     pub unoriented: bool,
@@ -451,10 +454,14 @@ pub struct ReflectanceArgs {
     /// 2 cores). `--k-normals 16`: about 600k points/s, normals noisier on smooth, far surfaces.
     #[arg(long, value_name = "K")]
     pub k_normals: Option<usize>,
-    /// When the normals are computed: take them at the point on curved surfaces, as
-    /// `albedo normals --jet` (see there).
-    #[arg(long)]
+    /// When the normals are computed: the normal at the point also with --k-normals and on
+    /// spinning frames, as `albedo normals --jet` (by default: with the adaptive size, not on
+    /// spinning frames; see there).
+    #[arg(long, conflicts_with = "no_jet")]
     pub jet: bool,
+    /// When the normals are computed: the PCA plane's normal everywhere (`albedo normals --no-jet`).
+    #[arg(long)]
+    pub no_jet: bool,
     /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann,
     /// oren-nayar, or auto: the scene's own curves, with no library (the default map grown into
     /// segments, each segment seen over 20° or more fitted with k_d, k_s and its lobe's shape,

@@ -28,7 +28,7 @@ pub fn run(args: NormalsArgs) -> anyhow::Result<()> {
             },
             orient: !args.unoriented,
             cells_for_large_sizes: args.fast_adaptive,
-            jet: args.jet,
+            jet: crate::cli::jet_mode(args.jet, args.no_jet),
             ..Default::default()
         },
         method_name: format!("{:?}", args.method).to_lowercase(),

@@ -32,7 +32,7 @@ fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> Reflectanc
         material_field: args.material_field.clone(),
         k: args.k,
         k_normals: args.k_normals,
-        jet: args.jet,
+        jet: crate::cli::jet_mode(args.jet, args.no_jet),
         model: args.model.clone(),
         shape: args.shape,
         grazing_limit_deg: args.grazing_limit,

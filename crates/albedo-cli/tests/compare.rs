@@ -240,9 +240,10 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
 
 /// The first target, as a user gets it: the simulator writes its
 /// truth in albedo's formats, and with it (Z_att and each material's
-/// model), on normals taken at the point (`--jet`), every surface of the
-/// two stations agrees within 0.05; with the PCA plane's normals the glossy
-/// column does not (its incidence leans towards the scanner at its limbs).
+/// model), on the default normals (taken at the point where the surface
+/// bends: the jet), every surface of the two stations agrees within 0.05;
+/// with the PCA plane's normals (`--no-jet`) the glossy column does not
+/// (its incidence leans towards the scanner at its limbs).
 #[test]
 fn with_the_true_calibration_every_surface_agrees_between_the_stations() {
     let d = tempfile::tempdir().unwrap();
@@ -258,8 +259,8 @@ fn with_the_true_calibration_every_surface_agrees_between_the_stations() {
         for (input, n) in [(&a, "1"), (&b, "2")] {
             let normals = s(&format!("n{n}.ply"));
             let mut args = vec!["normals", input.as_str(), &normals];
-            if jet {
-                args.push("--jet");
+            if !jet {
+                args.push("--no-jet");
             }
             ok(&args);
             let out = s(&format!("t{n}.ply"));
@@ -282,20 +283,19 @@ fn with_the_true_calibration_every_surface_agrees_between_the_stations() {
             .collect();
         eprintln!(
             "two stations, true calibration and materials{}: overall {:.3}, by label {m:.3?}",
-            if jet { ", --jet" } else { "" },
+            if jet { "" } else { ", --no-jet" },
             median_of(&v)
         );
         m
     };
     let jet = per_surface(true);
     assert!(jet.iter().all(|&m| m <= 0.05), "{jet:?}");
-    // In one command: reflectance's own geometry stage takes --jet too.
+    // In one command: reflectance's own geometry stage has the same default.
     let direct = s("direct1.ply");
     ok(&[
         "reflectance",
         &a,
         &direct,
-        "--jet",
         "--calibration",
         &cal,
         "--materials",

@@ -280,7 +280,7 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
     ok(&["simulate", scene, &s("statue.ply")]);
     let cal = s("statue.true_calibration.toml");
     let map = |model: &str, out: &str| {
-        let args = ["reflectance", &s("statue.ply"), &s(out), "--jet"];
+        let args = ["reflectance", &s("statue.ply"), &s(out)];
         ok(&[&args[..], &["--calibration", &cal, "--model", model]].concat());
         s(out)
     };

@@ -1,5 +1,6 @@
 //! Parsers and value enums shared by the flags.
 
+use albedo::geometry::JetMode;
 use albedo::io::{Encoding, Format};
 
 pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
@@ -50,5 +51,14 @@ pub fn parse_origin(s: &str) -> Result<[f64; 3], String> {
         _ => Err(format!(
             "'{s}' is not x,y,z (three finite numbers separated by commas)"
         )),
+    }
+}
+
+/// `--jet` / `--no-jet` (clap refuses both): the normal at the point.
+pub fn jet_mode(jet: bool, no_jet: bool) -> JetMode {
+    match (jet, no_jet) {
+        (true, _) => JetMode::Always,
+        (false, true) => JetMode::Never,
+        (false, false) => JetMode::Adaptive,
     }
 }

@@ -13,7 +13,7 @@ mod scan_angle_track;
 pub mod trajectory;
 
 pub use incidence::{range_and_incidence, RangeIncidence};
-pub use normals::{estimate_normals, NeighbourMode, NormalMethod, NormalOptions, Normals};
+pub use normals::{estimate_normals, JetMode, NeighbourMode, NormalMethod, NormalOptions, Normals};
 
 /// Two unit vectors that, with the unit vector `n`, make a right-handed
 /// orthonormal basis (u, v, n).

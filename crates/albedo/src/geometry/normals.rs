@@ -72,14 +72,14 @@ pub struct NormalOptions {
     /// nearest neighbours; the exact rule elsewhere. ~1.6× faster on a
     /// room scan, the same accuracy; not yet the default.
     pub cells_for_large_sizes: bool,
-    /// PCA normals taken at the point itself from a quadric over the
-    /// chosen neighbourhood ([`jet`]) where the surface bends more than its
-    /// noise, not from the plane through the neighbourhood's centroid (on
-    /// curved surfaces near a limb that plane leans towards the scanner).
-    /// Not in the cells of `cells_for_large_sizes`. Opt-in (`--jet`): as a
-    /// default it moved the self-calibration of KITTI frames to another,
-    /// equally good split of Z(r) from g(θ) (see the README).
-    pub jet: bool,
+    /// Where PCA normals are taken at the point itself from a quadric over
+    /// the chosen neighbourhood ([`jet`]) where the surface bends more than
+    /// its noise, not from the plane through the neighbourhood's centroid
+    /// (on curved surfaces near a limb that plane leans towards the
+    /// scanner). Default: with the adaptive size, whose growth of λ0 tells
+    /// a bend (the pipeline turns it off for spinning scanners' frames, as
+    /// the bend term). Not in the cells of `cells_for_large_sizes`.
+    pub jet: JetMode,
     /// The adaptive rule weighs, beside the normal's variance, its bias on
     /// a bent surface (the plane through a one-sided neighbourhood's
     /// centroid leans off the point; `bend::bend_bias`), so that it stops
@@ -88,6 +88,21 @@ pub struct NormalOptions {
     /// `.bin`): their beams are offset from each other by their own
     /// calibration, which grows λ0 as a bend would.
     pub bend: bool,
+}
+
+/// When the normal is taken at the point ([`NormalOptions::jet`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum JetMode {
+    /// With the adaptive size: where λ0 grew by more than 1.5× from the
+    /// probe to the chosen size (flat surfaces skip it and its cost).
+    #[default]
+    Adaptive,
+    /// Also with a fixed k, where there is no probe size: tried at every
+    /// point (its F and residual tests still keep the plane where no bend
+    /// shows).
+    Always,
+    /// Never: the normal of the plane through the neighbourhood's centroid.
+    Never,
 }
 
 impl Default for NormalOptions {
@@ -106,7 +121,7 @@ impl Default for NormalOptions {
             depth_jump: 0.05,
             frame: None,
             cells_for_large_sizes: false,
-            jet: false,
+            jet: JetMode::Adaptive,
             bend: true,
         }
     }
@@ -429,6 +444,11 @@ pub fn estimate_normals(
         (None, NormalMethod::Pca | NormalMethod::Auto) => candidates(options.k_min, options.k_max),
     };
     let adaptive = ks.len() > 1;
+    let jet = match options.jet {
+        JetMode::Adaptive => adaptive,
+        JetMode::Always => true,
+        JetMode::Never => false,
+    };
     // The robust re-fit of `auto` works on the nearest `robust_k` (or k) points.
     let robust_k = options.k.unwrap_or(options.robust_k).max(3);
     let k_query = match options.method {
@@ -445,7 +465,7 @@ pub fn estimate_normals(
     let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<Growth>)| {
         let growth = growth.map(|g| g.chosen);
         let bent = growth.is_none_or(|g| g > JET_RATIO);
-        if !(options.jet && bent) {
+        if !(jet && bent) {
             return plane;
         }
         // λ0 at the probe size: the noise, before the bend adds to it.

@@ -5,7 +5,7 @@ use super::inputs::{field_f32, in_file};
 use super::Log;
 use crate::cloud::{names, FieldData, PointCloud};
 use crate::error::Result;
-use crate::geometry::{estimate_normals, range_and_incidence, NormalOptions, Normals};
+use crate::geometry::{estimate_normals, range_and_incidence, JetMode, NormalOptions, Normals};
 use std::path::Path;
 
 /// `range` and `incidence_deg` per point, and whether they were computed.
@@ -39,16 +39,24 @@ pub fn ensure_geometry(
 }
 
 /// The normal options for this scan: the adaptive rule's bend term
-/// (`NormalOptions::bend`) off for a spinning scanner's frame — a cloud
-/// with a `ring` field, or KITTI's ringless `.bin` —, whose beams sit
-/// apart by their own calibration: on the shared KITTI and Ouster frames
-/// the term moved 5 % of the normals by more than 1° for the worse (road
+/// (`NormalOptions::bend`) and the default normal at the point
+/// (`JetMode::Adaptive`) off for a spinning scanner's frame — a cloud with
+/// a `ring` field, or KITTI's ringless `.bin` —, whose beams sit apart by
+/// their own calibration. On the shared KITTI and Ouster frames the bend
+/// term moved 5 % of the normals by more than 1° for the worse (road
 /// normals' 99th percentile off vertical 12° → 19–23°; the OS2-128's
-/// Spearman with its reflectivity 0.973 → 0.967).
+/// Spearman with its reflectivity 0.973 → 0.967); the jet moved KITTI's
+/// self-calibration to another, equally good split of Z(r) from g(θ)
+/// (see the README). A jet asked for (`JetMode::Always`) is kept.
 pub fn options_for_scan(options: &NormalOptions, cloud: &PointCloud, path: &Path) -> NormalOptions {
     let spinning = kitti_bin(path) || cloud.field(names::RING).is_some();
+    let jet = match options.jet {
+        JetMode::Adaptive if spinning => JetMode::Never,
+        jet => jet,
+    };
     NormalOptions {
         bend: options.bend && !spinning,
+        jet,
         ..options.clone()
     }
 }

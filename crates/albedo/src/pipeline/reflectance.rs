@@ -41,8 +41,9 @@ pub struct ReflectanceJob {
     pub k: usize,
     /// Fixed neighbourhood size for the normals (None: adaptive).
     pub k_normals: Option<usize>,
-    /// Normals at the point on curved surfaces (`albedo normals --jet`).
-    pub jet: bool,
+    /// Normals at the point on curved surfaces (`albedo normals --jet`,
+    /// `--no-jet`; default: with the adaptive size, not on spinning frames).
+    pub jet: crate::geometry::JetMode,
     /// The model fitted without materials.
     pub model: String,
     /// The model's shape parameter (None: from the materials, else the model's usual value).
@@ -78,7 +79,7 @@ impl Default for ReflectanceJob {
             material_field: None,
             k: 20,
             k_normals: None,
-            jet: false,
+            jet: crate::geometry::JetMode::Adaptive,
             model: "blinn-phong".into(),
             shape: None,
             grazing_limit_deg: 80.0,
