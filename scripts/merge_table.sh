@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The README's merge-by-model table: five simulated scenes, default and jet
-# normals, true calibration, from the CLI. For each: the positives' (label 3)
+# The README's merge-by-model table: six simulated scenes, the PCA plane's
+# normals (--no-jet) and the default's (the jet at the point where a surface bends), true calibration, from the CLI. For each: the positives' (label 3)
 # best single-segment IoU after region growing alone (--no-merge) and with the
 # default merge by model,
 # and the other labelled surfaces' best IoU after the merge (so that merging
@@ -23,8 +23,8 @@ import re,sys
 t=open('$EX/$s.toml').read() if '$s'!='sculpture' else ''
 ids=sorted(set(int(x) for x in re.findall(r'^label = (\d+)', t, re.M))) if t else [1,2,4,5,6,7]
 print(' '.join(str(i) for i in ids if i!=3))")
-  for normals in default jet; do
-    flag=(); [ $normals = jet ] && flag=(--jet)
+  for normals in no-jet default; do
+    flag=(); [ $normals = no-jet ] && flag=(--no-jet)
     $A reflectance $s.ply kd.ply "${flag[@]}" --calibration $s.true_calibration.toml >/dev/null 2>&1
     region=$(best kd.ply 3 --no-merge); merged=$(best kd.ply 3)
     others=""
