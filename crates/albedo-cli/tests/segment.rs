@@ -360,6 +360,42 @@ fn parts_of_one_statue_within_a_calibration_s_error_merge_and_its_plinth_stays()
 }
 
 #[test]
+fn a_near_statue_whose_limbs_and_creases_mislead_the_normals_is_one_segment() {
+    // statue_near.toml: a broad strong lobe (n = 12) 6 m away. The flank's
+    // limb points (beam at 80–84°, normals read ~63°) and the creases where
+    // the shoulders meet the column bend the parts' own fits; they give no
+    // sample to the merge (CREASE_PLANARITY), so the highlight side and the
+    // flank merge (best IoU 0.595 while they counted), and the stone plinth
+    // of nearby k_d (0.38 against 0.42) stays apart.
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/scenes/statue_near.toml"
+    );
+    ok(&["simulate", scene, &s("near.ply")]);
+    let cal = s("near.true_calibration.toml");
+    ok(&[
+        "reflectance",
+        &s("near.ply"),
+        &s("kd.ply"),
+        "--calibration",
+        &cal,
+    ]);
+    let iou = |label: &str| {
+        let args = ["segment", &s("kd.ply"), &s("seg.ply"), "--method", "region"];
+        let truth = ["--truth", "label", "--positive", label, "--json"];
+        json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
+            .as_f64()
+            .unwrap()
+    };
+    let (bronze, plinth) = (iou("3"), iou("2"));
+    eprintln!("near statue, defaults: bronze {bronze:.3}, plinth {plinth:.3}");
+    assert!(bronze >= 0.95, "{bronze}");
+    assert!(plinth >= 0.85, "{plinth}");
+}
+
+#[test]
 fn the_scene_s_own_curves_refuse_a_library_tiles_and_a_self_calibration() {
     let d = tempfile::tempdir().unwrap();
     let s = |p: &str| d.path().join(p).display().to_string();

@@ -107,8 +107,24 @@ pub fn merge_grown_regions(
     Ok(merged)
 }
 
+/// Points whose neighbourhood is no plane — planarity (λ1 − λ0) / λ2 of
+/// the normals' fit below this: where a statue's head meets its
+/// shoulders, a limb's last rows, an edge — give no sample to the merge by
+/// model (they keep their segment). Their normals, hence θ, are off by
+/// 10–20° (the sculpture preset's neck read 20° where the beam met it at
+/// 6°; a statue's limb 63° at 82°), their k_d by up to a factor of three,
+/// and least squares bends a part's fit towards them until it no longer
+/// matches the rest of its surface. With the jet normals (the default),
+/// this took the bronze's best IoU after the merge from 0.595 to 0.989 on
+/// `examples/scenes/statue_near.toml` and from 0.743 to 0.956 on
+/// `bust.toml`, the other five scenes of `scripts/merge_table.sh` staying
+/// at 0.985–0.991 (0.55: the value session 17 had tried, not tuned again;
+/// at 0.4 the near statue splits again, at 0.5 the pairs' gloss sphere).
+pub const CREASE_PLANARITY: f32 = 0.55;
+
 /// Each point's sample for the merge by model: (θ in radians, y = what
-/// the k_d map says it returns). Needs incidence_deg.
+/// the k_d map says it returns; NaN for a crease, [`CREASE_PLANARITY`]).
+/// Needs incidence_deg.
 pub(crate) fn merge_samples(
     cloud: &PointCloud,
     kd: &[f32],
@@ -122,6 +138,7 @@ pub(crate) fn merge_samples(
     // (`kd_material` ≥ 0) has its lobe out of k_d already: its sample is
     // k_d cos θ, and its `ks` belongs to that curve's shape, not n = 20.
     let under_curve = field_f32(cloud, "kd_material");
+    let planarity = field_f32(cloud, names::PLANARITY);
     let map_basis =
         crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
     Ok(inc
@@ -138,6 +155,12 @@ pub(crate) fn merge_samples(
                 Some(&k) if !curve && k.is_finite() => k as f64,
                 _ => 0.0,
             };
+            let crease = planarity
+                .as_ref()
+                .is_some_and(|p| p.get(i).is_some_and(|&p| p < CREASE_PLANARITY));
+            if crease {
+                return (t, f64::NAN);
+            }
             (t, kd as f64 * fd + s * fs)
         })
         .unzip())
