@@ -16,7 +16,7 @@ best() { # kd.ply label [flags...] -> "segments iou"
 }
 echo "| scene | normals | region: segments, bronze IoU | merged: segments, bronze IoU | merged: other surfaces' IoU |"
 echo "|---|---|---|---|---|"
-for s in statue statue_far statue_near pairs sculpture urn bust; do
+for s in statue statue_far statue_near pairs sculpture urn bust figure; do
   if [ $s = sculpture ]; then $A simulate --preset sculpture $s.ply >/dev/null 2>&1; else $A simulate "$EX/$s.toml" $s.ply >/dev/null 2>&1; fi
   labels=$(python3 -c "
 import re,sys
