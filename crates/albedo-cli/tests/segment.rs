@@ -393,6 +393,17 @@ fn a_near_statue_whose_limbs_and_creases_mislead_the_normals_is_one_segment() {
     eprintln!("near statue, defaults: bronze {bronze:.3}, plinth {plinth:.3}");
     assert!(bronze >= 0.95, "{bronze}");
     assert!(plinth >= 0.85, "{plinth}");
+    // The report says how many points the merge left out: 9 % here (the
+    // foliage is no plane either), well under a quarter.
+    let args = ["segment", &s("kd.ply"), &s("seg.ply"), "--method", "region"];
+    let v = json(&[&args[..], &["--json"]].concat());
+    let (creases, points) = (v["merge_crease_points"].as_u64(), v["points"].as_u64());
+    assert!(
+        matches!((creases, points), (Some(c), Some(n)) if c > 0 && c * 4 < n),
+        "{v}"
+    );
+    let plain = json(&[&args[..], &["--no-merge", "--json"]].concat());
+    assert!(plain.get("merge_crease_points").is_none(), "{plain}");
 }
 
 #[test]

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 mod merge;
 use merge::merge_regions;
 pub use merge::{merge_grown_regions, ModelMerging};
-pub(crate) use merge::{merge_samples, merge_segments};
+pub(crate) use merge::{merge_samples, merge_segments, MergeSamples};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SegmentMethod {
@@ -112,6 +112,10 @@ pub struct SegmentReport {
     pub attached: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub merged: Option<usize>,
+    /// Points the merge by model took no sample from (creases, limbs:
+    /// `merge::CREASE_PLANARITY`); only where it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub merge_crease_points: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub materials: Option<Vec<String>>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -313,7 +317,7 @@ fn segment_by_regions(
             log,
         )?
     {
-        let merged = merge_regions(
+        let (merged, creases) = merge_regions(
             job,
             cloud,
             kd,
@@ -323,6 +327,7 @@ fn segment_by_regions(
             log,
         )?;
         report.merged = Some(merged.merges);
+        report.merge_crease_points = Some(creases);
         count = merged.models.len();
         models = Some(merged.models);
     }

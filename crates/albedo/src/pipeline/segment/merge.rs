@@ -63,8 +63,8 @@ pub(super) fn merge_regions(
     count: usize,
     adjacency: Option<&[(i32, i32, u32)]>,
     log: &mut Log,
-) -> Result<ModelMerge> {
-    let (theta, y) = merge_samples(cloud, kd, &job.input)?;
+) -> Result<(ModelMerge, usize)> {
+    let samples = merge_samples(cloud, kd, &job.input)?;
     let computed;
     let adjacency = match adjacency {
         Some(a) => a,
@@ -73,14 +73,8 @@ pub(super) fn merge_regions(
             &computed
         }
     };
-    Ok(merge_segments(
-        &job.input,
-        segment,
-        count,
-        (&theta, &y),
-        adjacency,
-        log,
-    ))
+    let merged = merge_segments(&job.input, segment, count, &samples, adjacency, log);
+    Ok((merged, samples.creases))
 }
 
 /// Grown regions merged by reflectance behaviour in place, as `albedo
@@ -94,12 +88,12 @@ pub fn merge_grown_regions(
     source: &Path,
     log: &mut Log,
 ) -> Result<ModelMerge> {
-    let (theta, y) = merge_samples(cloud, kd, source)?;
+    let samples = merge_samples(cloud, kd, source)?;
     let merged = merge_segments(
         source,
         &mut regions.segment,
         regions.count,
-        (&theta, &y),
+        &samples,
         &regions.adjacency,
         log,
     );
@@ -122,14 +116,30 @@ pub fn merge_grown_regions(
 /// at 0.4 the near statue splits again, at 0.5 the pairs' gloss sphere).
 pub const CREASE_PLANARITY: f32 = 0.55;
 
-/// Each point's sample for the merge by model: (θ in radians, y = what
-/// the k_d map says it returns; NaN for a crease, [`CREASE_PLANARITY`]).
-/// Needs incidence_deg.
-pub(crate) fn merge_samples(
-    cloud: &PointCloud,
-    kd: &[f32],
-    input: &Path,
-) -> Result<(Vec<f64>, Vec<f64>)> {
+/// Each point's sample for the merge by model.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct MergeSamples {
+    /// Incidence, radians.
+    pub theta: Vec<f64>,
+    /// What the k_d map says the point returns; NaN for a crease.
+    pub y: Vec<f64>,
+    /// Points left out as creases ([`CREASE_PLANARITY`]).
+    pub creases: usize,
+}
+
+impl MergeSamples {
+    /// Another chunk's samples after these.
+    pub fn extend(&mut self, other: MergeSamples) {
+        self.theta.extend(other.theta);
+        self.y.extend(other.y);
+        self.creases += other.creases;
+    }
+}
+
+/// Each point's sample for the merge by model: θ, and y = what the k_d
+/// map says it returns (NaN for a crease, [`CREASE_PLANARITY`]). Needs
+/// incidence_deg.
+pub(crate) fn merge_samples(cloud: &PointCloud, kd: &[f32], input: &Path) -> Result<MergeSamples> {
     let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) else {
         return Err(no_incidence(input));
     };
@@ -141,7 +151,7 @@ pub(crate) fn merge_samples(
     let planarity = field_f32(cloud, names::PLANARITY);
     let map_basis =
         crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
-    Ok(inc
+    let (theta, y): (Vec<f64>, Vec<f64>) = inc
         .iter()
         .zip(kd)
         .enumerate()
@@ -163,7 +173,14 @@ pub(crate) fn merge_samples(
             }
             (t, kd as f64 * fd + s * fs)
         })
-        .unzip())
+        .unzip();
+    let creases = planarity.map_or(0, |p| {
+        p.iter()
+            .zip(kd)
+            .filter(|&(&p, &k)| p < CREASE_PLANARITY && k.is_finite())
+            .count()
+    });
+    Ok(MergeSamples { theta, y, creases })
 }
 
 /// Merges touching segments that one fitted model explains as well, in
@@ -172,14 +189,14 @@ pub(crate) fn merge_segments(
     input: &Path,
     segment: &mut [i32],
     count: usize,
-    (theta, y): (&[f64], &[f64]),
+    samples: &MergeSamples,
     adjacency: &[(i32, i32, u32)],
     log: &mut Log,
 ) -> ModelMerge {
     let merged = merge_by_model(
         segment,
         count,
-        (theta, y),
+        (&samples.theta, &samples.y),
         adjacency,
         &ModelMergeOptions::default(),
     );
@@ -189,10 +206,11 @@ pub(crate) fn merge_segments(
         }
     }
     log.info(format!(
-        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC, or within 3 % of each part); {} segments",
+        "{}: {} touching segments merged where one fitted reflectance model explains their union as well (BIC, or within 3 % of each part); {} segments; {} crease points (planarity < {CREASE_PLANARITY}) gave no sample",
         input.display(),
         merged.merges,
-        merged.models.len()
+        merged.models.len(),
+        samples.creases
     ));
     merged
 }

@@ -24,8 +24,8 @@ use crate::cloud::names;
 use crate::eval::RegionOverlap;
 use crate::geometry::neighbours::KnnIndex;
 use crate::pipeline::segment::{
-    interval_of, merge_samples, merge_segments, positives, write_table, BestSegment, SegmentJob,
-    SegmentMethod, SegmentReport,
+    interval_of, merge_samples, merge_segments, positives, write_table, BestSegment, MergeSamples,
+    SegmentJob, SegmentMethod, SegmentReport,
 };
 use crate::segment::{grow_over_graph, Graph, Rows, SegmentSums, MAX_K};
 
@@ -120,16 +120,17 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
     let models = if merge {
         // The graph and the columns are gone: the samples (16 bytes a point)
         // and the merge's sums fit where they were.
-        let (theta, y) = merge_samples_of(job, src, report.points)?;
+        let samples = merge_samples_of(job, src, report.points)?;
         let merged = merge_segments(
             &job.input,
             &mut r.segment,
             r.count,
-            (&theta, &y),
+            &samples,
             &r.adjacency,
             log,
         );
         report.merged = Some(merged.merges);
+        report.merge_crease_points = Some(samples.creases);
         r.count = merged.models.len();
         Some(merged.models)
     } else {
@@ -153,20 +154,22 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
 }
 
 /// Every point's merge sample, chunk by chunk (one more pass).
-fn merge_samples_of(job: &SegmentJob, src: Source, points: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+fn merge_samples_of(job: &SegmentJob, src: Source, points: usize) -> Result<MergeSamples> {
     // Sized once: grown by doubling they held up to twice as much, and
     // three times while a doubling copied.
-    let (mut theta, mut y) = (Vec::with_capacity(points), Vec::with_capacity(points));
+    let mut all = MergeSamples {
+        theta: Vec::with_capacity(points),
+        y: Vec::with_capacity(points),
+        creases: 0,
+    };
     let quiet = crate::pipeline::log::Quiet;
     let mut quiet = Log::new(&quiet);
     src.chunks(&mut quiet, &mut |_, _, c| {
         let kd = crate::pipeline::inputs::field_f32(&c, names::KD).unwrap_or_default();
-        let (t, v) = merge_samples(&c, &kd, &job.input)?;
-        theta.extend(t);
-        y.extend(v);
+        all.extend(merge_samples(&c, &kd, &job.input)?);
         Ok(())
     })?;
-    Ok((theta, y))
+    Ok(all)
 }
 
 /// What a tiled segment run cannot do, refused before anything is read.
