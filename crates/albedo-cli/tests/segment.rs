@@ -317,6 +317,31 @@ fn the_scene_s_own_curves_take_the_lobe_out_of_a_glossy_statue() {
     assert!(merged_auto >= 0.9, "{merged_auto}");
 }
 
+/// A scene of `examples/scenes` simulated and mapped with its true
+/// attenuation (default normals and model); returns the k_d cloud.
+fn scene_kd(dir: &Path, name: &str) -> String {
+    let s = |p: &str| dir.join(p).display().to_string();
+    let scene = format!(
+        "{}/../../examples/scenes/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    ok(&["simulate", &scene, &s(&format!("{name}.ply"))]);
+    let cal = s(&format!("{name}.true_calibration.toml"));
+    let (scan, kd) = (s(&format!("{name}.ply")), s("kd.ply"));
+    ok(&["reflectance", &scan, &kd, "--calibration", &cal]);
+    kd
+}
+
+/// The best single segment's IoU with `label` after `segment --method
+/// region` (and `extra` flags).
+fn best_iou(kd: &str, out: &str, label: &str, extra: &[&str]) -> f64 {
+    let args = ["segment", kd, out, "--method", "region"];
+    let truth = ["--truth", "label", "--positive", label, "--json"];
+    json(&[&args[..], extra, &truth[..]].concat())["best_segment"]["iou"]
+        .as_f64()
+        .unwrap()
+}
+
 #[test]
 fn parts_of_one_statue_within_a_calibration_s_error_merge_and_its_plinth_stays() {
     // Default normals and model: the statue's parts differ by a few per
@@ -325,34 +350,9 @@ fn parts_of_one_statue_within_a_calibration_s_error_merge_and_its_plinth_stays()
     // different materials (best IoU 0.779 before the 3 % rule); the stone
     // plinth of k_d 0.36 beside the bronze of 0.30 must stay apart.
     let d = tempfile::tempdir().unwrap();
-    let s = |p: &str| d.path().join(p).display().to_string();
-    let scene = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/scenes/statue.toml"
-    );
-    ok(&["simulate", scene, &s("statue.ply")]);
-    let cal = s("statue.true_calibration.toml");
-    ok(&[
-        "reflectance",
-        &s("statue.ply"),
-        &s("kd.ply"),
-        "--calibration",
-        &cal,
-    ]);
-    let iou = |label: &str| {
-        let args = ["segment", &s("kd.ply"), &s("seg.ply"), "--method", "region"];
-        let truth = [
-            "--merge-by-model",
-            "--truth",
-            "label",
-            "--positive",
-            label,
-            "--json",
-        ];
-        json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
-            .as_f64()
-            .unwrap()
-    };
+    let kd = scene_kd(d.path(), "statue");
+    let out = d.path().join("seg.ply").display().to_string();
+    let iou = |label: &str| best_iou(&kd, &out, label, &["--merge-by-model"]);
     let (bronze, plinth) = (iou("3"), iou("2"));
     eprintln!("statue, default normals, merged: bronze {bronze:.3}, plinth {plinth:.3}");
     assert!(bronze >= 0.9, "{bronze}");
@@ -368,34 +368,15 @@ fn a_near_statue_whose_limbs_and_creases_mislead_the_normals_is_one_segment() {
     // flank merge (best IoU 0.595 while they counted), and the stone plinth
     // of nearby k_d (0.38 against 0.42) stays apart.
     let d = tempfile::tempdir().unwrap();
-    let s = |p: &str| d.path().join(p).display().to_string();
-    let scene = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/scenes/statue_near.toml"
-    );
-    ok(&["simulate", scene, &s("near.ply")]);
-    let cal = s("near.true_calibration.toml");
-    ok(&[
-        "reflectance",
-        &s("near.ply"),
-        &s("kd.ply"),
-        "--calibration",
-        &cal,
-    ]);
-    let iou = |label: &str| {
-        let args = ["segment", &s("kd.ply"), &s("seg.ply"), "--method", "region"];
-        let truth = ["--truth", "label", "--positive", label, "--json"];
-        json(&[&args[..], &truth[..]].concat())["best_segment"]["iou"]
-            .as_f64()
-            .unwrap()
-    };
-    let (bronze, plinth) = (iou("3"), iou("2"));
+    let kd = scene_kd(d.path(), "statue_near");
+    let out = d.path().join("seg.ply").display().to_string();
+    let (bronze, plinth) = (best_iou(&kd, &out, "3", &[]), best_iou(&kd, &out, "2", &[]));
     eprintln!("near statue, defaults: bronze {bronze:.3}, plinth {plinth:.3}");
     assert!(bronze >= 0.95, "{bronze}");
     assert!(plinth >= 0.85, "{plinth}");
     // The report says how many points the merge left out: 9 % here (the
     // foliage is no plane either), well under a quarter.
-    let args = ["segment", &s("kd.ply"), &s("seg.ply"), "--method", "region"];
+    let args = ["segment", &kd, &out, "--method", "region"];
     let v = json(&[&args[..], &["--json"]].concat());
     let (creases, points) = (v["merge_crease_points"].as_u64(), v["points"].as_u64());
     assert!(

@@ -151,12 +151,22 @@ pub(crate) fn merge_samples(cloud: &PointCloud, kd: &[f32], input: &Path) -> Res
     let planarity = field_f32(cloud, names::PLANARITY);
     let map_basis =
         crate::reflectance::Basis::new(&crate::reflectance::models::BlinnPhong, &[20.0]);
+    let is_crease = |i: usize| {
+        planarity
+            .as_ref()
+            .is_some_and(|p| p.get(i).is_some_and(|&p| p < CREASE_PLANARITY))
+    };
+    let mut creases = 0;
     let (theta, y): (Vec<f64>, Vec<f64>) = inc
         .iter()
         .zip(kd)
         .enumerate()
         .map(|(i, (&inc, &kd))| {
             let t = (inc as f64).to_radians();
+            if is_crease(i) {
+                creases += usize::from(kd.is_finite());
+                return (t, f64::NAN);
+            }
             let (fd, fs) = map_basis.terms(t);
             let curve = under_curve
                 .as_ref()
@@ -165,21 +175,9 @@ pub(crate) fn merge_samples(cloud: &PointCloud, kd: &[f32], input: &Path) -> Res
                 Some(&k) if !curve && k.is_finite() => k as f64,
                 _ => 0.0,
             };
-            let crease = planarity
-                .as_ref()
-                .is_some_and(|p| p.get(i).is_some_and(|&p| p < CREASE_PLANARITY));
-            if crease {
-                return (t, f64::NAN);
-            }
             (t, kd as f64 * fd + s * fs)
         })
         .unzip();
-    let creases = planarity.map_or(0, |p| {
-        p.iter()
-            .zip(kd)
-            .filter(|&(&p, &k)| p < CREASE_PLANARITY && k.is_finite())
-            .count()
-    });
     Ok(MergeSamples { theta, y, creases })
 }
 
