@@ -212,6 +212,9 @@ const HEADER_PROBE_BYTES: u64 = 1 << 20;
 /// Records decoded per chunk of a binary body (a few MB: the columns are
 /// filled in parallel, one a task, while the chunk stays in cache).
 const ROWS_PER_READ: usize = 1 << 16;
+/// Records decoded at a time by one thread, every column of its group in
+/// turn (about 16 KB of a 32-byte record: inside the L1 cache).
+const BLOCK_ROWS: usize = 512;
 
 /// Reads a PLY file. A binary file whose first element is the vertex
 /// element, every property a scalar, is read in chunks of records straight
@@ -287,10 +290,23 @@ fn read_vertices_in_chunks(
             body.read_exact(&mut pending[have..])?;
         }
         let chunk = &pending[..need];
-        cols.par_iter_mut()
-            .zip(&layout)
-            .for_each(|((_, col), (_, at, _))| {
-                col.extend_from_records(chunk, rows, stride, *at, big)
+        // The columns in one group per thread, each group walking the
+        // chunk in blocks that fit the L1 cache: a record's bytes come from
+        // memory once per group, not once per column (a record is about a
+        // cache line, so a pass per column read the whole chunk each time).
+        let group = cols
+            .len()
+            .div_ceil(rayon::current_num_threads().max(1))
+            .max(1);
+        cols.par_chunks_mut(group)
+            .zip(layout.par_chunks(group))
+            .for_each(|(cols, layout)| {
+                for (b, block) in chunk.chunks(BLOCK_ROWS * stride).enumerate() {
+                    let rows = BLOCK_ROWS.min(rows - b * BLOCK_ROWS);
+                    for ((_, col), (_, at, _)) in cols.iter_mut().zip(layout) {
+                        col.extend_from_records(block, rows, stride, *at, big)
+                    }
+                }
             });
         pending.drain(..need);
         done += rows;

@@ -76,7 +76,8 @@ pub(crate) fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> Optio
         let limit2 = (GRID_GAP * range(i)).powi(2);
         let mut slots = row.iter_mut();
         for (dr, dc) in GRID_STEPS {
-            let (rr, cc) = (r + dr, (c + dc).rem_euclid(cols.max(1) as i64));
+            // The column wraps by a step of one: no division per step.
+            let (rr, cc) = (r + dr, wrap(c + dc, cols as i64));
             if rr < 0 || rr >= rows as i64 {
                 continue;
             }
@@ -97,6 +98,18 @@ pub(crate) fn grid_graph(cloud: &PointCloud, grid: &crate::cloud::Grid) -> Optio
         }
     });
     Some(Graph { k, ids })
+}
+
+/// Column `c`, one step past either edge of `cols` columns at most, on
+/// the circle.
+fn wrap(c: i64, cols: i64) -> i64 {
+    if c < 0 {
+        c + cols
+    } else if c >= cols {
+        c - cols
+    } else {
+        c
+    }
 }
 
 /// No neighbour in a row of the graph.

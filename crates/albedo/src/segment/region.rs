@@ -312,12 +312,21 @@ impl Grower<'_> {
 
     /// Whether point q (k_d `b`) may join a region of running mean `mean`:
     /// within the tolerance, or (a noisy point) within its own allowance
-    /// up to a cap.
-    fn close(&self, q: usize, b: f32, mean: f64) -> bool {
-        let rel = (b as f64 - mean).abs() / mean.abs().max(1e-6);
-        let own = (self.options.stderr_factor * self.se[q] as f64 / mean.abs().max(1e-6))
-            .min(self.options.max_tolerance);
-        rel <= self.tolerance || (own.is_finite() && rel <= own)
+    /// up to a cap. Relative to the mean, but tested on the absolute
+    /// difference against `limits` (the mean's tolerance and cap, updated
+    /// when the mean moves): no division on an edge.
+    fn close(&self, q: usize, b: f32, mean: f64, limits: Limits) -> bool {
+        let d = (b as f64 - mean).abs();
+        let own = (self.options.stderr_factor * self.se[q] as f64).min(limits.cap);
+        d <= limits.tolerance || d <= own
+    }
+
+    fn limits(&self, mean: f64) -> Limits {
+        let m = mean.abs().max(1e-6);
+        Limits {
+            tolerance: self.tolerance * m,
+            cap: self.options.max_tolerance * m,
+        }
     }
 
     /// The most reliable points seed first, and a neighbour joins when its
@@ -327,38 +336,78 @@ impl Grower<'_> {
     /// regions' sizes.
     fn grow(&self, rows: &Rows, agree: &impl Fn(u32, u32) -> bool) -> (Vec<u32>, Vec<u32>) {
         let mut region = vec![NONE; self.kd.len()];
+        // Which rows are taken, a bit each: the seeds come in reliability
+        // order, scattered over the cloud, and most are taken by then; the
+        // bits (an eighth of a megabyte a million points) stay in cache
+        // where `region` would be a cache miss per seed.
+        let mut taken = Taken::new(self.kd.len());
         let mut size: Vec<u32> = Vec::new();
         let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
         let seeds = self.seeds(rows);
         crate::timing::mark("seeds");
         for seed in seeds {
-            if region.get(seed as usize) != Some(&NONE) {
+            if taken.get(seed as usize) {
                 continue;
             }
+            let Some(slot) = region.get_mut(seed as usize) else {
+                continue;
+            };
             let id = size.len() as u32;
             size.push(1);
-            region[seed as usize] = id;
+            *slot = id;
+            taken.set(seed as usize);
             let (mut mean, mut count) = (self.kd[seed as usize] as f64, 1.0f64);
+            let mut limits = self.limits(mean);
             queue.clear();
             queue.push_back(seed);
             while let Some(j) = queue.pop_front() {
                 for &q in self.graph.neighbours(j as usize) {
                     let qi = q as usize;
-                    let b = self.kd[qi];
-                    if region[qi] != NONE || !b.is_finite() {
+                    if taken.get(qi) {
                         continue;
                     }
-                    if self.close(qi, b, mean) && agree(j, q) {
+                    let b = self.kd[qi];
+                    if b.is_finite() && self.close(qi, b, mean, limits) && agree(j, q) {
                         region[qi] = id;
+                        taken.set(qi);
                         size[id as usize] += 1;
                         count += 1.0;
                         mean += (b as f64 - mean) / count;
+                        limits = self.limits(mean);
                         queue.push_back(q);
                     }
                 }
             }
         }
         (region, size)
+    }
+}
+
+/// A region's absolute allowances about its running mean.
+#[derive(Clone, Copy)]
+struct Limits {
+    tolerance: f64,
+    cap: f64,
+}
+
+/// One bit per row: taken by a region.
+struct Taken(Vec<u64>);
+
+impl Taken {
+    fn new(rows: usize) -> Taken {
+        Taken(vec![0; rows.div_ceil(64)])
+    }
+
+    /// Whether row j is taken (a row past the end counts as taken: it
+    /// must not be grown into).
+    fn get(&self, j: usize) -> bool {
+        self.0.get(j / 64).is_none_or(|w| w >> (j % 64) & 1 == 1)
+    }
+
+    fn set(&mut self, j: usize) {
+        if let Some(w) = self.0.get_mut(j / 64) {
+            *w |= 1 << (j % 64);
+        }
     }
 }
 
