@@ -293,7 +293,7 @@ pub(crate) fn write_rows<W: std::io::Write>(
                 let bufs = &mut spare;
                 scope.spawn(move |_| encode_window(a, bufs));
             }
-            pending.iter().try_for_each(|c| w.write_all(c))
+            write_all_vectored(w, &pending)
         });
         written?;
         if next.is_none() {
@@ -302,4 +302,24 @@ pub(crate) fn write_rows<W: std::io::Write>(
         std::mem::swap(&mut pending, &mut spare);
         start += window;
     }
+}
+
+/// Writes every buffer, in order, with vectored writes: a buffered writer
+/// passes a window larger than its buffer straight to the file (one
+/// `writev`), where buffer-sized writes were first copied into it (a
+/// copy of the whole output).
+fn write_all_vectored<W: std::io::Write>(w: &mut W, bufs: &[Vec<u8>]) -> std::io::Result<()> {
+    use std::io::{ErrorKind, IoSlice};
+    let mut slices: Vec<IoSlice<'_>> = bufs.iter().map(|b| IoSlice::new(b)).collect();
+    let mut left = &mut slices[..];
+    IoSlice::advance_slices(&mut left, 0);
+    while !left.is_empty() {
+        match w.write_vectored(left) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => IoSlice::advance_slices(&mut left, n),
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }

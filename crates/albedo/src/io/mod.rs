@@ -253,19 +253,24 @@ pub(crate) fn grid_from_fields(cloud: &mut PointCloud, dims: Option<(u32, u32)>)
     if r.data.scalar_type().is_float() || c.data.scalar_type().is_float() {
         return;
     }
-    let n = cloud.len();
-    let mut row = Vec::with_capacity(n);
-    let mut col = Vec::with_capacity(n);
-    for i in 0..n {
-        let (a, b) = (r.data.get_f64(i), c.data.get_f64(i));
-        if !(0.0..=u32::MAX as f64).contains(&a) || !(0.0..=u32::MAX as f64).contains(&b) {
-            return;
-        }
-        row.push(a as u32);
-        col.push(b as u32);
-    }
-    let max_r = row.iter().max().map_or(0, |&m| m + 1);
-    let max_c = col.iter().max().map_or(0, |&m| m + 1);
+    // In parallel: on a large organized scan this pass was a tenth of
+    // reading it.
+    use rayon::prelude::*;
+    let index = |data: &FieldData| -> Option<Vec<u32>> {
+        (0..cloud.len())
+            .into_par_iter()
+            .with_min_len(1 << 14)
+            .map(|i| {
+                let a = data.get_f64(i);
+                (0.0..=u32::MAX as f64).contains(&a).then_some(a as u32)
+            })
+            .collect()
+    };
+    let (Some(row), Some(col)) = (index(&r.data), index(&c.data)) else {
+        return;
+    };
+    let max_r = row.par_iter().max().map_or(0, |&m| m + 1);
+    let max_c = col.par_iter().max().map_or(0, |&m| m + 1);
     let (rows, cols) = match dims {
         Some((dr, dc)) if dr >= max_r && dc >= max_c => (dr, dc),
         _ => (max_r, max_c),

@@ -8,7 +8,7 @@ mod model_merge;
 mod region;
 mod threshold;
 
-pub(crate) use graph::Graph;
+pub(crate) use graph::{Graph, Table};
 pub use materials::{label_segments, merge_and_label, MaterialLabels, MergeLimits};
 pub use model_merge::{
     fit_segments, medians as segment_medians, merge_by_model, ModelMerge, ModelMergeOptions,

@@ -224,13 +224,11 @@ fn relative(a: f32, b: f32) -> f64 {
 fn noise_tolerance(graph: &Graph, rows: &Rows, kd: &[f32], factor: f64) -> f64 {
     // One point in seven by its cloud index, so that the sample does not
     // depend on the order of the graph's rows.
-    let mut d: Vec<f64> = graph
-        .ids
-        .par_chunks(graph.k.max(1))
-        .enumerate()
-        .filter(|(j, _)| rows.id(*j).is_multiple_of(7))
-        .filter_map(|(j, row)| {
-            let q = *row.first().filter(|&&q| q != NONE)?;
+    let mut d: Vec<f64> = (0..graph.len())
+        .into_par_iter()
+        .filter(|&j| rows.id(j).is_multiple_of(7))
+        .filter_map(|j| {
+            let q = graph.neighbours(j).next()?;
             let (a, b) = (*kd.get(j)?, *kd.get(q as usize)?);
             (a.is_finite() && b.is_finite()).then(|| relative(a, b))
         })
@@ -361,7 +359,7 @@ impl Grower<'_> {
             queue.clear();
             queue.push_back(seed);
             while let Some(j) = queue.pop_front() {
-                for &q in self.graph.neighbours(j as usize) {
+                for q in self.graph.neighbours(j as usize) {
                     let qi = q as usize;
                     if taken.get(qi) {
                         continue;
@@ -455,7 +453,7 @@ fn attach_leftovers(graph: &Graph, seg: &mut [i32], kd: &[f32]) -> usize {
         }
         let decided: Vec<(u32, i32)> = left
             .par_iter()
-            .map(|&j| (j, majority_of_neighbours(graph.row(j as usize), seg)))
+            .map(|&j| (j, majority_of_neighbours(graph.neighbours(j as usize), seg)))
             .collect();
         let before = left.len();
         for &(j, s) in &decided {
@@ -475,11 +473,11 @@ pub const ATTACH_HOPS_WITHOUT_KD: usize = 3;
 
 /// The segment most of a point's segmented neighbours have, when two at
 /// least are segmented.
-fn majority_of_neighbours(row: &[u32], seg: &[i32]) -> i32 {
+fn majority_of_neighbours(row: impl Iterator<Item = u32>, seg: &[i32]) -> i32 {
     let mut votes: [(i32, u8); MAX_K] = [(NO_SEGMENT, 0); MAX_K];
     let mut segmented = 0u8;
-    for &q in row.iter().take_while(|&&q| q != NONE) {
-        let s = seg[q as usize];
+    for q in row {
+        let s = seg.get(q as usize).copied().unwrap_or(NO_SEGMENT);
         if s == NO_SEGMENT {
             continue;
         }

@@ -27,7 +27,7 @@ use crate::pipeline::segment::{
     interval_of, merge_samples, merge_segments, positives, write_table, BestSegment, MergeSamples,
     SegmentJob, SegmentMethod, SegmentReport,
 };
-use crate::segment::{grow_over_graph, Graph, Rows, SegmentSums, MAX_K};
+use crate::segment::{grow_over_graph, Graph, Rows, SegmentSums, Table, MAX_K};
 
 /// Bytes a point of a tile costs while its neighbours are found, beside
 /// the k-nearest table (4k): coordinates, input index, core flag and
@@ -285,7 +285,7 @@ fn graph_in_tiles(
     let quiet = crate::pipeline::log::Quiet;
     let mut quiet = Log::new(&quiet);
     let meta = distribute(src, &tiles, &stored.0, &mut quiet)?;
-    let mut graph = Graph::empty(s.points, k);
+    let mut graph = Table::empty(s.points, k);
     let label = format!("neighbours in {} tiles", rects.len());
     let past = log.with_progress(&label, rects.len(), |p| -> Result<usize> {
         let mut past = 0;
@@ -295,14 +295,14 @@ fn graph_in_tiles(
         }
         Ok(past)
     })?;
-    Ok((graph, past, rects.len()))
+    Ok((Graph::Table(graph), past, rects.len()))
 }
 
 /// Fills the graph rows of tile `t`'s core points (gathering the tile
 /// again with a wider halo where too many neighbourhoods reach past it);
 /// returns how many still do.
 fn tile_rows(
-    graph: &mut Graph,
+    graph: &mut Table,
     (t, tiles, stored, meta): (usize, &mut [Tile], &[std::path::PathBuf], &TileMeta),
     frame: Frame,
 ) -> Result<usize> {
@@ -353,7 +353,7 @@ fn past_halo(t: &TileCloud, tile: &Tile, index: &KnnIndex, table: &[u32], k: usi
 }
 
 /// The tile's core rows, as input indices, into the whole cloud's graph.
-fn copy_core_rows(graph: &mut Graph, t: &TileCloud, index: &KnnIndex, table: &[u32]) -> Result<()> {
+fn copy_core_rows(graph: &mut Table, t: &TileCloud, index: &KnnIndex, table: &[u32]) -> Result<()> {
     let k = graph.k.max(1);
     let input_of = |pos: u32| -> Option<u32> {
         let i = *index.sorted.get(pos as usize)? as usize;
