@@ -389,6 +389,14 @@ impl FieldData {
 
     /// The values as f64, for analysis.
     #[allow(clippy::unnecessary_cast)]
+    /// The values as f64, without a copy where they already are.
+    pub fn into_f64_vec(self) -> Vec<f64> {
+        match self {
+            FieldData::F64(v) => v,
+            other => other.to_f64_vec(),
+        }
+    }
+
     pub fn to_f64_vec(&self) -> Vec<f64> {
         use rayon::prelude::*;
         each_variant!(self, v => v.par_iter().with_min_len(1 << 14).map(|&x| x as f64).collect())

@@ -6,12 +6,103 @@ use std::borrow::Cow;
 
 pub(crate) struct Column<'a> {
     pub name: String,
-    pub data: Cow<'a, FieldData>,
+    pub data: ColumnData<'a>,
 }
 
 impl Column<'_> {
     pub fn scalar_type(&self) -> ScalarType {
         self.data.scalar_type()
+    }
+}
+
+/// A column's values: a field, or the cloud's f64 coordinates written as
+/// f32 or f64 straight from the cloud (a converted copy of the three
+/// coordinates was a sixth of a PLY write's memory).
+pub(crate) enum ColumnData<'a> {
+    Field(Cow<'a, FieldData>),
+    Coordinate(&'a [f64], ScalarType),
+    /// A grid's rows or columns, u32 (not copied into a field).
+    Index(&'a [u32]),
+}
+
+impl ColumnData<'_> {
+    pub fn scalar_type(&self) -> ScalarType {
+        match self {
+            ColumnData::Field(f) => f.scalar_type(),
+            ColumnData::Coordinate(_, ty) => *ty,
+            ColumnData::Index(_) => ScalarType::U32,
+        }
+    }
+
+    /// Values `rows` as fixed-size records (see
+    /// [`FieldData::scatter_bytes`]).
+    pub fn scatter_bytes(
+        &self,
+        rows: std::ops::Range<usize>,
+        out: &mut [u8],
+        stride: usize,
+        offset: usize,
+        big_endian: bool,
+    ) {
+        macro_rules! scatter {
+            ($v:expr) => {
+                for (record, x) in out.chunks_exact_mut(stride).zip($v) {
+                    let bytes = if big_endian {
+                        x.to_be_bytes()
+                    } else {
+                        x.to_le_bytes()
+                    };
+                    if let Some(slot) = record.get_mut(offset..offset + bytes.len()) {
+                        slot.copy_from_slice(&bytes);
+                    }
+                }
+            };
+        }
+        match self {
+            ColumnData::Field(f) => f.scatter_bytes(rows, out, stride, offset, big_endian),
+            ColumnData::Coordinate(v, ty) => {
+                let v = v.get(rows).unwrap_or_default();
+                if *ty == ScalarType::F32 {
+                    scatter!(v.iter().map(|&x| x as f32))
+                } else {
+                    scatter!(v.iter())
+                }
+            }
+            ColumnData::Index(v) => scatter!(v.get(rows).unwrap_or_default()),
+        }
+    }
+
+    /// Value i as text at full precision.
+    pub fn fmt_value(&self, i: usize, out: &mut String) {
+        match self {
+            ColumnData::Field(f) => f.fmt_value(i, out),
+            ColumnData::Coordinate(v, ty) => {
+                let x = v.get(i).copied().unwrap_or(f64::NAN);
+                let _ = crate::cloud::write_float(out, x, *ty == ScalarType::F32);
+            }
+            ColumnData::Index(v) => {
+                use std::fmt::Write;
+                let _ = write!(out, "{}", v.get(i).copied().unwrap_or(0));
+            }
+        }
+    }
+
+    /// Appends value i's little-endian bytes.
+    pub fn write_le(&self, i: usize, out: &mut Vec<u8>) {
+        match self {
+            ColumnData::Field(f) => f.write_le(i, out),
+            ColumnData::Coordinate(v, ty) => {
+                let x = v.get(i).copied().unwrap_or(f64::NAN);
+                if *ty == ScalarType::F32 {
+                    out.extend_from_slice(&(x as f32).to_le_bytes())
+                } else {
+                    out.extend_from_slice(&x.to_le_bytes())
+                }
+            }
+            ColumnData::Index(v) => {
+                out.extend_from_slice(&v.get(i).copied().unwrap_or(0).to_le_bytes())
+            }
+        }
     }
 }
 
@@ -35,21 +126,9 @@ pub(crate) fn coordinate_type(cloud: &PointCloud) -> ScalarType {
 }
 
 fn coordinate_column<'a>(name: &str, values: &'a [f64], ty: ScalarType) -> Column<'a> {
-    let data = if ty == ScalarType::F32 {
-        use rayon::prelude::*;
-        Cow::Owned(FieldData::F32(
-            values
-                .par_iter()
-                .with_min_len(1 << 14)
-                .map(|&v| v as f32)
-                .collect(),
-        ))
-    } else {
-        Cow::Owned(FieldData::F64(values.to_vec()))
-    };
     Column {
         name: name.to_string(),
-        data,
+        data: ColumnData::Coordinate(values, ty),
     }
 }
 
@@ -79,7 +158,7 @@ pub(crate) fn columns(
     if let Some(i) = &cloud.intensity {
         out.push(Column {
             name: i.source_name.clone(),
-            data: Cow::Owned(i.to_raw()),
+            data: ColumnData::Field(Cow::Owned(i.to_raw())),
         });
     }
     if let Some(c) = &cloud.rgb {
@@ -92,7 +171,7 @@ pub(crate) fn columns(
                 .collect();
             out.push(Column {
                 name: "rgb".into(),
-                data: Cow::Owned(FieldData::F32(packed)),
+                data: ColumnData::Field(Cow::Owned(FieldData::F32(packed))),
             });
         } else {
             let make = |v: &Vec<u16>| {
@@ -105,13 +184,26 @@ pub(crate) fn columns(
             for (name, v) in [("red", &c.r), ("green", &c.g), ("blue", &c.b)] {
                 out.push(Column {
                     name: name.into(),
-                    data: Cow::Owned(make(v)),
+                    data: ColumnData::Field(Cow::Owned(make(v))),
                 });
             }
         }
     }
-    for (name, data) in super::flat_fields(cloud, grid_as_fields) {
-        out.push(Column { name, data });
+    // The grid first, as flat_fields orders it, borrowed.
+    if let (Some(g), true) = (&cloud.grid, grid_as_fields) {
+        let (row, col) = super::grid_field_names(cloud);
+        for (name, v) in [(row, &g.row), (col, &g.col)] {
+            out.push(Column {
+                name: name.into(),
+                data: ColumnData::Index(v),
+            });
+        }
+    }
+    for (name, data) in super::flat_fields(cloud, false) {
+        out.push(Column {
+            name,
+            data: ColumnData::Field(data),
+        });
     }
     out
 }
@@ -133,9 +225,9 @@ pub(crate) fn assemble(
         crate::bail_format!("no x, y and z fields");
     };
     let mut cloud = PointCloud {
-        x: x.to_f64_vec(),
-        y: y.to_f64_vec(),
-        z: z.to_f64_vec(),
+        x: x.into_f64_vec(),
+        y: y.into_f64_vec(),
+        z: z.into_f64_vec(),
         ..Default::default()
     };
     let colour = match (take("red"), take("green"), take("blue")) {

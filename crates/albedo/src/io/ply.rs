@@ -273,9 +273,20 @@ fn read_vertices_in_chunks(
     };
     let n = vertex.count;
     let layout = scalar_layout(vertex);
+    // Float coordinates go straight into the cloud's f64 columns (no f32
+    // column to convert and drop).
+    let widened =
+        |name: &str, t: ScalarType| t == ScalarType::F32 && ["x", "y", "z"].contains(&name);
     let mut cols: Vec<(String, FieldData)> = layout
         .iter()
-        .map(|(name, _, t)| (name.clone(), FieldData::with_capacity(*t, n)))
+        .map(|(name, _, t)| {
+            let t = if widened(name, *t) {
+                ScalarType::F64
+            } else {
+                *t
+            };
+            (name.clone(), FieldData::with_capacity(t, n))
+        })
         .collect();
     let mut pending = probe.get(header.body_start..).unwrap_or_default().to_vec();
     let remaining = n.saturating_mul(stride).saturating_sub(pending.len());
@@ -303,8 +314,13 @@ fn read_vertices_in_chunks(
             .for_each(|(cols, layout)| {
                 for (b, block) in chunk.chunks(BLOCK_ROWS * stride).enumerate() {
                     let rows = BLOCK_ROWS.min(rows - b * BLOCK_ROWS);
-                    for ((_, col), (_, at, _)) in cols.iter_mut().zip(layout) {
-                        col.extend_from_records(block, rows, stride, *at, big)
+                    for ((_, col), (name, at, t)) in cols.iter_mut().zip(layout) {
+                        match col {
+                            FieldData::F64(v) if widened(name, *t) => {
+                                extend_widened(v, block, rows, stride, *at, big)
+                            }
+                            col => col.extend_from_records(block, rows, stride, *at, big),
+                        }
                     }
                 }
             });
@@ -312,6 +328,29 @@ fn read_vertices_in_chunks(
         done += rows;
     }
     Ok(cols)
+}
+
+/// Appends `rows` f32 values out of fixed-size records, as f64.
+fn extend_widened(
+    v: &mut Vec<f64>,
+    records: &[u8],
+    rows: usize,
+    stride: usize,
+    at: usize,
+    big: bool,
+) {
+    let values = records.get(at..).unwrap_or_default().chunks(stride.max(1));
+    let value = |r: &[u8]| -> Option<f64> {
+        let bytes: [u8; 4] = r.get(..4)?.try_into().ok()?;
+        Some(f64::from(if big {
+            f32::from_be_bytes(bytes)
+        } else {
+            f32::from_le_bytes(bytes)
+        }))
+    };
+    // The chunk holds every record whole; a short one would still keep
+    // its place (NaN: not a measurement).
+    v.extend(values.take(rows).map(|r| value(r).unwrap_or(f64::NAN)));
 }
 
 pub fn parse(bytes: &[u8]) -> Result<PointCloud, FormatError> {

@@ -40,12 +40,18 @@ pub fn read_text(path: &Path) -> Result<String> {
 
 /// A field as f32 values, if the cloud has it.
 pub fn field_f32(cloud: &PointCloud, name: &str) -> Option<Vec<f32>> {
+    use rayon::prelude::*;
     let f = cloud.field(name)?;
-    Some(
-        (0..f.data.len())
-            .map(|i| f.data.get_f64(i) as f32)
+    // A copy where the column is f32 already; else converted in parallel
+    // (value by value, through f64, was a tenth of a grid segment run).
+    Some(match &f.data {
+        crate::cloud::FieldData::F32(v) => v.clone(),
+        data => (0..data.len())
+            .into_par_iter()
+            .with_min_len(1 << 14)
+            .map(|i| data.get_f64(i) as f32)
             .collect(),
-    )
+    })
 }
 
 /// A calibration.toml, parsed, with its name in the error.

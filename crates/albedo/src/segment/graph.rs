@@ -391,7 +391,12 @@ mod tests {
             }
         }
         c.x[725] = f64::NAN;
-        let mut grid = Grid { rows, cols, row, col };
+        let mut grid = Grid {
+            rows,
+            cols,
+            row,
+            col,
+        };
         if reversed {
             for v in [&mut c.x, &mut c.y, &mut c.z] {
                 v.reverse();

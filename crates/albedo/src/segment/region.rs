@@ -262,8 +262,8 @@ impl Grower<'_> {
     /// bits order like the value), so the sort compares integers: a
     /// comparison closure that divided twice per call was an eighth of the
     /// whole command's time. The indices are turned into rows after the
-    /// sort.
-    fn seeds(&self, rows: &Rows) -> Vec<u32> {
+    /// sort, in place: a seed's row is its key's low 32 bits.
+    fn seeds(&self, rows: &Rows) -> Vec<u64> {
         let reliability = |j: usize| {
             let (a, s) = (self.kd[j], self.se[j]);
             let r = s / a;
@@ -292,7 +292,8 @@ impl Grower<'_> {
         let seeds = keys.partition_point(|&key| (key >> 32) as u32 != NO_KD_KEY);
         keys.truncate(seeds);
         match rows {
-            Rows::Cloud => keys.into_par_iter().map(|key| key as u32).collect(),
+            // The key's low half is the row: no second array.
+            Rows::Cloud => keys,
             Rows::Sorted(order) => {
                 let mut row_of = crate::cloud::filled(
                     order.iter().map(|&i| i as usize + 1).max().unwrap_or(0),
@@ -301,9 +302,10 @@ impl Grower<'_> {
                 for (j, &i) in order.iter().enumerate() {
                     row_of[i as usize] = j as u32;
                 }
-                keys.into_par_iter()
-                    .map(|key| row_of.get(key as u32 as usize).copied().unwrap_or(NONE))
-                    .collect()
+                keys.par_iter_mut().for_each(|key| {
+                    *key = u64::from(row_of.get(*key as u32 as usize).copied().unwrap_or(NONE))
+                });
+                keys
             }
         }
     }
@@ -343,7 +345,9 @@ impl Grower<'_> {
         let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
         let seeds = self.seeds(rows);
         crate::timing::mark("seeds");
-        for seed in seeds {
+        for key in seeds {
+            // The row, in the key's low half.
+            let seed = key as u32;
             if taken.get(seed as usize) {
                 continue;
             }
