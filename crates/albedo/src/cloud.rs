@@ -387,8 +387,6 @@ impl FieldData {
         }
     }
 
-    /// The values as f64, for analysis.
-    #[allow(clippy::unnecessary_cast)]
     /// The values as f64, without a copy where they already are.
     pub fn into_f64_vec(self) -> Vec<f64> {
         match self {
@@ -397,6 +395,8 @@ impl FieldData {
         }
     }
 
+    /// The values as f64, for analysis.
+    #[allow(clippy::unnecessary_cast)]
     pub fn to_f64_vec(&self) -> Vec<f64> {
         use rayon::prelude::*;
         each_variant!(self, v => v.par_iter().with_min_len(1 << 14).map(|&x| x as f64).collect())
