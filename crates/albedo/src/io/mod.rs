@@ -253,30 +253,39 @@ pub(crate) fn grid_from_fields(cloud: &mut PointCloud, dims: Option<(u32, u32)>)
     if r.data.scalar_type().is_float() || c.data.scalar_type().is_float() {
         return;
     }
-    // In parallel: on a large organized scan this pass was a tenth of
-    // reading it.
+    // In parallel, and a u32 field is moved, not copied: on a large
+    // organized scan this pass was a tenth of reading it.
     use rayon::prelude::*;
-    let index = |data: &FieldData| -> Option<Vec<u32>> {
-        (0..cloud.len())
-            .into_par_iter()
-            .with_min_len(1 << 14)
-            .map(|i| {
-                let a = data.get_f64(i);
-                (0.0..=u32::MAX as f64).contains(&a).then_some(a as u32)
-            })
-            .collect()
+    let indices = |data: &FieldData| {
+        matches!(data, FieldData::U32(_))
+            || (0..data.len())
+                .into_par_iter()
+                .with_min_len(1 << 14)
+                .all(|i| (0.0..=u32::MAX as f64).contains(&data.get_f64(i)))
     };
-    let (Some(row), Some(col)) = (index(&r.data), index(&c.data)) else {
+    if !(indices(&r.data) && indices(&c.data)) {
+        return;
+    }
+    let (Some(r), Some(c)) = (cloud.take_field(row_name), cloud.take_field(col_name)) else {
         return;
     };
+    let index = |data: FieldData| -> Vec<u32> {
+        match data {
+            FieldData::U32(v) => v,
+            data => (0..data.len())
+                .into_par_iter()
+                .with_min_len(1 << 14)
+                .map(|i| data.get_f64(i) as u32)
+                .collect(),
+        }
+    };
+    let (row, col) = (index(r.data), index(c.data));
     let max_r = row.par_iter().max().map_or(0, |&m| m + 1);
     let max_c = col.par_iter().max().map_or(0, |&m| m + 1);
     let (rows, cols) = match dims {
         Some((dr, dc)) if dr >= max_r && dc >= max_c => (dr, dc),
         _ => (max_r, max_c),
     };
-    cloud.take_field(row_name);
-    cloud.take_field(col_name);
     cloud.grid = Some(Grid {
         rows,
         cols,
