@@ -13,6 +13,12 @@
 #   apt-get install libpcl-dev && pip install numpy
 #   scripts/compare_region_growing.sh [POINTS...]     (default: 2000000)
 #
+# Each albedo run writes a new file (the last output is removed first, then
+# `sync`): replacing an existing 136 MB file costs ext4 0.04–0.09 s more
+# (freeing the old file's blocks, and auto_da_alloc allocating the new
+# one's at the rename), which is the file system's work and was charged
+# to the grid run only (it replaced the k-nearest run's output).
+#
 # REPS=N alternating pairs (default 3); K=k of the albedo graph and of PCL
 # (default 10, albedo's default; PCL's own default, 30, is run once too).
 set -euo pipefail
@@ -44,6 +50,7 @@ for n in "${sizes[@]}"; do
     t=$(tail -1 "$work/time.txt")
     a=${t% *}
     printf 'albedo segment --method region --no-merge (whole process) %8s s %6s MiB\n' "$a" "$(( ${t#* } / 1024 ))"
+    rm -f "$work/seg.ply"; sync
     /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --no-merge --neighbours grid > /dev/null 2>&1
     t=$(tail -1 "$work/time.txt")
     g=${t% *}
@@ -51,6 +58,7 @@ for n in "${sizes[@]}"; do
     p=$("$pcl" "$pcd" "$k" | sed 's/.*extract_s //')
     printf 'PCL RegionGrowing extract (k = %s)             %8s s   ratio %.2fx (grid %.2fx)\n' "$k" "$p" "$(echo "$p / $a" | bc -l)" "$(echo "$p / $g" | bc -l)"
   done
+  rm -f "$work/seg.ply"; sync
   /usr/bin/time -o "$work/time.txt" -f "%e %M" "$albedo" segment "$kd" "$work/seg.ply" --method region --k "$k" > /dev/null 2>&1
   t=$(tail -1 "$work/time.txt")
   printf 'albedo segment --method region (default: grown, then merged by model) %s s %s MiB\n' "${t% *}" "$(( ${t#* } / 1024 ))"

@@ -342,8 +342,14 @@ fn segment_by_regions(
             .map(|m| Some(m.map_or("unknown".to_string(), |m| signatures[m].name.clone())))
             .collect();
     }
-    let ks = field_f32(cloud, names::KS);
-    let table = segment_table(cloud, &segment, kd, ks.as_deref(), count);
+    // The table (a pass over every point, and a copy of k_s) only where it
+    // is written or counted.
+    let table = if job.segments.is_some() || job.method == SegmentMethod::Materials {
+        let ks = field_f32(cloud, names::KS);
+        segment_table(cloud, &segment, kd, ks.as_deref(), count)
+    } else {
+        Vec::new()
+    };
     report.segments = Some(count);
     report.unassigned = Some(segment.iter().filter(|&&s| s == NO_SEGMENT).count());
     if job.method == SegmentMethod::Materials {

@@ -425,10 +425,10 @@ fn numbered_by_size(region: &[u32], size: &[u32], min_size: usize) -> (Vec<i32>,
         id_of_root[r as usize] = id as i32;
     }
     let seg = region
-        .iter()
+        .par_iter()
         .map(|&r| {
             if r != NONE {
-                id_of_root[r as usize]
+                id_of_root.get(r as usize).copied().unwrap_or(NO_SEGMENT)
             } else {
                 NO_SEGMENT
             }
