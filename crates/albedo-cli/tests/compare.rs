@@ -223,6 +223,33 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
     }
     assert!(j <= 0.05, "joint {j}");
     assert!(one > 4.0 * j, "one by one {one}, joint {j}");
+    // One g(θ) for the scene cannot follow the glossy column's lobe; with
+    // `--model auto` each shiny segment's own curve (cos θ under its lobe,
+    // fitted to the map's prediction of I/Z) takes g's place there.
+    std::fs::create_dir(d.path().join("auto")).unwrap();
+    ok(&[
+        "reflectance",
+        &a,
+        &b,
+        "--self-calibrate",
+        "--model",
+        "auto",
+        "--out-dir",
+        &s("auto"),
+    ]);
+    let auto = compare_json(&s("auto/station1.ply"), &s("auto/station2.ply"));
+    let column = |v: &serde_json::Value| -> f64 {
+        let groups = v["pairs"][0]["groups"].as_array().unwrap();
+        let g = groups.iter().find(|g| g["group"] == 4).unwrap();
+        g["field"]["median_abs_log_diff"].as_f64().unwrap()
+    };
+    let (plain, own) = (column(&joint), column(&auto));
+    eprintln!(
+        "two stations, --model auto: overall {:.3}, the column {plain:.3} → {own:.3}",
+        median_of(&auto)
+    );
+    assert!(median_of(&auto) <= 0.05, "{auto}");
+    assert!(own <= 0.10 && plain > 2.0 * own, "column {plain} → {own}");
     // The calibration written is reusable, per input: the same k_d again.
     std::fs::create_dir(d.path().join("again")).unwrap();
     ok(&[

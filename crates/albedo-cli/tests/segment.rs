@@ -388,7 +388,7 @@ fn a_near_statue_whose_limbs_and_creases_mislead_the_normals_is_one_segment() {
 }
 
 #[test]
-fn the_scene_s_own_curves_refuse_a_library_tiles_and_a_self_calibration() {
+fn the_scene_s_own_curves_refuse_a_library_and_tiles() {
     let d = tempfile::tempdir().unwrap();
     let s = |p: &str| d.path().join(p).display().to_string();
     std::fs::write(s("in.csv"), "x,y,z,intensity\n0,0,0,1\n1,0,0,1\n").unwrap();
@@ -396,7 +396,6 @@ fn the_scene_s_own_curves_refuse_a_library_tiles_and_a_self_calibration() {
     for extra in [
         &["--materials", &s("m.toml")][..],
         &["--max-memory", "1GiB"][..],
-        &["--self-calibrate"][..],
     ] {
         let args = [
             "reflectance",

@@ -78,7 +78,7 @@ pub fn scene_curves(
     cloud: &PointCloud,
     map: &KdMap,
     incidence_deg: &[f32],
-    basis: &Basis,
+    (basis, angle_response): (&Basis, Option<&AngleResponse>),
     options: &AutoOptions,
 ) -> SceneCurves {
     let regions = region_grow(
@@ -88,7 +88,12 @@ pub fn scene_curves(
         None,
         &RegionOptions::default(),
     );
-    let (theta, y) = map_samples(map, incidence_deg, basis, options.max_fit_angle_deg);
+    let (theta, y) = map_samples(
+        map,
+        incidence_deg,
+        (basis, angle_response),
+        options.max_fit_angle_deg,
+    );
     let merged = merge_by_model(
         &regions.segment,
         regions.count,
@@ -223,13 +228,20 @@ fn adopt_touching_curves(
     }
 }
 
+/// A measured angle response g(θ): degrees and factors (a
+/// self-calibration's `[angle]`).
+pub type AngleResponse = (Vec<f64>, Vec<f64>);
+
 /// What the map says each point returns, y = k_d f_d(θ) + k_s f_s(θ) (I/Z
-/// smoothed over its neighbourhood), and θ in radians.
-/// NaN above `max_deg`.
+/// smoothed over its neighbourhood), and θ in radians. f_d is the one the
+/// map was made with: the basis's, or a self-calibration's g(θ), so that
+/// y is the map's own prediction and a segment's curve is fitted to it
+/// afresh (a glossy paint falls as cos θ under its lobe, not as the
+/// scene's average g). NaN above `max_deg`.
 pub fn map_samples(
     map: &KdMap,
     incidence_deg: &[f32],
-    basis: &Basis,
+    (basis, angle_response): (&Basis, Option<&AngleResponse>),
     max_deg: f64,
 ) -> (Vec<f64>, Vec<f64>) {
     map.kd
@@ -241,7 +253,10 @@ pub fn map_samples(
             if inc.is_nan() || inc as f64 > max_deg {
                 return (t, f64::NAN);
             }
-            let (fd, fs) = basis.terms(t);
+            let (mut fd, fs) = basis.terms(t);
+            if let Some((deg, factor)) = angle_response {
+                fd = crate::reflectance::attenuation::interpolate(deg, factor, inc as f64);
+            }
             let s = if ks.is_finite() { ks as f64 } else { 0.0 };
             (t, kd as f64 * fd + s * fs)
         })

@@ -275,9 +275,6 @@ pub(crate) fn kd_setup(
             "--model auto finds the scene's own curves: not with --materials".into(),
         ));
     }
-    if job.model == AUTO && response.is_some_and(|r| r.angle.is_some()) {
-        return Err(auto_with_angle_response());
-    }
     let (attenuation, calibrated) = match response {
         Some(r) => (r.attenuation.clone(), true),
         None => load_attenuation(job.calibration_file(), log)?,
@@ -421,19 +418,9 @@ pub fn base_model(name: &str) -> Result<&'static dyn ReflectanceModel> {
     model_named(name)
 }
 
-/// The job's model, checked before any work: `auto` fits its curves with
-/// cos θ as the diffuse term, which a self-calibration's g(θ) replaces.
+/// The job's model, checked before any work.
 pub fn check_model(job: &ReflectanceJob) -> Result<&'static dyn ReflectanceModel> {
-    if job.model == AUTO && matches!(job.calibration, CalibrationSource::SelfCalibrate(_)) {
-        return Err(auto_with_angle_response());
-    }
     base_model(&job.model)
-}
-
-fn auto_with_angle_response() -> Error {
-    Error::Usage(
-        "--model auto fits each segment's curve with cos θ as the diffuse term: not with a self-calibration, whose g(θ) takes its place (use --calibration with targets' Z_att, or the default model)".into(),
-    )
 }
 
 /// `--model auto`'s second map: the first one's segments' curves as
@@ -449,7 +436,7 @@ fn remap_under_scene_curves(
         cloud,
         &first,
         incidence,
-        &options.basis,
+        (&options.basis, options.angle_response.as_ref()),
         &Default::default(),
     );
     log.info(format!(
