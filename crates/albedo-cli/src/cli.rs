@@ -464,9 +464,9 @@ pub struct ReflectanceArgs {
     pub no_jet: bool,
     /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann,
     /// oren-nayar, or auto: the scene's own curves, with no library (the default map grown into
-    /// segments, each segment seen over 20° or more fitted with k_d, k_s and its lobe's shape,
-    /// then every point inverted under the curve that fits it best; about twice the k_d stage's
-    /// time; experimental).
+    /// segments, each shiny or rough segment seen over 20° or more fitted with its own curve,
+    /// then every point inverted under its segment's; with --self-calibrate it replaces g(θ) where
+    /// a surface falls unlike the scene; about twice the k_d stage's time; experimental).
     #[arg(long, default_value = "blinn-phong", conflicts_with = "materials")]
     pub model: String,
     /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.

@@ -223,9 +223,11 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
     }
     assert!(j <= 0.05, "joint {j}");
     assert!(one > 4.0 * j, "one by one {one}, joint {j}");
-    // One g(θ) for the scene cannot follow the glossy column's lobe; with
-    // `--model auto` each shiny segment's own curve (cos θ under its lobe,
-    // fitted to the map's prediction of I/Z) takes g's place there.
+    // One g(θ) for the scene cannot follow the glossy column's lobe, nor
+    // the foliage's slow fall (far rougher than the asphalt and stone that
+    // set g); with `--model auto` each such segment's own curve (cos θ
+    // under its lobe, or Oren–Nayar's rough term), fitted to the map's
+    // prediction of I/Z, takes g's place there: every surface agrees.
     std::fs::create_dir(d.path().join("auto")).unwrap();
     ok(&[
         "reflectance",
@@ -238,18 +240,23 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
         &s("auto"),
     ]);
     let auto = compare_json(&s("auto/station1.ply"), &s("auto/station2.ply"));
-    let column = |v: &serde_json::Value| -> f64 {
+    let surface = |v: &serde_json::Value, label: u64| -> f64 {
         let groups = v["pairs"][0]["groups"].as_array().unwrap();
-        let g = groups.iter().find(|g| g["group"] == 4).unwrap();
+        let g = groups.iter().find(|g| g["group"] == label).unwrap();
         g["field"]["median_abs_log_diff"].as_f64().unwrap()
     };
-    let (plain, own) = (column(&joint), column(&auto));
+    let each: Vec<f64> = (1..=5).map(|l| surface(&auto, l)).collect();
     eprintln!(
-        "two stations, --model auto: overall {:.3}, the column {plain:.3} → {own:.3}",
+        "two stations, --model auto: overall {:.3}, by label {each:.3?}",
         median_of(&auto)
     );
     assert!(median_of(&auto) <= 0.05, "{auto}");
-    assert!(own <= 0.10 && plain > 2.0 * own, "column {plain} → {own}");
+    assert!(each.iter().all(|&m| m <= 0.10), "{each:?}");
+    // The column (4) and the foliage (5) are what auto changes.
+    for label in [4, 5] {
+        let (plain, own) = (surface(&joint, label), surface(&auto, label));
+        assert!(plain > 2.0 * own, "label {label}: {plain} → {own}");
+    }
     // The calibration written is reusable, per input: the same k_d again.
     std::fs::create_dir(d.path().join("again")).unwrap();
     ok(&[

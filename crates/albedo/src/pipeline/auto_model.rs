@@ -17,10 +17,13 @@
 
 use crate::cloud::PointCloud;
 use crate::reflectance::kd_map::{MAX_SIGNATURES, UNDER_BASIS};
-use crate::reflectance::{models::BlinnPhong, Basis, KdMap, Signature};
+use crate::reflectance::{
+    models::{BlinnPhong, OrenNayar},
+    Basis, KdMap, Signature,
+};
 use crate::segment::{
     fit_segments, merge_by_model, region_grow, segment_medians, ModelMergeOptions, RegionOptions,
-    SegmentModel, NO_SEGMENT,
+    SegmentModel, NO_SEGMENT, ROUGH,
 };
 
 /// What makes a segment's model a signature.
@@ -45,6 +48,10 @@ pub struct AutoOptions {
     /// Samples seen above this incidence are left out of the curves: at a
     /// curved surface's limb a 1° error of the normal moves cos θ by 5 %.
     pub max_fit_angle_deg: f64,
+    /// A rough curve (Oren–Nayar) only for a segment whose r cos θ (on a
+    /// plane, its distance from the scanner) spreads by this much at least
+    /// (1.4826 MAD over the median).
+    pub min_depth_spread: f64,
 }
 
 impl Default for AutoOptions {
@@ -56,6 +63,7 @@ impl Default for AutoOptions {
             adopt_spread: 0.10,
             min_lobe: 0.1,
             max_fit_angle_deg: 70.0,
+            min_depth_spread: 0.1,
         }
     }
 }
@@ -77,7 +85,7 @@ pub struct SceneCurves {
 pub fn scene_curves(
     cloud: &PointCloud,
     map: &KdMap,
-    incidence_deg: &[f32],
+    (range, incidence_deg): (&[f32], &[f32]),
     (basis, angle_response): (&Basis, Option<&AngleResponse>),
     options: &AutoOptions,
 ) -> SceneCurves {
@@ -99,7 +107,10 @@ pub fn scene_curves(
         regions.count,
         (&theta, &y),
         &regions.adjacency,
-        &ModelMergeOptions::default(),
+        &ModelMergeOptions {
+            rough: true,
+            ..Default::default()
+        },
     );
     let new_id = |s: i32| {
         usize::try_from(s)
@@ -111,11 +122,18 @@ pub fn scene_curves(
     let count = merged.models.len();
     let (models, spread) = trimmed_models(&segment, count, (&theta, &y));
     let spans = angle_spans(&segment, count, &theta, &y);
+    let depth = depth_spreads(&segment, count, (range, &theta), &y);
     // Per segment, its signature's index.
     let mut chosen: Vec<Option<u16>> = vec![None; count];
     let mut signatures: Vec<Signature> = Vec::new();
     for (s, m) in models.iter().enumerate() {
         let lobed = m.kd > 0.0 && m.ks >= options.min_lobe * m.kd;
+        // On a plane r cos θ is its distance from the scanner: the angle
+        // follows the range, and a rough curve fitted to one plane would
+        // take in the range correction's error (a wall seen from two
+        // stations then disagrees). A lobe is narrow enough not to.
+        let lobed = lobed
+            && (m.shape != ROUGH || depth.get(s).is_some_and(|&d| d >= options.min_depth_spread));
         let wide = spans.get(s).is_some_and(|&d| d >= options.min_span_deg);
         let close = spread.get(s).is_some_and(|&d| d <= options.max_rms);
         if lobed && wide && close && m.samples >= options.min_points {
@@ -321,7 +339,7 @@ fn trimmed_models(
                 .is_some_and(|&l| v >= 0.3 * l)
         })
         .collect();
-    let mut models = fit_segments(segment, count, (theta, y), &keep);
+    let mut models = fit_segments(segment, count, (theta, y), (&keep, true));
     // Three rounds of trimming at three robust spreads: each fit is closer
     // to the bulk, and so is the next spread.
     for _ in 0..3 {
@@ -337,10 +355,43 @@ fn trimmed_models(
                 r.abs() <= limit
             })
             .collect();
-        models = fit_segments(segment, count, (theta, y), &keep);
+        models = fit_segments(segment, count, (theta, y), (&keep, true));
     }
     let (_, spread) = spread_of(&models);
     (models, spread)
+}
+
+/// Per segment, the robust relative spread of r cos θ (1.4826 MAD over
+/// the median; 0 on a plane, whatever the angles; ∞ with no samples).
+fn depth_spreads(
+    segment: &[i32],
+    count: usize,
+    (range, theta): (&[f32], &[f64]),
+    y: &[f64],
+) -> Vec<f64> {
+    let mut per: Vec<Vec<f64>> = vec![Vec::new(); count];
+    for (((&s, &r), &t), &v) in segment.iter().zip(range).zip(theta).zip(y) {
+        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
+            let d = r as f64 * t.cos();
+            if v.is_finite() && d.is_finite() && d > 0.0 {
+                p.push(d);
+            }
+        }
+    }
+    per.into_iter()
+        .map(|mut v| {
+            let median = |v: &mut Vec<f64>| {
+                let mid = v.len() / 2;
+                *v.select_nth_unstable_by(mid, f64::total_cmp).1
+            };
+            if v.is_empty() {
+                return f64::INFINITY;
+            }
+            let m = median(&mut v);
+            let mut dev: Vec<f64> = v.iter().map(|d| (d - m).abs()).collect();
+            1.4826 * median(&mut dev) / m
+        })
+        .collect()
 }
 
 /// Per segment, the span of its points' incidence (5th to 95th
@@ -367,8 +418,22 @@ fn angle_spans(segment: &[i32], count: usize, theta: &[f64], y: &[f64]) -> Vec<f
 }
 
 /// A segment's model as a signature (a lobe-less one with the usual n,
-/// which its k_s = 0 makes irrelevant).
+/// which its k_s = 0 makes irrelevant). A rough fit, k_d cos θ + k_s sin² θ,
+/// is Oren–Nayar with B / A = k_s / k_d.
 fn signature_of(segment: usize, m: &SegmentModel) -> Signature {
+    if m.shape == ROUGH && m.ks > 0.0 && m.kd > 0.0 {
+        let sigma = OrenNayar::sigma_for_ratio(m.ks / m.kd);
+        let (a, _) = OrenNayar::ab(sigma);
+        return Signature {
+            name: format!(
+                "segment {segment}: kd {:.3} sigma {sigma:.2} (rough)",
+                m.kd / a
+            ),
+            basis: Basis::new(&OrenNayar, &[sigma]),
+            kd: m.kd / a,
+            ks: 0.0,
+        };
+    }
     let n = if m.shape.is_finite() { m.shape } else { 20.0 };
     let name = if m.ks > 0.0 {
         format!(
@@ -401,5 +466,24 @@ mod tests {
         let spans = angle_spans(&segment, 2, &theta, &y);
         assert!((spans[0] - 89.0).abs() < 1.01, "{spans:?}");
         assert_eq!(spans[1], 0.0);
+    }
+
+    #[test]
+    fn a_plane_s_depth_does_not_spread_and_a_sphere_s_does() {
+        // A wall 5 m away seen at 0–60°: r = 5 / cos θ. A sphere of radius
+        // 1 m at 6 m: θ from 0 to 80° at a range of about 5 m.
+        let theta: Vec<f64> = (0..60).map(|d| (d as f64).to_radians()).collect();
+        let wall: Vec<f32> = theta.iter().map(|t| (5.0 / t.cos()) as f32).collect();
+        let theta_s: Vec<f64> = (0..80).map(|d| (d as f64).to_radians()).collect();
+        let sphere: Vec<f32> = theta_s.iter().map(|t| (6.0 - t.cos()) as f32).collect();
+        let mut segment = vec![0; 60];
+        segment.extend(vec![1; 80]);
+        let range: Vec<f32> = wall.into_iter().chain(sphere).collect();
+        let angles: Vec<f64> = theta.into_iter().chain(theta_s).collect();
+        let y = vec![1.0; range.len()];
+        let d = depth_spreads(&segment, 3, (&range, &angles), &y);
+        assert!(d[0] < 1e-6, "{d:?}");
+        assert!(d[1] > 0.2, "{d:?}");
+        assert!(d[2].is_infinite(), "{d:?}");
     }
 }

@@ -435,7 +435,7 @@ fn remap_under_scene_curves(
     let curves = super::auto_model::scene_curves(
         cloud,
         &first,
-        incidence,
+        (range, incidence),
         (&options.basis, options.angle_response.as_ref()),
         &Default::default(),
     );

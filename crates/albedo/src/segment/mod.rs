@@ -12,7 +12,7 @@ pub(crate) use graph::{Graph, Table};
 pub use materials::{label_segments, merge_and_label, MaterialLabels, MergeLimits};
 pub use model_merge::{
     fit_segments, medians as segment_medians, merge_by_model, ModelMerge, ModelMergeOptions,
-    SegmentModel,
+    SegmentModel, ROUGH,
 };
 pub(crate) use region::{grow_over_graph, Rows};
 pub use region::{

@@ -36,6 +36,22 @@ pub fn shapes() -> Vec<f64> {
         .collect()
 }
 
+/// The shape grid, with [`ROUGH`] after the lobes where asked.
+pub fn shapes_for(rough: bool) -> Vec<f64> {
+    let mut v = shapes();
+    if rough {
+        v.push(ROUGH);
+    }
+    v
+}
+
+/// A "shape" that is no lobe: f_s = sin² θ, Oren–Nayar's second term
+/// (eq. 5 with light and view together is k_d (A cos θ + B sin² θ)), so
+/// that a surface rougher than Lambert's (falling more slowly with the
+/// angle, as foliage does) is one linear fit like a shiny one: k_s / k_d
+/// is B / A.
+pub const ROUGH: f64 = -1.0;
+
 pub const SHAPE_MIN: f64 = 2.0;
 pub const SHAPE_MAX: f64 = 300.0;
 const SHAPE_STEP: f64 = 1.06;
@@ -67,6 +83,8 @@ pub struct ModelMergeOptions {
     pub equivalent_misfit: f64,
     /// See [`MAX_ANGLE_GAP_DEG`]; infinite: no limit.
     pub max_angle_gap_deg: f64,
+    /// Fit the rough term ([`ROUGH`]) beside the lobes.
+    pub rough: bool,
 }
 
 impl Default for ModelMergeOptions {
@@ -76,6 +94,7 @@ impl Default for ModelMergeOptions {
             min_edges: 3,
             equivalent_misfit: EQUIVALENT_MISFIT,
             max_angle_gap_deg: MAX_ANGLE_GAP_DEG,
+            rough: false,
         }
     }
 }
@@ -282,7 +301,8 @@ fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64, bool)> {
 }
 
 /// Each segment's sums from its points' (θ in radians, y = I/Z), under
-/// eq. 2 with each of the `shapes` (f_d = cos θ, f_s = cosⁿ θ).
+/// eq. 2 with each of the `shapes` (f_d = cos θ, f_s = cosⁿ θ, or sin² θ
+/// for [`ROUGH`]).
 fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f64]) -> Vec<Sums> {
     // Relative weights 1/y², but no smaller y than half its segment's
     // median: a few samples far below their surface (a wrong normal at an
@@ -308,7 +328,11 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
         .map(|&n| {
             let mut acc = vec![[0.0; 5]; count];
             for &(s, w, fd, ln_c, v) in &samples {
-                let fs = (n * ln_c).exp();
+                let fs = if n == ROUGH {
+                    1.0 - fd * fd
+                } else {
+                    (n * ln_c).exp()
+                };
                 let Some(a) = acc.get_mut(s) else { continue };
                 a[0] += w * fd * fd;
                 a[1] += w * fd * fs;
@@ -381,7 +405,7 @@ pub fn merge_by_model(
     adjacency: &[(i32, i32, u32)],
     options: &ModelMergeOptions,
 ) -> ModelMerge {
-    let shapes = shapes();
+    let shapes = shapes_for(options.rough);
     let mut sums = sums_of(segment, count, theta, y, &shapes);
     let mut parent: Vec<usize> = (0..count).collect();
     let mut merges = 0;
@@ -446,14 +470,15 @@ pub fn merge_by_model(
 }
 
 /// Each segment's model from its points' (θ in radians, y = I/Z) where
-/// `keep` says so (e.g. without the outliers of a first fit).
+/// `keep` says so (e.g. without the outliers of a first fit), the rough
+/// term among the shapes where `rough`.
 pub fn fit_segments(
     segment: &[i32],
     count: usize,
     (theta, y): (&[f64], &[f64]),
-    keep: &[bool],
+    (keep, rough): (&[bool], bool),
 ) -> Vec<SegmentModel> {
-    let shapes = shapes();
+    let shapes = shapes_for(rough);
     let y: Vec<f64> = y
         .iter()
         .zip(keep)
@@ -550,6 +575,27 @@ mod tests {
             f.shape >= 20.0 && f.shape <= 50.0 && f.kd_stderr > 0.0,
             "{f:?}"
         );
+    }
+
+    #[test]
+    fn a_rough_surface_fits_the_rough_term_only_where_asked() {
+        // Oren–Nayar σ = 0.8 (foliage): k_d (A cos θ + B sin² θ), 0–70°.
+        let (a, b) = crate::reflectance::models::OrenNayar::ab(0.8);
+        let theta: Vec<f64> = (0..140).map(|k| (k as f64 * 0.5).to_radians()).collect();
+        let y: Vec<f64> = theta
+            .iter()
+            .map(|t| 0.45 * (a * t.cos() + b * t.sin().powi(2)))
+            .collect();
+        let seg = vec![0; theta.len()];
+        let keep = vec![true; theta.len()];
+        let rough = &fit_segments(&seg, 1, (&theta, &y), (&keep, true))[0];
+        assert_eq!(rough.shape, ROUGH, "{rough:?}");
+        assert!((rough.kd - 0.45 * a).abs() < 1e-6, "{rough:?}");
+        assert!((rough.ks - 0.45 * b).abs() < 1e-6, "{rough:?}");
+        assert!(rough.rms < 1e-6, "{rough:?}");
+        // Without it, a lobe stands in for it, and misses.
+        let lobe = &fit_segments(&seg, 1, (&theta, &y), (&keep, false))[0];
+        assert!(lobe.shape != ROUGH && lobe.rms > 0.01, "{lobe:?}");
     }
 
     #[test]

@@ -17,6 +17,44 @@ fn coefficients(sigma: f64) -> (f64, f64, f64, f64) {
     (a, b, da, db)
 }
 
+impl OrenNayar {
+    /// σ's upper bound (the model's).
+    pub const SIGMA_MAX: f64 = 1.5;
+
+    /// (A, B) of eq. 5 at σ.
+    pub fn ab(sigma: f64) -> (f64, f64) {
+        let (a, b, _, _) = coefficients(sigma);
+        (a, b)
+    }
+
+    /// The σ whose B / A is `ratio` (B / A rises with σ: bisection),
+    /// clamped to [0, SIGMA_MAX]: how rough a surface is that returns
+    /// a cos θ + b sin² θ.
+    pub fn sigma_for_ratio(ratio: f64) -> f64 {
+        let r = |s: f64| {
+            let (a, b) = Self::ab(s);
+            b / a
+        };
+        // NaN as well as ≤ 0: no rough term.
+        if ratio.is_nan() || ratio <= 0.0 {
+            return 0.0;
+        }
+        if ratio >= r(Self::SIGMA_MAX) {
+            return Self::SIGMA_MAX;
+        }
+        let (mut lo, mut hi) = (0.0, Self::SIGMA_MAX);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if r(mid) < ratio {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+}
+
 impl ReflectanceModel for OrenNayar {
     fn name(&self) -> &'static str {
         "oren-nayar"
@@ -46,6 +84,16 @@ impl ReflectanceModel for OrenNayar {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sigma_comes_back_from_b_over_a() {
+        for sigma in [0.1, 0.35, 0.8, 1.2] {
+            let (a, b) = OrenNayar::ab(sigma);
+            assert!((OrenNayar::sigma_for_ratio(b / a) - sigma).abs() < 1e-9);
+        }
+        assert_eq!(OrenNayar::sigma_for_ratio(-0.1), 0.0);
+        assert_eq!(OrenNayar::sigma_for_ratio(5.0), OrenNayar::SIGMA_MAX);
+    }
 
     #[test]
     fn smooth_surface_is_lambertian() {
