@@ -440,14 +440,14 @@ fn remap_under_scene_curves(
         &Default::default(),
     );
     log.info(format!(
-        "{label}: --model auto: {} segments; {} shiny, seen over 20° or more and fitted within 5 %, give their own curve; {} touching ones follow one of those",
+        "{label}: --model auto: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 %, give their own curve; {} touching ones follow one of those",
         curves.segments,
         curves.own,
         curves.adopting
     ));
     if curves.signatures.is_empty() {
         log.warn(format!(
-            "{label}: --model auto found no shiny segment seen over enough angles to fit its own curve: the default model's map is kept"
+            "{label}: --model auto found no shiny or rough segment seen over enough angles to fit its own curve: the default model's map is kept"
         ));
         return (first, Vec::new());
     }
