@@ -199,6 +199,20 @@ def test_compare_two_stations_calibrated_together(tmp_path):
     assert pair["intensity"]["median_abs_log_diff"] > 0.5
 
 
+def test_model_auto_under_a_self_calibration_is_the_cli_s(tmp_path):
+    # The scene's own curves replace the self-calibration's g(θ) where a
+    # surface falls unlike the scene (the glossy column, the foliage).
+    albedo.simulate(tmp_path / "tp", preset="two-positions")
+    scan = tmp_path / "tp/station1.ply"
+    out = tmp_path / "auto.ply"
+    subprocess.run([cli(), "reflectance", str(scan), str(out), "--self-calibrate", "--model", "auto"],
+                   check=True, capture_output=True)
+    cloud = albedo.read(scan)
+    mine = albedo.reflectance(cloud, self_calibrate=True, model="auto")
+    _agree(albedo.read(out)["kd"], mine["kd"])
+    assert (mine["kd_material"] >= 0).sum() > 1000
+
+
 def test_bad_input_raises_an_albedo_error_naming_the_file(tmp_path):
     bad = tmp_path / "broken.las"
     bad.write_bytes(b"LASF" + b"\0" * 50)
