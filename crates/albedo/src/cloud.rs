@@ -8,7 +8,7 @@
 mod scalar;
 mod subset;
 
-pub use scalar::{filled, write_float, FieldData, ScalarType};
+pub use scalar::{filled, scatter_records, write_float, FieldData, ScalarType};
 
 /// Field names that outside scripts rely on (the public contract).
 pub mod names {

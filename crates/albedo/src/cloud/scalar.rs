@@ -292,12 +292,11 @@ impl FieldData {
         offset: usize,
         big_endian: bool,
     ) {
-        each_variant!(self, v => {
-            for (record, x) in out.chunks_exact_mut(stride).zip(&v[rows]) {
-                let bytes = if big_endian { x.to_be_bytes() } else { x.to_le_bytes() };
-                record[offset..offset + bytes.len()].copy_from_slice(&bytes);
-            }
-        })
+        each_variant!(self, v => scatter_records(
+            v.get(rows).unwrap_or_default().iter(),
+            |x| if big_endian { x.to_be_bytes() } else { x.to_le_bytes() },
+            (out, stride, offset),
+        ))
     }
 
     /// Appends the big-endian bytes of the i-th value to `out`.
@@ -360,6 +359,21 @@ impl FieldData {
                 each_variant!(other, v => write!(out, "{}", v[i]))
             }
         };
+    }
+}
+
+/// Writes each value's bytes (`to_bytes`: its endianness) into `out` as
+/// fixed-size records, value i at `i * stride + offset`; a record too short
+/// for the value is left as it is.
+pub fn scatter_records<T, const N: usize>(
+    values: impl Iterator<Item = T>,
+    to_bytes: impl Fn(T) -> [u8; N],
+    (out, stride, offset): (&mut [u8], usize, usize),
+) {
+    for (record, x) in out.chunks_exact_mut(stride.max(1)).zip(values) {
+        if let Some(slot) = record.get_mut(offset..offset + N) {
+            slot.copy_from_slice(&to_bytes(x));
+        }
     }
 }
 

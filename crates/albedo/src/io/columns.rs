@@ -1,7 +1,7 @@
 //! The cloud seen as a flat list of typed columns, for the writers of
 //! self-describing formats (PLY, PCD, CSV).
 
-use crate::cloud::{FieldData, PointCloud, ScalarType};
+use crate::cloud::{scatter_records, FieldData, PointCloud, ScalarType};
 use std::borrow::Cow;
 
 pub(crate) struct Column<'a> {
@@ -44,22 +44,24 @@ impl ColumnData<'_> {
         offset: usize,
         big_endian: bool,
     ) {
+        let to = (out, stride, offset);
         macro_rules! scatter {
             ($v:expr) => {
-                for (record, x) in out.chunks_exact_mut(stride).zip($v) {
-                    let bytes = if big_endian {
-                        x.to_be_bytes()
-                    } else {
-                        x.to_le_bytes()
-                    };
-                    if let Some(slot) = record.get_mut(offset..offset + bytes.len()) {
-                        slot.copy_from_slice(&bytes);
-                    }
-                }
+                scatter_records(
+                    $v,
+                    |x| {
+                        if big_endian {
+                            x.to_be_bytes()
+                        } else {
+                            x.to_le_bytes()
+                        }
+                    },
+                    to,
+                )
             };
         }
         match self {
-            ColumnData::Field(f) => f.scatter_bytes(rows, out, stride, offset, big_endian),
+            ColumnData::Field(f) => f.scatter_bytes(rows, to.0, stride, offset, big_endian),
             ColumnData::Coordinate(v, ty) => {
                 let v = v.get(rows).unwrap_or_default();
                 if *ty == ScalarType::F32 {
@@ -68,7 +70,7 @@ impl ColumnData<'_> {
                     scatter!(v.iter())
                 }
             }
-            ColumnData::Index(v) => scatter!(v.get(rows).unwrap_or_default()),
+            ColumnData::Index(v) => scatter!(v.get(rows).unwrap_or_default().iter()),
         }
     }
 
