@@ -65,7 +65,9 @@ def reflectance(
     folder; ``origin`` one sensor position for all inputs, or ``origins``
     one per input; ``calibration`` a calibration.toml to apply instead of
     self-calibrating. Other keywords (``k``, ``model``, ``shape``,
-    ``grazing_limit``, ``to``) are those of ``albedo reflectance``.
+    ``grazing_limit``, ``to``) are those of ``albedo reflectance``; as
+    there, several inputs self-calibrated together map with
+    ``model="auto"`` unless ``model`` is given.
 
     Returns ``{"inputs": [summary per input], "calibration": path,
     "joint": {tie_patches, input_gain, ...} or None}``.
@@ -86,6 +88,11 @@ def reflectance(
         calibration = os.path.join(out_dir, "calibration.toml")
         joint = client.submit(_solve, samples, calibration, per_ring, no_per_ring, pure=False).result()
     options = dict(options, k_normals=k_normals)
+    if joint is not None and len(paths) > 1:
+        # As `albedo reflectance IN1 IN2 ... --self-calibrate --out-dir`:
+        # several inputs calibrated together map with the scene's own
+        # curves unless a model is named.
+        options.setdefault("model", "auto")
     n = len(paths)
     done = client.map(
         _apply, paths, [out_dir] * n, [calibration] * n, origins, [options] * n, pure=False

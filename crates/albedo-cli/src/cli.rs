@@ -467,8 +467,11 @@ pub struct ReflectanceArgs {
     /// segments, each shiny or rough segment seen over 20° or more fitted with its own curve,
     /// then every point inverted under its segment's; with --self-calibrate it replaces g(θ) where
     /// a surface falls unlike the scene; about twice the k_d stage's time; experimental).
-    #[arg(long, default_value = "blinn-phong", conflicts_with = "materials")]
-    pub model: String,
+    /// Default: blinn-phong; auto where several inputs are self-calibrated together
+    /// (--out-dir, not --by): two stations see each surface at other angles, and a glossy or
+    /// very rough surface agrees between them only under its own curve.
+    #[arg(long, conflicts_with = "materials")]
+    pub model: Option<String>,
     /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.
     #[arg(long)]
     pub shape: Option<f64>,

@@ -33,7 +33,10 @@ fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> Reflectanc
         k: args.k,
         k_normals: args.k_normals,
         jet: crate::cli::jet_mode(args.jet, args.no_jet),
-        model: args.model.clone(),
+        model: args
+            .model
+            .clone()
+            .unwrap_or_else(|| reflectance::DEFAULT_MODEL.into()),
         shape: args.shape,
         grazing_limit_deg: args.grazing_limit,
         bilateral: !args.no_bilateral,
@@ -79,6 +82,7 @@ fn run_survey(args: &ReflectanceArgs, dir: &Path, output: Option<&PathBuf>) -> a
         by: args.by.clone(),
         output: output.cloned(),
         no_halos: args.no_halos,
+        model_named: args.model.is_some(),
     };
     let r = with_terminal(|log| survey::run(&job, log))?;
     if args.json {

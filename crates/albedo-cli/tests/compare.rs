@@ -223,41 +223,42 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
     }
     assert!(j <= 0.05, "joint {j}");
     assert!(one > 4.0 * j, "one by one {one}, joint {j}");
-    // One g(θ) for the scene cannot follow the glossy column's lobe, nor
-    // the foliage's slow fall (far rougher than the asphalt and stone that
-    // set g); with `--model auto` each such segment's own curve (cos θ
-    // under its lobe, or Oren–Nayar's rough term), fitted to the map's
-    // prediction of I/Z, takes g's place there: every surface agrees.
-    std::fs::create_dir(d.path().join("auto")).unwrap();
+    // Several inputs self-calibrated together map with `--model auto` by
+    // default (a log line says so): one g(θ) for the scene cannot follow
+    // the glossy column's lobe, nor the foliage's slow fall (far rougher
+    // than the asphalt and stone that set g); each such segment's own
+    // curve (cos θ under its lobe, or Oren–Nayar's rough term), fitted to
+    // the map's prediction of I/Z, takes g's place there.
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(said.contains("--model auto by default"), "{said}");
+    std::fs::create_dir(d.path().join("plain")).unwrap();
     ok(&[
         "reflectance",
         &a,
         &b,
         "--self-calibrate",
         "--model",
-        "auto",
+        "blinn-phong",
         "--out-dir",
-        &s("auto"),
+        &s("plain"),
     ]);
-    let auto = compare_json(&s("auto/station1.ply"), &s("auto/station2.ply"));
+    let plain = compare_json(&s("plain/station1.ply"), &s("plain/station2.ply"));
     let surface = |v: &serde_json::Value, label: u64| -> f64 {
         let groups = v["pairs"][0]["groups"].as_array().unwrap();
         let g = groups.iter().find(|g| g["group"] == label).unwrap();
         g["field"]["median_abs_log_diff"].as_f64().unwrap()
     };
-    let each: Vec<f64> = (1..=5).map(|l| surface(&auto, l)).collect();
-    eprintln!(
-        "two stations, --model auto: overall {:.3}, by label {each:.3?}",
-        median_of(&auto)
-    );
-    assert!(median_of(&auto) <= 0.05, "{auto}");
+    let each: Vec<f64> = (1..=5).map(|l| surface(&joint, l)).collect();
+    eprintln!("two stations, default (auto): by label {each:.3?}");
     assert!(each.iter().all(|&m| m <= 0.10), "{each:?}");
     // The column (4) and the foliage (5) are what auto changes.
     for label in [4, 5] {
-        let (plain, own) = (surface(&joint, label), surface(&auto, label));
-        assert!(plain > 2.0 * own, "label {label}: {plain} → {own}");
+        let (one_model, own) = (surface(&plain, label), surface(&joint, label));
+        assert!(one_model > 2.0 * own, "label {label}: {one_model} → {own}");
     }
-    // The calibration written is reusable, per input: the same k_d again.
+    // The calibration written is reusable, per input: the same k_d again
+    // (under a calibration file the model is named: auto is the default
+    // only of a joint self-calibration).
     std::fs::create_dir(d.path().join("again")).unwrap();
     ok(&[
         "reflectance",
@@ -265,6 +266,8 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
         &b,
         "--calibration",
         &s("joint/calibration.toml"),
+        "--model",
+        "auto",
         "--out-dir",
         &s("again"),
     ]);

@@ -80,7 +80,7 @@ impl Default for ReflectanceJob {
             k: 20,
             k_normals: None,
             jet: crate::geometry::JetMode::Adaptive,
-            model: "blinn-phong".into(),
+            model: DEFAULT_MODEL.into(),
             shape: None,
             grazing_limit_deg: 80.0,
             bilateral: true,
@@ -410,10 +410,14 @@ fn no_intensity(path: &Path, cloud: &PointCloud) -> Error {
 /// `--model auto`: the scene's own curves (see [`super::auto_model`]).
 pub const AUTO: &str = "auto";
 
+/// The model of a map when none is named (but see
+/// [`super::survey::SurveyJob::model_named`]).
+pub const DEFAULT_MODEL: &str = "blinn-phong";
+
 /// The model of the first (or only) map: `auto` starts from the default.
 pub fn base_model(name: &str) -> Result<&'static dyn ReflectanceModel> {
     if name == AUTO {
-        return model_named("blinn-phong");
+        return model_named(DEFAULT_MODEL);
     }
     model_named(name)
 }

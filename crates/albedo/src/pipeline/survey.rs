@@ -7,6 +7,7 @@
 use super::groups::{scatter_kd_fields, split_by};
 use super::reflectance::{check_model, map_kd, prepare, PreparedScan, ReflectanceJob};
 use super::reflectance::{CalibrationSource, ReflectanceSummary};
+use super::reflectance::{AUTO, DEFAULT_MODEL};
 use super::selfcal::{
     default_calibration_path, normals_of, scan_name, self_calibrate_jointly,
     self_calibrate_jointly_and_write, self_calibrate_scan, stored_response,
@@ -45,6 +46,10 @@ pub struct SurveyJob {
     /// Map each input alone even where the inputs are tiles of one survey
     /// (by default their neighbours are then sought across the tiles' edges).
     pub no_halos: bool,
+    /// Whether `job.model` was chosen by the caller. If not, several
+    /// inputs self-calibrated together are mapped with `auto` (see
+    /// [`joint_model`]).
+    pub model_named: bool,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -63,6 +68,24 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
     if tiled::is_tiled_survey(job, log)? {
         return tiled::run_tiled(job, &outputs, log);
     }
+    let with_model;
+    let job = match joint_model(job) {
+        Some(model) => {
+            log.info(format!(
+                "{} inputs self-calibrated as one survey: --model {model} by default (a surface whose curve falls unlike the scene's g(θ) gets its own; --model {DEFAULT_MODEL} for one model everywhere)",
+                job.inputs.len()
+            ));
+            with_model = SurveyJob {
+                job: ReflectanceJob {
+                    model: model.to_string(),
+                    ..job.job.clone()
+                },
+                ..job.clone()
+            };
+            &with_model
+        }
+        None => job,
+    };
     let calibration = joint_calibration_path(job);
     if let Some(c) = &calibration {
         check_output(c)?;
@@ -99,6 +122,23 @@ pub fn run(job: &SurveyJob, log: &mut Log) -> Result<SurveyReport> {
         inputs,
         calibrations,
     })
+}
+
+/// The model that several inputs self-calibrated together are mapped
+/// with when the caller named none: `auto`. Two stations see each surface
+/// at other angles, so where a surface's angle response is not the
+/// scene's g(θ) (a glossy or a very rough one) the same point's k_d
+/// differs between them by the curves' ratio; its own curve removes that
+/// (the two-positions preset's glossy column 0.372 → 0.044, its foliage
+/// 0.160 → 0.034, median |Δ ln k_d|). None where the job names a model or
+/// materials, splits one input `--by` a field (the strips of one
+/// airborne file, not measured), or is not a joint self-calibration.
+pub fn joint_model(job: &SurveyJob) -> Option<&'static str> {
+    let joint = job.inputs.len() > 1
+        && job.by.is_none()
+        && job.job.materials.is_none()
+        && matches!(job.job.calibration, CalibrationSource::SelfCalibrate(_));
+    (joint && !job.model_named).then_some(AUTO)
 }
 
 /// Calibrates the scans (together, when self-calibrated) and maps their
@@ -378,4 +418,42 @@ pub fn solve_samples(
     }
     write_joint_calibration(calibration, &joint, names, log)?;
     Ok(joint)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn joint(inputs: usize) -> SurveyJob {
+        SurveyJob {
+            inputs: vec![PathBuf::from("a.ply"); inputs],
+            job: ReflectanceJob {
+                calibration: CalibrationSource::SelfCalibrate(SelfCalibrateOptions::default()),
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn auto_is_the_default_only_of_a_joint_self_calibration() {
+        assert_eq!(joint_model(&joint(2)), Some(AUTO));
+        assert_eq!(joint_model(&joint(1)), None);
+        let named = SurveyJob {
+            model_named: true,
+            ..joint(2)
+        };
+        assert_eq!(joint_model(&named), None);
+        let by = SurveyJob {
+            by: Some("point_source_id".into()),
+            ..joint(2)
+        };
+        assert_eq!(joint_model(&by), None);
+        let mut with_file = joint(2);
+        with_file.job.calibration = CalibrationSource::File("cal.toml".into());
+        assert_eq!(joint_model(&with_file), None);
+        let mut materials = joint(2);
+        materials.job.materials = Some("m.toml".into());
+        assert_eq!(joint_model(&materials), None);
+    }
 }
