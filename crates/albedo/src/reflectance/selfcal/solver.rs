@@ -71,13 +71,12 @@ impl Samples<'_> {
     }
 }
 
-/// The design of the solve: for each point used, its log range, incidence,
-/// log intensity and patch; the knots of Z (in log range) and g (in
+/// The design of the solve: for each point used, its log range, its place
+/// on the knots, log intensity and patch; the knots of Z (in log range) and g (in
 /// degrees); columns Z | g | ring gains | scan gains; the points grouped by
 /// patch.
 struct Design {
     lr: Vec<f64>,
-    th: Vec<f64>,
     y: Vec<f64>,
     rings: Option<Vec<usize>>,
     scans: Option<Vec<usize>>,
@@ -96,6 +95,58 @@ struct Design {
     order: Vec<usize>,
     starts: Vec<usize>,
     patch_count: usize,
+    /// Each point's place on Z's and g's knots.
+    cells: Vec<Cell>,
+}
+
+/// AᵀWA (row-major) and AᵀWy, summed into.
+type Sums<'a> = (&'a mut [f64], &'a mut [f64]);
+
+/// One patch's Σ w B by column, dense, and the columns it touched in the
+/// order first touched (a search of a short list for every nonzero had
+/// been a fifth of the solve's time).
+struct ColumnSums {
+    sum: Vec<f64>,
+    seen: Vec<bool>,
+    touched: Vec<usize>,
+}
+
+impl ColumnSums {
+    fn new(dim: usize) -> ColumnSums {
+        ColumnSums {
+            sum: vec![0.0; dim],
+            seen: vec![false; dim],
+            touched: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, column: usize, v: f64) {
+        if let (Some(s), Some(seen)) = (self.sum.get_mut(column), self.seen.get_mut(column)) {
+            if !*seen {
+                *seen = true;
+                self.touched.push(column);
+            }
+            *s += v;
+        }
+    }
+
+    fn clear(&mut self) {
+        for &c in &self.touched {
+            self.sum[c] = 0.0;
+            self.seen[c] = false;
+        }
+        self.touched.clear();
+    }
+}
+
+/// A point's hat-function place on Z's knots and on g's: (left knot, weight
+/// of the right), found once. Two binary searches a point in every pass of
+/// every solve (the normal equations, then the residuals twice) had been
+/// the self-calibration's largest cost.
+#[derive(Clone, Copy)]
+struct Cell {
+    range: (usize, f64),
+    angle: (usize, f64),
 }
 
 impl Design {
@@ -145,6 +196,14 @@ impl Design {
             .map(|k| (k as f64 * options.angle_step_deg).min(options.max_incidence_deg))
             .collect();
         let (order, starts) = grouped_by_patch(&pid);
+        let cells = lr
+            .iter()
+            .zip(&th)
+            .map(|(&l, &t)| Cell {
+                range: hat(&rknots, l),
+                angle: hat(&aknots, t),
+            })
+            .collect();
         let lref = q(0.5);
         let range_held_flat = options.hold_range || hi - lo < options.min_range_span;
         if range_held_flat {
@@ -156,7 +215,6 @@ impl Design {
         }
         Some(Design {
             lr,
-            th,
             y,
             rings,
             scans,
@@ -172,6 +230,7 @@ impl Design {
             order,
             starts,
             patch_count,
+            cells,
         })
     }
 
@@ -181,10 +240,11 @@ impl Design {
 
     /// Nonzeros of one point's design row: (column, value), at most 6.
     fn row(&self, j: usize, out: &mut [(usize, f64); 6]) -> usize {
-        let (i, f) = hat(&self.rknots, self.lr[j]);
+        let Cell { range, angle } = self.cells[j];
+        let (i, f) = range;
         out[0] = (i, 1.0 - f);
         out[1] = (i + 1, f);
-        let (i, f) = hat(&self.aknots, self.th[j]);
+        let (i, f) = angle;
         out[2] = (self.kr + i, 1.0 - f);
         out[3] = (self.kr + i + 1, f);
         let mut k = 4;
@@ -207,11 +267,10 @@ impl Design {
 
     /// One patch's share of the weighted normal equations, its means taken
     /// out: Σw(B−B̄)(B−B̄)ᵀ = ΣwBBᵀ − (ΣwB)(ΣwB)ᵀ/Σw, likewise for Bᵀy.
-    fn add_patch(&self, members: &[usize], w: &[f64], ata: &mut [f64], atb: &mut [f64]) {
+    fn add_patch(&self, members: &[usize], w: &[f64], sums: &mut ColumnSums, (ata, atb): Sums<'_>) {
         let dim = self.dim;
         let mut sw = 0.0;
         let mut swy = 0.0;
-        let mut swb: Vec<(usize, f64)> = Vec::new();
         let mut buf = [(0usize, 0.0f64); 6];
         for &j in members {
             let k = self.row(j, &mut buf);
@@ -224,20 +283,19 @@ impl Design {
                 for &(cb, vb) in &buf[..k] {
                     ata[ca * dim + cb] += wj * va * vb;
                 }
-                match swb.iter_mut().find(|e| e.0 == ca) {
-                    Some(e) => e.1 += wj * va,
-                    None => swb.push((ca, wj * va)),
-                }
+                sums.add(ca, wj * va);
             }
         }
         if sw > 0.0 {
-            for &(ca, va) in &swb {
+            for &ca in &sums.touched {
+                let va = sums.sum[ca];
                 atb[ca] -= va * swy / sw;
-                for &(cb, vb) in &swb {
-                    ata[ca * dim + cb] -= va * vb / sw;
+                for &cb in &sums.touched {
+                    ata[ca * dim + cb] -= va * sums.sum[cb] / sw;
                 }
             }
         }
+        sums.clear();
     }
 
     /// The weighted normal equations (AᵀWA, AᵀWy) with the patch effects
@@ -253,8 +311,10 @@ impl Design {
             .par_chunks(chunk)
             .map(|wins| {
                 let (mut ata, mut atb) = (vec![0.0f64; dim * dim], vec![0.0f64; dim]);
+                let mut sums = ColumnSums::new(dim);
                 for win in wins {
-                    self.add_patch(&self.order[win[0]..win[1]], w, &mut ata, &mut atb);
+                    let members = &self.order[win[0]..win[1]];
+                    self.add_patch(members, w, &mut sums, (&mut ata, &mut atb));
                 }
                 (ata, atb)
             })
@@ -361,12 +421,14 @@ impl Design {
             let members = &self.order[win[0]..win[1]];
             let (mut sw, mut s) = (0.0, 0.0);
             for &j in members {
-                s += w[j] * (self.y[j] - self.predict(coef, j));
+                // What the curves leave, kept to take the patch's mean from.
+                e[j] = self.y[j] - self.predict(coef, j);
+                s += w[j] * e[j];
                 sw += w[j];
             }
             let rho = if sw > 0.0 { s / sw } else { 0.0 };
             for &j in members {
-                e[j] = self.y[j] - self.predict(coef, j) - rho;
+                e[j] -= rho;
             }
         }
         let mut abs: Vec<f64> = e.iter().map(|v| v.abs()).collect();
@@ -388,11 +450,11 @@ impl Design {
         let mut r_mass = vec![0.0; kr];
         let mut a_mass = vec![0.0; ka];
         let mut a_logr: Vec<Vec<f64>> = vec![Vec::new(); ka];
-        for j in 0..m {
-            let (i, f) = hat(&self.rknots, self.lr[j]);
+        for (j, cell) in self.cells.iter().enumerate().take(m) {
+            let (i, f) = cell.range;
             r_mass[i] += 1.0 - f;
             r_mass[i + 1] += f;
-            let (i, f) = hat(&self.aknots, self.th[j]);
+            let (i, f) = cell.angle;
             let nearest = if f < 0.5 { i } else { i + 1 };
             a_mass[i] += 1.0 - f;
             a_mass[i + 1] += f;
