@@ -291,14 +291,21 @@ fn trimmed_models(
     (theta, y): (&[f64], &[f64]),
 ) -> (Vec<SegmentModel>, Vec<f64>) {
     let spread_of = |models: &[SegmentModel]| -> (Vec<f64>, Vec<f64>) {
+        // Each segment's curve once (a name and a basis table: made per
+        // sample they had been a tenth of `--model auto`'s time).
+        let curves: Vec<Signature> = models
+            .iter()
+            .enumerate()
+            .map(|(k, m)| signature_of(k, m))
+            .collect();
         let residual: Vec<f64> = segment
             .iter()
             .zip(theta.iter().zip(y))
             .map(|(&s, (&t, &v))| {
-                let m = usize::try_from(s).ok().and_then(|s| models.get(s));
-                match m {
-                    Some(m) if v.is_finite() => {
-                        let p = signature_of(0, m).predict(t).max(1e-9);
+                let curve = usize::try_from(s).ok().and_then(|s| curves.get(s));
+                match curve {
+                    Some(c) if v.is_finite() => {
+                        let p = c.predict(t).max(1e-9);
                         (v - p) / p
                     }
                     _ => f64::NAN,
