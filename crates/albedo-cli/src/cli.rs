@@ -94,12 +94,14 @@ Several inputs (--out-dir): with --self-calibrate one Z(r) and one g(θ) are fit
 per input; patches of different inputs on the same surface (within three times the point spacing, normals \
 within 10°) share one reflectance, which is what tells range from angle (one scan alone sees a plane with \
 cos θ = d/r). The inputs must share a frame. Inputs that share no surface are calibrated one by one, with a \
-warning.\n\nLAS/LAZ tiles of one survey (x/y bounds that meet without overlapping) are read as one cloud: each \
+warning. Unless --model is given they are mapped with --model auto: the two stations see each surface at \
+other angles, and a glossy or very rough one agrees between them only under its own curve.\n\nLAS/LAZ tiles of one survey (x/y bounds that meet without overlapping) are read as one cloud: each \
 point's neighbours are sought across the tiles' edges (halos from the neighbouring files), so no seam shows; \
 each file is written whole, in its order (--no-halos maps each alone).\n\nExamples:\n  albedo reflectance scan.e57 scan_kd.ply\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --model blinn-phong --shape 20\n  \
 albedo reflectance scan.ply kd.ply --calibration calibration.toml --materials materials.toml --json\n  \
-albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   two positions, one calibration\n  \
+albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/   two positions, one calibration (--model auto)\n  \
+albedo reflectance station1.ply station2.ply --self-calibrate --out-dir kd/ --model blinn-phong   one model everywhere\n  \
 albedo reflectance strip_*.laz --self-calibrate --out-dir kd/ --origins \"0,0,1.6;4,-4,1.6\"\n  \
 albedo reflectance survey.las kd.las --self-calibrate --by point_source_id   flight lines, a gain each\n  \
 albedo reflectance big.laz kd.laz --calibration cal.toml --max-memory 1GiB   out of core, same k_d\n  \
