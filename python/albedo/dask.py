@@ -13,8 +13,16 @@ Three steps, each the same library code as ``albedo reflectance TILES...
 3. *map*: each tile's k_d map under that calibration, written to
    ``out_dir/<tile stem>.<ext>``.
 
-The k_d equals the single-process run's. The reduce holds every tile's
-patched points at once (not yet sufficient statistics), so it needs the
+With ``model="auto"`` (the default for several tiles self-calibrated
+together) two steps come between the last two, as in one process: each
+tile's first map under the default model and its samples for the curve
+search (*map*: position, k_d and its error, range, angle and ratio, about
+50 bytes a point), then the search for the scene's curves over all tiles
+pooled (*reduce*: a surface two tiles or stations see is one segment,
+fitted over the angles of both); step 3 maps each tile under its share.
+
+The k_d equals the single-process run's. The reduces hold every tile's
+patched points (the curve search: every point) at once, so they need the
 memory of those; the maps scale with the workers. Every worker must see
 the input files and ``out_dir`` at the same paths (a shared file system).
 
@@ -39,10 +47,23 @@ def _solve(samples, calibration, per_ring, no_per_ring):
     )
 
 
-def _apply(path, out_dir, calibration, origin, options):
+def _apply(path, out_dir, calibration, origin, options, curves=None, assigned=None):
     return _albedo.survey_apply(
-        path, out_dir, calibration=calibration, origin=origin, **options
+        path, out_dir, calibration=calibration, origin=origin, curves=curves,
+        assigned=assigned, **options
     )[0]
+
+
+_CURVE_OPTIONS = ("k", "k_normals", "shape", "grazing_limit")
+
+
+def _curve_samples(path, calibration, origin, options):
+    kept = {k: v for k, v in options.items() if k in _CURVE_OPTIONS}
+    return _albedo.survey_curve_samples(path, calibration=calibration, origin=origin, **kept)
+
+
+def _pooled_curves(samples):
+    return _albedo.survey_pooled_curves(samples)
 
 
 def reflectance(
@@ -94,7 +115,17 @@ def reflectance(
         # curves unless a model is named.
         options.setdefault("model", "auto")
     n = len(paths)
+    curves, assigned = None, [None] * n
+    if options.get("model") == "auto" and n > 1:
+        # The scene's curves over every input pooled, as the CLI finds them.
+        shares = client.map(
+            _curve_samples, paths, [calibration] * n, origins, [options] * n, pure=False
+        )
+        pooled = client.submit(_pooled_curves, shares, pure=False).result()
+        curves = pooled["curves"]
+        assigned = pooled["assigned"] if curves else [None] * n
     done = client.map(
-        _apply, paths, [out_dir] * n, [calibration] * n, origins, [options] * n, pure=False
+        _apply, paths, [out_dir] * n, [calibration] * n, origins, [options] * n,
+        [curves] * n, assigned, pure=False
     )
     return {"inputs": client.gather(done), "calibration": calibration, "joint": joint}

@@ -743,6 +743,8 @@ fn _albedo(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(survey::survey_samples, m)?,
         wrap_pyfunction!(survey::survey_solve, m)?,
         wrap_pyfunction!(survey::survey_apply, m)?,
+        wrap_pyfunction!(survey::survey_curve_samples, m)?,
+        wrap_pyfunction!(survey::survey_pooled_curves, m)?,
     ] {
         m.add_function(f)?;
     }

@@ -1,11 +1,15 @@
-//! The three steps of a survey on a cluster (`albedo.dask`): each input's
+//! The steps of a survey on a cluster (`albedo.dask`): each input's
 //! samples for the joint self-calibration (map), the solve (reduce), each
-//! input's k_d map under it (map).
+//! input's k_d map under it (map); with `model="auto"` over several
+//! inputs, between the last two, each input's share of the pooled curve
+//! search (map) and the search (reduce).
 
 use crate::{read_options, run, to_python, UsageError};
-use albedo::pipeline::reflectance::{CalibrationSource, ReflectanceJob};
+use albedo::pipeline::reflectance::{CalibrationSource, GivenCurves, ReflectanceJob};
+use albedo::pipeline::survey::CurveSamples;
 use albedo::pipeline::{self, selfcal::SelfCalibrateOptions};
 use albedo::reflectance::selfcal::ScanSamples;
+use albedo::reflectance::{model_by_name, Basis, Signature};
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -145,7 +149,7 @@ pub(crate) fn survey_solve(
 /// (each input's own gain by its stem), written to DIR/<stem>.<ext>.
 #[pyfunction]
 #[pyo3(signature = (path, out_dir, *, calibration=None, origin=None, k_normals=None, k=20,
-    model="blinn-phong", shape=None, grazing_limit=80.0, to=None))]
+    model="blinn-phong", shape=None, grazing_limit=80.0, to=None, curves=None, assigned=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn survey_apply(
     py: Python<'_>,
@@ -159,7 +163,10 @@ pub(crate) fn survey_apply(
     shape: Option<f64>,
     grazing_limit: f64,
     to: Option<&str>,
+    curves: Option<Vec<Bound<'_, PyDict>>>,
+    assigned: Option<PyReadonlyArray1<'_, u16>>,
 ) -> PyResult<PyObject> {
+    let curves = given_curves(curves, assigned)?;
     let write = albedo::io::WriteOptions {
         format: match to {
             Some(f) => Some(
@@ -183,10 +190,168 @@ pub(crate) fn survey_apply(
             model: model.to_string(),
             shape,
             grazing_limit_deg: grazing_limit,
+            curves,
             ..Default::default()
         },
         ..Default::default()
     };
     let report = run(py, move |log| pipeline::survey::run(&job, log))?;
     to_python(py, &report.inputs)
+}
+
+/// A cluster's map step of `model="auto"` over several inputs: one input
+/// mapped under `calibration` with the default model, and its share of
+/// the pooled curve search, as a dict of arrays.
+#[pyfunction]
+#[pyo3(signature = (path, *, calibration=None, origin=None, k_normals=None, k=20, shape=None,
+    grazing_limit=80.0))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn survey_curve_samples<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    calibration: Option<PathBuf>,
+    origin: Option<(f64, f64, f64)>,
+    k_normals: Option<usize>,
+    k: usize,
+    shape: Option<f64>,
+    grazing_limit: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let read = read_options(None, None, origin, false)?;
+    let job = ReflectanceJob {
+        calibration: calibration
+            .clone()
+            .map_or(CalibrationSource::None, CalibrationSource::File),
+        k,
+        k_normals,
+        shape,
+        grazing_limit_deg: grazing_limit,
+        ..Default::default()
+    };
+    let s = run(py, move |log| {
+        pipeline::survey::input_curve_samples(&job, &path, &read, calibration.as_deref(), log)
+    })?;
+    let d = PyDict::new(py);
+    for (key, v) in [
+        ("x", s.x),
+        ("y", s.y),
+        ("z", s.z),
+        ("theta", s.theta),
+        ("ratio", s.ratio),
+    ] {
+        d.set_item(key, PyArray1::from_vec(py, v))?;
+    }
+    for (key, v) in [("kd", s.kd), ("kd_stderr", s.kd_stderr), ("range", s.range)] {
+        d.set_item(key, PyArray1::from_vec(py, v))?;
+    }
+    Ok(d)
+}
+
+fn curve_samples_of(d: &Bound<'_, PyDict>) -> PyResult<CurveSamples> {
+    let s = CurveSamples {
+        x: vec_of(d, "x")?,
+        y: vec_of(d, "y")?,
+        z: vec_of(d, "z")?,
+        kd: vec_of(d, "kd")?,
+        kd_stderr: vec_of(d, "kd_stderr")?,
+        range: vec_of(d, "range")?,
+        theta: vec_of(d, "theta")?,
+        ratio: vec_of(d, "ratio")?,
+    };
+    if !s.is_consistent() {
+        return Err(UsageError::new_err("curve samples of unequal lengths"));
+    }
+    Ok(s)
+}
+
+/// A cluster's reduce step of `model="auto"` over several inputs: the
+/// scene's curves over every input's samples pooled. Returns
+/// `{"curves": [{name, model, params, kd, ks}], "assigned": [u16 array
+/// per input]}`, to pass to `survey_apply` as `curves=`, `assigned=`.
+#[pyfunction]
+pub(crate) fn survey_pooled_curves<'py>(
+    py: Python<'py>,
+    samples: Vec<Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let all = samples
+        .iter()
+        .map(curve_samples_of)
+        .collect::<PyResult<Vec<_>>>()?;
+    let shares = run(py, move |log| {
+        Ok(pipeline::survey::pooled_curves(&all, log))
+    })?;
+    let d = PyDict::new(py);
+    let signatures = shares
+        .first()
+        .map(|g| g.signatures.as_slice())
+        .unwrap_or_default();
+    let curves = signatures
+        .iter()
+        .map(|s| {
+            let c = PyDict::new(py);
+            c.set_item("name", &s.name)?;
+            c.set_item("model", s.basis.model.name())?;
+            c.set_item("params", s.basis.params.clone())?;
+            c.set_item("kd", s.kd)?;
+            c.set_item("ks", s.ks)?;
+            Ok(c)
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    d.set_item("curves", curves)?;
+    let assigned = shares
+        .into_iter()
+        .map(|g| PyArray1::from_vec(py, g.assigned))
+        .collect::<Vec<_>>();
+    d.set_item("assigned", assigned)?;
+    Ok(d)
+}
+
+/// The curves and one input's share of them, as `survey_pooled_curves`
+/// returned them.
+fn given_curves(
+    curves: Option<Vec<Bound<'_, PyDict>>>,
+    assigned: Option<PyReadonlyArray1<'_, u16>>,
+) -> PyResult<Option<GivenCurves>> {
+    let Some(curves) = curves else {
+        return match assigned {
+            None => Ok(None),
+            Some(_) => Err(UsageError::new_err("assigned= without curves=")),
+        };
+    };
+    let signatures = curves
+        .iter()
+        .map(signature_of)
+        .collect::<PyResult<Vec<_>>>()?;
+    let assigned = match assigned {
+        Some(a) => a.as_slice()?.to_vec(),
+        None if signatures.is_empty() => Vec::new(),
+        None => return Err(UsageError::new_err("curves= without assigned=")),
+    };
+    Ok(Some(GivenCurves {
+        signatures,
+        assigned,
+    }))
+}
+
+fn signature_of(d: &Bound<'_, PyDict>) -> PyResult<Signature> {
+    let item = |key: &str| {
+        d.get_item(key)?
+            .ok_or_else(|| UsageError::new_err(format!("a curve without '{key}'")))
+    };
+    let model_name: String = item("model")?.extract()?;
+    let model = model_by_name(&model_name)
+        .ok_or_else(|| UsageError::new_err(format!("a curve of unknown model '{model_name}'")))?;
+    let params: Vec<f64> = item("params")?.extract()?;
+    if params.len() != model.parameter_names().len() {
+        return Err(UsageError::new_err(format!(
+            "a {model_name} curve with {} parameters (it has {})",
+            params.len(),
+            model.parameter_names().len()
+        )));
+    }
+    Ok(Signature {
+        name: item("name")?.extract()?,
+        basis: Basis { model, params },
+        kd: item("kd")?.extract()?,
+        ks: item("ks")?.extract()?,
+    })
 }

@@ -66,3 +66,30 @@ def test_bad_requests_raise_before_any_work(tmp_path):
             albedo.dask.reflectance(["a.las"], tmp_path, client, origins=[(0, 0, 0)] * 2)
         with pytest.raises(albedo.AlbedoError, match="missing.las"):
             albedo.dask.reflectance([tmp_path / "missing.las"], tmp_path, client, origin=(0, 0, 0))
+
+
+def test_two_stations_with_the_scenes_curves_equal_the_single_process_run(tmp_path):
+    # The two-positions preset: a glossy column and foliage get curves of
+    # their own, found over both stations pooled (the CLI's log says so);
+    # the cluster's steps must find the same ones.
+    albedo.simulate(tmp_path / "tp", preset="two-positions")
+    stations = [tmp_path / "tp" / f"station{k}.ply" for k in (1, 2)]
+    one, many = tmp_path / "one", tmp_path / "many"
+    one.mkdir()
+    many.mkdir()
+    run = subprocess.run(
+        [cli(), "reflectance", *map(str, stations), "--self-calibrate", "--out-dir", str(one)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    assert "inputs pooled" in run.stderr and " 0 shiny" not in run.stderr, run.stderr
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        r = albedo.dask.reflectance(stations, many, client)
+    assert all(s["model"] == "auto" and s["materials"] for s in r["inputs"]), r["inputs"]
+    for s in stations:
+        a = albedo.read(one / s.name)["kd"]
+        b = albedo.read(many / s.name)["kd"]
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        assert np.nanmax(np.abs(a - b)) <= 1e-6, s.name

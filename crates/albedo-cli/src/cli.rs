@@ -471,7 +471,8 @@ pub struct ReflectanceArgs {
     /// a surface falls unlike the scene; about twice the k_d stage's time; experimental).
     /// Default: blinn-phong; auto where several inputs are self-calibrated together
     /// (--out-dir, not --by): two stations see each surface at other angles, and a glossy or
-    /// very rough surface agrees between them only under its own curve.
+    /// very rough surface agrees between them only under its own curve. Over several inputs the
+    /// curves are found over all of them pooled (a surface two stations see is one segment).
     #[arg(long, conflicts_with = "materials")]
     pub model: Option<String>,
     /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.

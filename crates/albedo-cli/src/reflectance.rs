@@ -41,6 +41,7 @@ fn job_of(args: &ReflectanceArgs, input: PathBuf, output: PathBuf) -> Reflectanc
         grazing_limit_deg: args.grazing_limit,
         bilateral: !args.no_bilateral,
         max_memory: args.max_memory,
+        curves: None,
     }
 }
 

@@ -89,23 +89,55 @@ pub fn scene_curves(
     (basis, angle_response): (&Basis, Option<&AngleResponse>),
     options: &AutoOptions,
 ) -> SceneCurves {
-    let regions = region_grow(
-        cloud,
-        &map.kd,
-        Some(&map.kd_stderr),
-        None,
-        &RegionOptions::default(),
-    );
     let (theta, y) = map_samples(
         map,
         incidence_deg,
         (basis, angle_response),
         options.max_fit_angle_deg,
     );
+    let samples = SceneSamples {
+        kd: (&map.kd, &map.kd_stderr),
+        range,
+        theta: &theta,
+        y: &y,
+        scan: None,
+    };
+    curves_of_samples(cloud, &samples, options)
+}
+
+/// What the scene's curves are found from, per point: the first map's
+/// k_d and its error (to grow segments), the range, and the map's samples
+/// (θ, y) from [`map_samples`]; for several scans pooled, which scan.
+pub struct SceneSamples<'a> {
+    pub kd: (&'a [f32], &'a [f32]),
+    pub range: &'a [f32],
+    pub theta: &'a [f64],
+    pub y: &'a [f64],
+    pub scan: Option<&'a [u16]>,
+}
+
+/// [`scene_curves`] from samples already taken: of one scan, or of
+/// several scans of one frame pooled into one cloud, so that a surface
+/// they all see is one segment with one curve fitted over the angles of
+/// every view (a flat glossy sign seen at one angle from each station has
+/// no spread of angles in either scan alone).
+pub fn curves_of_samples(
+    cloud: &PointCloud,
+    samples: &SceneSamples,
+    options: &AutoOptions,
+) -> SceneCurves {
+    let (theta, y, range) = (samples.theta, samples.y, samples.range);
+    let regions = region_grow(
+        cloud,
+        samples.kd.0,
+        Some(samples.kd.1),
+        None,
+        &RegionOptions::default(),
+    );
     let merged = merge_by_model(
         &regions.segment,
         regions.count,
-        (&theta, &y),
+        (theta, y),
         &regions.adjacency,
         &ModelMergeOptions {
             rough: true,
@@ -120,9 +152,9 @@ pub fn scene_curves(
     };
     let segment: Vec<i32> = regions.segment.iter().map(|&s| new_id(s)).collect();
     let count = merged.models.len();
-    let (models, spread) = trimmed_models(&segment, count, (&theta, &y));
-    let spans = angle_spans(&segment, count, &theta, &y);
-    let depth = depth_spreads(&segment, count, (range, &theta), &y);
+    let (models, spread) = trimmed_models(&segment, count, (theta, y));
+    let spans = angle_spans(&segment, count, theta, y);
+    let depth = depth_spreads(&segment, count, (range, theta), (y, samples.scan));
     // Per segment, its signature's index.
     let mut chosen: Vec<Option<u16>> = vec![None; count];
     let mut signatures: Vec<Signature> = Vec::new();
@@ -159,7 +191,7 @@ pub fn scene_curves(
         })
         .collect();
     let adopting = adopt_touching_curves(
-        (&segment, &theta, &y),
+        (&segment, theta, y),
         &touching,
         (&signatures, &mut chosen),
         options.adopt_spread,
@@ -374,31 +406,45 @@ fn depth_spreads(
     segment: &[i32],
     count: usize,
     (range, theta): (&[f32], &[f64]),
-    y: &[f64],
+    (y, scan): (&[f64], Option<&[u16]>),
 ) -> Vec<f64> {
-    let mut per: Vec<Vec<f64>> = vec![Vec::new(); count];
-    for (((&s, &r), &t), &v) in segment.iter().zip(range).zip(theta).zip(y) {
-        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
+    // Per (segment, scan): a plane seen from two stations has two depths,
+    // one per station, and is still a plane.
+    let scans = scan.map_or(1, |s| s.iter().map(|&k| k as usize + 1).max().unwrap_or(1));
+    let mut per: Vec<Vec<f64>> = vec![Vec::new(); count * scans];
+    for (i, (((&s, &r), &t), &v)) in segment.iter().zip(range).zip(theta).zip(y).enumerate() {
+        let k = scan.and_then(|c| c.get(i)).map_or(0, |&k| k as usize);
+        let slot = usize::try_from(s).ok().map(|s| s * scans + k);
+        if let Some(p) = slot.and_then(|s| per.get_mut(s)) {
             let d = r as f64 * t.cos();
             if v.is_finite() && d.is_finite() && d > 0.0 {
                 p.push(d);
             }
         }
     }
-    per.into_iter()
-        .map(|mut v| {
-            let median = |v: &mut Vec<f64>| {
-                let mid = v.len() / 2;
-                *v.select_nth_unstable_by(mid, f64::total_cmp).1
-            };
-            if v.is_empty() {
+    per.chunks_mut(scans)
+        .map(|views| {
+            // The scan that sees most of the segment.
+            let Some(v) = views.iter_mut().max_by_key(|v| v.len()) else {
                 return f64::INFINITY;
-            }
-            let m = median(&mut v);
-            let mut dev: Vec<f64> = v.iter().map(|d| (d - m).abs()).collect();
-            1.4826 * median(&mut dev) / m
+            };
+            relative_spread(v)
         })
         .collect()
+}
+
+/// 1.4826 × the median absolute deviation over the median (∞ when empty).
+fn relative_spread(v: &mut [f64]) -> f64 {
+    let median = |v: &mut [f64]| {
+        let mid = v.len() / 2;
+        *v.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    if v.is_empty() {
+        return f64::INFINITY;
+    }
+    let m = median(v);
+    let mut dev: Vec<f64> = v.iter().map(|d| (d - m).abs()).collect();
+    1.4826 * median(&mut dev) / m
 }
 
 /// Per segment, the span of its points' incidence (5th to 95th
@@ -488,7 +534,7 @@ mod tests {
         let range: Vec<f32> = wall.into_iter().chain(sphere).collect();
         let angles: Vec<f64> = theta.into_iter().chain(theta_s).collect();
         let y = vec![1.0; range.len()];
-        let d = depth_spreads(&segment, 3, (&range, &angles), &y);
+        let d = depth_spreads(&segment, 3, (&range, &angles), (&y, None));
         assert!(d[0] < 1e-6, "{d:?}");
         assert!(d[1] > 0.2, "{d:?}");
         assert!(d[2].is_infinite(), "{d:?}");

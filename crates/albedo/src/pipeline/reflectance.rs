@@ -54,6 +54,18 @@ pub struct ReflectanceJob {
     /// Work in tiles within this many bytes (`--max-memory`); None: in
     /// memory unless a LAS/LAZ input would not fit in half the machine's memory.
     pub max_memory: Option<u64>,
+    /// With `--model auto`: the scene's curves already found (over several
+    /// inputs pooled, on a cluster) instead of this input's own.
+    pub curves: Option<GivenCurves>,
+}
+
+/// `--model auto`'s curves found elsewhere: the signatures and, per point
+/// of the input in its order, which one it takes (as
+/// [`KdOptions::assigned`]). No signatures: the default model's map.
+#[derive(Clone, Debug, Default)]
+pub struct GivenCurves {
+    pub signatures: Vec<Signature>,
+    pub assigned: Vec<u16>,
 }
 
 impl ReflectanceJob {
@@ -85,6 +97,7 @@ impl Default for ReflectanceJob {
             grazing_limit_deg: 80.0,
             bilateral: true,
             max_memory: None,
+            curves: None,
         }
     }
 }
@@ -317,31 +330,103 @@ pub(crate) fn map_kd_with_noise(
     output: &Path,
     log: &mut Log,
 ) -> Result<ReflectanceSummary> {
-    let model = base_model(&job.model)?;
-    let KdSetup {
-        attenuation,
-        calibrated,
-        signatures,
-        shape,
-        mut options,
-    } = kd_setup(job, scan, response, log)?;
-    options.noise = noise;
-    options.frame = frame;
+    let mut first = first_map(job, scan, (response, noise, frame), log)?;
+    match (&job.curves, job.model == AUTO) {
+        (Some(given), true) => remap_under(scan, &mut first, given, log)?,
+        (None, true) => {
+            let (cloud, geometry) = (&scan.cloud, &scan.geometry);
+            let (map, signatures) = remap_under_scene_curves(
+                (cloud, &scan.label()),
+                (&geometry.range, &geometry.incidence_deg),
+                &first.setup.attenuation,
+                (first.map, first.setup.options.clone()),
+                log,
+            );
+            (first.map, first.setup.signatures) = (map, signatures);
+        }
+        _ => {}
+    }
+    finish_map(job, scan, first, output, log)
+}
+
+/// The scan's map made again under curves found elsewhere (none: the
+/// first map kept).
+pub(crate) fn remap_under(
+    scan: &PreparedScan,
+    first: &mut FirstMap,
+    given: &GivenCurves,
+    log: &mut Log,
+) -> Result<()> {
+    if given.signatures.is_empty() {
+        return Ok(());
+    }
+    let cloud = &scan.cloud;
+    if given.assigned.len() != cloud.len() {
+        return Err(Error::bad_input(
+            &scan.input,
+            format!(
+                "the scene's curves are assigned to {} points, the input has {}",
+                given.assigned.len(),
+                cloud.len()
+            ),
+        ));
+    }
+    let options = &mut first.setup.options;
+    options.signatures = given.signatures.clone();
+    options.assigned = Some(given.assigned.clone());
+    let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
+    let attenuation = &first.setup.attenuation;
+    first.map = log.with_progress("k_d (scene curves)", cloud.len(), |p| {
+        kd_map(cloud, range, incidence, attenuation, options, p)
+    });
+    first.setup.signatures = given.signatures.clone();
+    Ok(())
+}
+
+/// A scan's k_d map under its job's model (for `auto`, the default one,
+/// before the scene's curves), and what it was made with.
+pub(crate) struct FirstMap {
+    pub setup: KdSetup,
+    pub map: KdMap,
+}
+
+pub(crate) fn first_map(
+    job: &ReflectanceJob,
+    scan: &PreparedScan,
+    (response, noise, frame): (
+        Option<&Response>,
+        Option<f64>,
+        Option<crate::geometry::neighbours::Frame>,
+    ),
+    log: &mut Log,
+) -> Result<FirstMap> {
+    let mut setup = kd_setup(job, scan, response, log)?;
+    setup.options.noise = noise;
+    setup.options.frame = frame;
     let cloud = &scan.cloud;
     let (range, incidence) = (&scan.geometry.range, &scan.geometry.incidence_deg);
-    let mut map = log.with_progress("k_d", cloud.len(), |p| {
-        kd_map(cloud, range, incidence, &attenuation, &options, p)
+    let map = log.with_progress("k_d", cloud.len(), |p| {
+        kd_map(
+            cloud,
+            range,
+            incidence,
+            &setup.attenuation,
+            &setup.options,
+            p,
+        )
     });
-    let mut signatures = signatures;
-    if job.model == AUTO {
-        (map, signatures) = remap_under_scene_curves(
-            (cloud, &scan.label()),
-            (range, incidence),
-            &attenuation,
-            (map, options),
-            log,
-        );
-    }
+    Ok(FirstMap { setup, map })
+}
+
+/// The map's warnings and summary; its fields added to the scan's cloud.
+pub(crate) fn finish_map(
+    job: &ReflectanceJob,
+    scan: &mut PreparedScan,
+    FirstMap { setup, map }: FirstMap,
+    output: &Path,
+    log: &mut Log,
+) -> Result<ReflectanceSummary> {
+    let model = base_model(&job.model)?;
     warn_of_missing_kd(
         &scan.label(),
         job.grazing_limit_deg,
@@ -349,24 +434,25 @@ pub(crate) fn map_kd_with_noise(
         log,
     );
     let (p05, p50, p95) = kd_percentiles(&map.kd);
+    let signatures = setup.signatures;
     let summary = ReflectanceSummary {
         input: scan.label(),
         output: output.display().to_string(),
-        points: cloud.len(),
+        points: scan.cloud.len(),
         with_kd: map.with_kd,
         with_ks: map.with_ks,
         grazing: map.grazing,
         no_geometry: map.no_geometry,
         geometry_computed: scan.geometry.computed,
         sensor_position: scan.sensor_position.clone(),
-        calibrated,
+        calibrated: setup.calibrated,
         self_calibrated: matches!(job.calibration, CalibrationSource::SelfCalibrate(_)),
         model: if job.model == AUTO {
             AUTO.to_string()
         } else {
             model.name().to_string()
         },
-        shape,
+        shape: setup.shape,
         materials: signatures.iter().map(|s| s.name.clone()).collect(),
         relative_noise: map.relative_noise,
         kd_p05: p05,

@@ -23,6 +23,8 @@ use crate::reflectance::selfcal::{
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+mod pooled;
+pub use pooled::{pooled_curves, CurveSamples};
 mod tiled;
 
 #[derive(Clone, Debug, Default)]
@@ -159,7 +161,7 @@ fn calibrate_and_map(
         (CalibrationSource::File(p), _) => Some(
             scans
                 .iter()
-                .map(|s| stored_response(p, s.ring.as_deref(), Some((&s.name(), s.cloud.len()))))
+                .map(|s| response_in_file(p, s))
                 .collect::<Result<Vec<_>>>()?
                 .into_iter()
                 .collect::<Option<Vec<_>>>()
@@ -167,12 +169,17 @@ fn calibrate_and_map(
         ),
         _ => None,
     };
-    let mut summaries = Vec::with_capacity(scans.len());
-    for (k, scan) in scans.iter_mut().enumerate() {
-        let response = responses.as_ref().and_then(|r| r.get(k));
-        let out = outputs.get(k).map_or(Path::new(""), |p| p.as_path());
-        summaries.push(map_kd(job, scan, response, out, log)?);
-    }
+    let summaries = if job.model == AUTO && scans.len() > 1 {
+        pooled::map_with_pooled_curves(job, scans, responses.as_deref(), outputs, log)?
+    } else {
+        let mut summaries = Vec::with_capacity(scans.len());
+        for (k, scan) in scans.iter_mut().enumerate() {
+            let response = responses.as_ref().and_then(|r| r.get(k));
+            let out = outputs.get(k).map_or(Path::new(""), |p| p.as_path());
+            summaries.push(map_kd(job, scan, response, out, log)?);
+        }
+        summaries
+    };
     let mut calibrations: Vec<String> = responses
         .iter()
         .flatten()
@@ -180,6 +187,16 @@ fn calibrate_and_map(
         .collect();
     calibrations.dedup();
     Ok((summaries, calibrations))
+}
+
+/// A scan's response in a stored calibration (its own gain by its stem).
+fn response_in_file(calibration: &Path, scan: &PreparedScan) -> Result<Option<Response>> {
+    let name = scan.name();
+    stored_response(
+        calibration,
+        scan.ring.as_deref(),
+        Some((&name, scan.cloud.len())),
+    )
 }
 
 /// The scans self-calibrated together, writing nothing (each alone, with
@@ -386,6 +403,27 @@ pub fn input_samples(
     )
     .ok_or_else(|| Error::bad_input(input, "has no intensity to self-calibrate"))?;
     Ok((samples, scan.cloud.field(names::RING).is_some()))
+}
+
+/// A cluster's map step of `--model auto` over several inputs: one input
+/// read, prepared and mapped under `calibration` with the default model,
+/// and its share of the pooled curve search ([`pooled_curves`] is the
+/// reduce step; each input is then mapped with its share as
+/// [`ReflectanceJob::curves`]).
+pub fn input_curve_samples(
+    job: &ReflectanceJob,
+    input: &Path,
+    read: &ReadOptions,
+    calibration: Option<&Path>,
+    log: &mut Log,
+) -> Result<CurveSamples> {
+    let scan = prepare(job, input, read, log)?;
+    let response = match calibration {
+        Some(c) => response_in_file(c, &scan)?,
+        None => None,
+    };
+    let first = super::reflectance::first_map(job, &scan, (response.as_ref(), None, None), log)?;
+    Ok(pooled::curve_samples(&scan, &first))
 }
 
 /// A cluster's reduce step: ties and one solve over every input's samples

@@ -611,7 +611,11 @@ impl Pass<'_> {
         let given = options
             .assigned
             .as_ref()
-            .map_or(u16::MAX, |a| a[self.index.sorted[j] as usize]);
+            .and_then(|a| {
+                let i = *self.index.sorted.get(j)? as usize;
+                a.get(i).copied()
+            })
+            .unwrap_or(u16::MAX);
         if (given as usize) < options.signatures.len() {
             return given;
         }
