@@ -93,3 +93,34 @@ def test_two_stations_with_the_scenes_curves_equal_the_single_process_run(tmp_pa
         b = albedo.read(many / s.name)["kd"]
         assert np.array_equal(np.isnan(a), np.isnan(b))
         assert np.nanmax(np.abs(a - b)) <= 1e-6, s.name
+
+
+def test_curves_that_do_not_fit_the_input_are_refused_and_nothing_is_written(tmp_path):
+    import pytest
+
+    from albedo import _albedo
+
+    scan = tmp_path / "sculpture.ply"
+    albedo.simulate(scan, preset="sculpture")
+    truth = str(tmp_path / "sculpture.true_calibration.toml")
+    out = tmp_path / "out"
+    out.mkdir()
+    n = len(albedo.read(scan).x)
+    curve = {"name": "glossy", "model": "blinn-phong", "params": [0.0, 0.0, 40.0],
+             "kd": 0.3, "ks": 0.2}
+    short = np.zeros(n - 1, dtype=np.uint16)
+    with pytest.raises(albedo.BadInputError, match=f"assigned to {n - 1} points, the input has {n}"):
+        _albedo.survey_apply(scan, out, calibration=truth, model="auto", curves=[curve], assigned=short)
+    with pytest.raises(albedo.UsageError, match="unknown model 'phong'"):
+        _albedo.survey_apply(scan, out, calibration=truth, model="auto", curves=[dict(curve, model="phong")],
+                             assigned=short)
+    with pytest.raises(albedo.UsageError, match="with 2 parameters"):
+        _albedo.survey_apply(scan, out, calibration=truth, model="auto", curves=[dict(curve, params=[0.0, 40.0])],
+                             assigned=short)
+    with pytest.raises(albedo.UsageError, match="curves= without assigned="):
+        _albedo.survey_apply(scan, out, calibration=truth, model="auto", curves=[curve])
+    assert list(out.iterdir()) == []
+    # Given and fitting, the curve is used: every point under it.
+    every = np.zeros(n, dtype=np.uint16)
+    (s,) = _albedo.survey_apply(scan, out, calibration=truth, model="auto", curves=[curve], assigned=every)
+    assert s["materials"] == ["glossy"] and s["with_kd"] > 1000, s
