@@ -275,6 +275,82 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
     assert!(median_of(&again) < 1e-6, "{again}");
 }
 
+/// The pairs scene from its own station and from one at (5, −6, 1.8)
+/// turned 33.7° (`examples/scenes/pairs.toml`, the `[scanner]` edited).
+fn pairs_from_two_stations(dir: &Path) -> (String, String) {
+    let s = |p: &str| dir.join(p).display().to_string();
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes");
+    let scene = std::fs::read_to_string(scenes.join("pairs.toml")).unwrap();
+    let second = scene
+        .replacen(
+            "position = [0.0, 0.0, 1.8]",
+            "position = [5.0, -6.0, 1.8]",
+            1,
+        )
+        .replacen(
+            "rotation_deg = [0.0, 0.0, 0.0]",
+            "rotation_deg = [0.0, 0.0, 33.7]",
+            1,
+        );
+    assert_ne!(scene, second);
+    std::fs::write(dir.join("p1.toml"), &scene).unwrap();
+    std::fs::write(dir.join("p2.toml"), &second).unwrap();
+    for n in ["p1", "p2"] {
+        ok(&[
+            "simulate",
+            &s(&format!("{n}.toml")),
+            &s(&format!("{n}.ply")),
+        ]);
+    }
+    (s("p1.ply"), s("p2.ply"))
+}
+
+fn label_median(v: &serde_json::Value, label: u64) -> f64 {
+    let groups = v["pairs"][0]["groups"].as_array().unwrap();
+    let g = groups.iter().find(|g| g["group"] == label).unwrap();
+    g["field"]["median_abs_log_diff"].as_f64().unwrap()
+}
+
+/// `--model auto` over several inputs finds its curves over them pooled:
+/// a flat glossy sign seen at about one angle from each station spans too
+/// few angles in either scan alone to earn a curve, and both together.
+#[test]
+fn a_glossy_sign_seen_at_one_angle_from_each_station_agrees_under_pooled_curves() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = pairs_from_two_stations(d.path());
+    let s = |p: &str| d.path().join(p).display().to_string();
+    std::fs::create_dir(d.path().join("joint")).unwrap();
+    let o = ok(&[
+        "reflectance",
+        &a,
+        &b,
+        "--self-calibrate",
+        "--out-dir",
+        &s("joint"),
+    ]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(said.contains("--model auto over 2 inputs pooled"), "{said}");
+    let joint = compare_json(&s("joint/p1.ply"), &s("joint/p2.ply"));
+    // The same calibration, each station's curves found on its own.
+    for n in ["p1", "p2"] {
+        ok(&[
+            "reflectance",
+            &s(&format!("{n}.ply")),
+            &s(&format!("{n}_own.ply")),
+            "--calibration",
+            &s("joint/calibration.toml"),
+            "--model",
+            "auto",
+        ]);
+    }
+    let own = compare_json(&s("p1_own.ply"), &s("p2_own.ply"));
+    let (pooled, alone) = (label_median(&joint, 6), label_median(&own, 6));
+    eprintln!("sign film: median |Δ ln k_d| pooled curves {pooled:.3}, per station {alone:.3}");
+    assert!(pooled <= 0.05, "pooled {pooled}");
+    assert!(alone > 2.0 * pooled, "per station {alone}, pooled {pooled}");
+    assert!(median_of(&joint) <= 0.05, "{joint}");
+}
+
 /// The first target, as a user gets it: the simulator writes its
 /// truth in albedo's formats, and with it (Z_att and each material's
 /// model), on the default normals (taken at the point where the surface
