@@ -376,13 +376,16 @@ impl KnnIndex {
             (p[1] - self.centre[1]) as f32,
             (p[2] - self.centre[2]) as f32,
         ];
-        let found = self
+        // The one-nearest query: no result vector per call (a k-nearest
+        // query of one allocates one).
+        let nn = self
             .tree
             .query(&q)
-            .nearest_n::<SquaredEuclidean<f32>>(NonZeroUsize::MIN)
+            .nearest_one::<SquaredEuclidean<f32>>()
             .execute();
-        let nn = found.first()?;
-        Some((nn.item as usize, (nn.distance as f64).sqrt()))
+        nn.distance
+            .is_finite()
+            .then(|| (nn.item as usize, (nn.distance as f64).sqrt()))
     }
 
     /// Maps every sorted point j, in parallel, through `f(state, j,
