@@ -439,8 +439,14 @@ pub fn kd_map(
         k: options.k.max(3),
         pass1: Vec::new(),
         noise: 0.0,
+        all_assigned: all_assigned(options, n),
     };
-    let misfits = signature_misfits(&samples, options, &sig_tables);
+    // Each point's misfit to each curve serves only to choose its curve.
+    let misfits = if pass.all_assigned {
+        Vec::new()
+    } else {
+        signature_misfits(&samples, options, &sig_tables)
+    };
     let estimate = options.noise.is_none();
     pass.pass1 = pass.first_pass(&misfits, &|i| {
         estimate && i < n && in_noise_sample(cloud.x[i], cloud.y[i], cloud.z[i], stride)
@@ -468,6 +474,14 @@ pub fn kd_map(
     out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
     out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
     out
+}
+
+/// Whether `options` give each of the `n` points its signature (or none).
+fn all_assigned(options: &KdOptions, n: usize) -> bool {
+    let ns = options.signatures.len();
+    options.assigned.as_ref().is_some_and(|a| {
+        a.len() == n && a.par_iter().all(|&v| (v as usize) < ns || v == UNDER_BASIS)
+    })
 }
 
 /// Per point: 0 without a usable geometry or intensity, 1 grazing (above
@@ -572,6 +586,9 @@ struct Pass<'a> {
     pass1: Vec<(f32, u16)>,
     /// The scan's relative k_d noise (the bilateral scale).
     noise: f64,
+    /// Whether every point's signature is given (one of them, or none:
+    /// [`UNDER_BASIS`]), so that none is chosen per point.
+    all_assigned: bool,
 }
 
 impl Pass<'_> {
@@ -647,7 +664,14 @@ impl Pass<'_> {
     ) -> Vec<(f32, u16)> {
         let (k, m) = (self.k, self.index.len());
         if self.selecting() {
-            let k1 = self.options.select_k.max(k);
+            // The wider neighbourhood is for choosing a material; where
+            // every point's is given, only the spread over the k nearest
+            // is needed (the same set either way: it is a median).
+            let k1 = if self.all_assigned {
+                k
+            } else {
+                self.options.select_k.max(k)
+            };
             return self
                 .index
                 .map_knn(k1, k1 > k, Scratch::default, |s, j, ids| {

@@ -108,6 +108,7 @@ pub fn noise_spreads(
         k: options.k.max(3),
         pass1: Vec::new(),
         noise: 0.0,
+        all_assigned: super::all_assigned(options, cloud.len()),
     };
     pass.first_pass(&[], sampled)
         .into_iter()
