@@ -172,6 +172,13 @@ fn compare_json(a: &str, b: &str) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
+/// The median |Δ ln| of the field on one label (the first pair's group).
+fn label_median(v: &serde_json::Value, label: u64) -> f64 {
+    let groups = v["pairs"][0]["groups"].as_array().unwrap();
+    let g = groups.iter().find(|g| g["group"] == label).unwrap();
+    g["field"]["median_abs_log_diff"].as_f64().unwrap()
+}
+
 fn median_of(v: &serde_json::Value) -> f64 {
     v["pairs"][0]["field"]["median_abs_log_diff"]
         .as_f64()
@@ -243,11 +250,7 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
         &s("plain"),
     ]);
     let plain = compare_json(&s("plain/station1.ply"), &s("plain/station2.ply"));
-    let surface = |v: &serde_json::Value, label: u64| -> f64 {
-        let groups = v["pairs"][0]["groups"].as_array().unwrap();
-        let g = groups.iter().find(|g| g["group"] == label).unwrap();
-        g["field"]["median_abs_log_diff"].as_f64().unwrap()
-    };
+    let surface = label_median;
     let each: Vec<f64> = (1..=5).map(|l| surface(&joint, l)).collect();
     eprintln!("two stations, default (auto): by label {each:.3?}");
     assert!(each.iter().all(|&m| m <= 0.10), "{each:?}");
@@ -303,12 +306,6 @@ fn pairs_from_two_stations(dir: &Path) -> (String, String) {
         ]);
     }
     (s("p1.ply"), s("p2.ply"))
-}
-
-fn label_median(v: &serde_json::Value, label: u64) -> f64 {
-    let groups = v["pairs"][0]["groups"].as_array().unwrap();
-    let g = groups.iter().find(|g| g["group"] == label).unwrap();
-    g["field"]["median_abs_log_diff"].as_f64().unwrap()
 }
 
 /// `--model auto` over several inputs finds its curves over them pooled:
