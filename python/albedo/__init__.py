@@ -28,6 +28,7 @@ from ._albedo import (
     roc,
     segment,
     simulate,
+    survey,
     write,
 )
 
@@ -44,5 +45,6 @@ __all__ = [
     "roc",
     "segment",
     "simulate",
+    "survey",
     "write",
 ]

@@ -210,5 +210,55 @@ def survey_apply(
     shape: Optional[float] = None,
     grazing_limit: float = 80.0,
     to: Optional[str] = None,
+    curves: Optional[Sequence[Dict[str, Any]]] = None,
+    assigned: Optional[npt.NDArray[np.uint16]] = None,
 ) -> List[Dict[str, Any]]:
-    """A cluster's last map step: one input's k_d map written to ``out_dir/<stem>.<ext>``."""
+    """A cluster's last map step: one input's k_d map written to ``out_dir/<stem>.<ext>``
+    (with ``model="auto"``, under ``curves`` and this input's ``assigned`` share of
+    ``survey_pooled_curves``, if given)."""
+
+def survey_curve_samples(
+    path: _Path,
+    *,
+    calibration: Optional[_Path] = None,
+    origin: Optional[Tuple[float, float, float]] = None,
+    k_normals: Optional[int] = None,
+    k: int = 20,
+    shape: Optional[float] = None,
+    grazing_limit: float = 80.0,
+) -> Dict[str, Any]:
+    """A cluster's map step of ``model="auto"`` over several inputs: one input's first
+    k_d map's samples for the pooled curve search (x y z kd kd_stderr range theta ratio)."""
+
+def survey_pooled_curves(samples: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
+    """The reduce step: the scene's curves over all inputs pooled,
+    ``{"curves": [...], "assigned": [uint16 array per input]}``."""
+
+def survey(
+    paths: Sequence[_Path],
+    out_dir: _Path,
+    *,
+    self_calibrate: bool = False,
+    calibration: Optional[_Path] = None,
+    origin: Optional[Tuple[float, float, float]] = None,
+    origins: Optional[Sequence[Tuple[float, float, float]]] = None,
+    k: int = 20,
+    k_normals: Optional[int] = None,
+    model: Optional[str] = None,
+    shape: Optional[float] = None,
+    grazing_limit: float = 80.0,
+    to: Optional[str] = None,
+    by: Optional[str] = None,
+    per_ring: bool = False,
+    no_per_ring: bool = False,
+    range_smoothness: Optional[float] = None,
+    jet: Optional[bool] = None,
+    no_halos: bool = False,
+) -> Dict[str, Any]:
+    """``albedo reflectance IN1 IN2 ... --out-dir DIR`` in this process: each input
+    written to ``out_dir/<stem>.<ext>``; with ``self_calibrate=True`` one calibration
+    for all (``out_dir/calibration.toml``), and ``model="auto"`` unless a model is given.
+
+    >>> r = albedo.survey(["s1.ply", "s2.ply"], "kd/", self_calibrate=True)
+    >>> r["joint"], [s["with_kd"] for s in r["inputs"]]
+    """

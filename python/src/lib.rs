@@ -437,7 +437,7 @@ fn normals<'py>(
 }
 
 /// `jet=` as `--jet` (True), `--no-jet` (False) or neither (None).
-fn jet_mode(jet: Option<bool>) -> albedo::geometry::JetMode {
+pub(crate) fn jet_mode(jet: Option<bool>) -> albedo::geometry::JetMode {
     match jet {
         None => albedo::geometry::JetMode::Adaptive,
         Some(true) => albedo::geometry::JetMode::Always,
@@ -740,6 +740,7 @@ fn _albedo(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(compare, m)?,
         wrap_pyfunction!(roc, m)?,
         wrap_pyfunction!(simulate, m)?,
+        wrap_pyfunction!(survey::survey, m)?,
         wrap_pyfunction!(survey::survey_samples, m)?,
         wrap_pyfunction!(survey::survey_solve, m)?,
         wrap_pyfunction!(survey::survey_apply, m)?,

@@ -4,8 +4,10 @@
 //! inputs, between the last two, each input's share of the pooled curve
 //! search (map) and the search (reduce).
 
-use crate::{read_options, run, to_python, UsageError};
-use albedo::pipeline::reflectance::{CalibrationSource, GivenCurves, ReflectanceJob};
+use crate::{jet_mode, read_options, run, to_python, UsageError};
+use albedo::pipeline::reflectance::{
+    CalibrationSource, GivenCurves, ReflectanceJob, DEFAULT_MODEL,
+};
 use albedo::pipeline::survey::CurveSamples;
 use albedo::pipeline::{self, selfcal::SelfCalibrateOptions};
 use albedo::reflectance::selfcal::ScanSamples;
@@ -167,16 +169,7 @@ pub(crate) fn survey_apply(
     assigned: Option<PyReadonlyArray1<'_, u16>>,
 ) -> PyResult<PyObject> {
     let curves = given_curves(curves, assigned)?;
-    let write = albedo::io::WriteOptions {
-        format: match to {
-            Some(f) => Some(
-                albedo::io::Format::from_name(f)
-                    .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
-            ),
-            None => None,
-        },
-        encoding: None,
-    };
+    let write = write_options(to)?;
     let job = pipeline::survey::SurveyJob {
         inputs: vec![path],
         out_dir,
@@ -354,4 +347,95 @@ fn signature_of(d: &Bound<'_, PyDict>) -> PyResult<Signature> {
         kd: item("kd")?.extract()?,
         ks: item("ks")?.extract()?,
     })
+}
+
+fn write_options(to: Option<&str>) -> PyResult<albedo::io::WriteOptions> {
+    let format = match to {
+        Some(f) => Some(
+            albedo::io::Format::from_name(f)
+                .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
+        ),
+        None => None,
+    };
+    Ok(albedo::io::WriteOptions {
+        format,
+        encoding: None,
+    })
+}
+
+/// `albedo reflectance IN1 IN2 ... --out-dir DIR` in this process: every
+/// input mapped (with `self_calibrate=True`, calibrated together: one
+/// Z(r), one g(θ), ring gains and a gain per input, written to
+/// DIR/calibration.toml; several inputs then map with `model="auto"`
+/// unless a model is given), each written to DIR/<stem>.<ext>. Returns
+/// `{"inputs": [summary per input], "calibrations": [path], "joint": bool}`.
+#[pyfunction]
+#[pyo3(signature = (paths, out_dir, *, self_calibrate=false, calibration=None, origin=None,
+    origins=None, k=20, k_normals=None, model=None, shape=None, grazing_limit=80.0, to=None,
+    by=None, per_ring=false, no_per_ring=false, range_smoothness=None, jet=None,
+    no_halos=false))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn survey(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    out_dir: PathBuf,
+    self_calibrate: bool,
+    calibration: Option<PathBuf>,
+    origin: Option<(f64, f64, f64)>,
+    origins: Option<Vec<(f64, f64, f64)>>,
+    k: usize,
+    k_normals: Option<usize>,
+    model: Option<String>,
+    shape: Option<f64>,
+    grazing_limit: f64,
+    to: Option<&str>,
+    by: Option<String>,
+    per_ring: bool,
+    no_per_ring: bool,
+    range_smoothness: Option<f64>,
+    jet: Option<bool>,
+    no_halos: bool,
+) -> PyResult<PyObject> {
+    let calibration = match (calibration, self_calibrate) {
+        (Some(_), true) => {
+            return Err(UsageError::new_err(
+                "give calibration= or self_calibrate=True, not both",
+            ))
+        }
+        (_, true) => CalibrationSource::SelfCalibrate(SelfCalibrateOptions {
+            per_ring,
+            no_per_ring,
+            write_calibration: None,
+            range_smoothness,
+        }),
+        (Some(p), false) => CalibrationSource::File(p),
+        (None, false) => CalibrationSource::None,
+    };
+    let job = pipeline::survey::SurveyJob {
+        inputs: paths,
+        out_dir,
+        origins: origins
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(x, y, z)| [x, y, z])
+            .collect(),
+        job: ReflectanceJob {
+            read: read_options(None, None, origin, false)?,
+            write: write_options(to)?,
+            calibration,
+            k,
+            k_normals,
+            jet: jet_mode(jet),
+            model: model.clone().unwrap_or_else(|| DEFAULT_MODEL.to_string()),
+            shape,
+            grazing_limit_deg: grazing_limit,
+            ..Default::default()
+        },
+        by,
+        output: None,
+        no_halos,
+        model_named: model.is_some(),
+    };
+    let report = run(py, move |log| pipeline::survey::run(&job, log))?;
+    to_python(py, &report)
 }

@@ -177,7 +177,7 @@ def test_model_auto_is_the_cli_s_and_flattens_the_statue_s_highlight(tmp_path):
     assert np.percentile(ratio, 95) < 1.1, np.percentile(ratio, [5, 50, 95])
 
 
-def test_compare_two_stations_calibrated_together(tmp_path):
+def test_two_stations_calibrated_together_agree_in_the_cli_and_in_process(tmp_path):
     albedo.simulate(tmp_path / "tp", preset="two-positions")
     (tmp_path / "joint").mkdir()
     subprocess.run(
@@ -197,6 +197,18 @@ def test_compare_two_stations_calibrated_together(tmp_path):
     pair = r["pairs"][0]
     assert pair["field"]["median_abs_log_diff"] <= 0.05, json.dumps(pair["field"])
     assert pair["intensity"]["median_abs_log_diff"] > 0.5
+    # The same run in this process: albedo.survey is the CLI's multi-input job.
+    (tmp_path / "here").mkdir()
+    stations = [tmp_path / "tp/station1.ply", tmp_path / "tp/station2.ply"]
+    report = albedo.survey(stations, tmp_path / "here", self_calibrate=True)
+    assert report["joint"] is True and len(report["inputs"]) == 2, report
+    assert all(s["model"] == "auto" for s in report["inputs"]), report
+    assert report["calibrations"] == [str(tmp_path / "here/calibration.toml")], report
+    for n in ("station1.ply", "station2.ply"):
+        a, b = albedo.read(tmp_path / "joint" / n), albedo.read(tmp_path / "here" / n)
+        assert np.array_equal(a["kd"], b["kd"], equal_nan=True), n
+    with pytest.raises(albedo.UsageError, match="not both"):
+        albedo.survey(stations, tmp_path / "here", self_calibrate=True, calibration="c.toml")
 
 
 def test_model_auto_under_a_self_calibration_is_the_cli_s(tmp_path):
