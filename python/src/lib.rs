@@ -269,6 +269,21 @@ pub(crate) fn read_options(
     })
 }
 
+/// The write options of a `to=` format name (None: from the file name).
+pub(crate) fn write_options(to: Option<&str>) -> PyResult<albedo::io::WriteOptions> {
+    let format = match to {
+        Some(f) => Some(
+            albedo::io::Format::from_name(f)
+                .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
+        ),
+        None => None,
+    };
+    Ok(albedo::io::WriteOptions {
+        format,
+        encoding: None,
+    })
+}
+
 /// Reads a point cloud (LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes, CSV).
 #[pyfunction]
 #[pyo3(signature = (path, *, format=None, intensity_field=None, origin=None, strict=false,
@@ -376,17 +391,7 @@ fn column_of(v: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<FieldData> 
 #[pyfunction]
 #[pyo3(signature = (cloud, path, *, to=None))]
 fn write(py: Python<'_>, cloud: &Cloud, path: PathBuf, to: Option<&str>) -> PyResult<Vec<String>> {
-    let format = match to {
-        Some(f) => Some(
-            albedo::io::Format::from_name(f)
-                .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
-        ),
-        None => None,
-    };
-    let options = albedo::io::WriteOptions {
-        format,
-        encoding: None,
-    };
+    let options = write_options(to)?;
     let inner = &cloud.inner;
     run(py, move |log| {
         pipeline::check_output(&path)?;

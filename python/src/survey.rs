@@ -4,7 +4,7 @@
 //! inputs, between the last two, each input's share of the pooled curve
 //! search (map) and the search (reduce).
 
-use crate::{jet_mode, read_options, run, to_python, UsageError};
+use crate::{jet_mode, read_options, run, to_python, write_options, UsageError};
 use albedo::pipeline::reflectance::{
     CalibrationSource, GivenCurves, ReflectanceJob, DEFAULT_MODEL,
 };
@@ -346,20 +346,6 @@ fn signature_of(d: &Bound<'_, PyDict>) -> PyResult<Signature> {
         basis: Basis { model, params },
         kd: item("kd")?.extract()?,
         ks: item("ks")?.extract()?,
-    })
-}
-
-fn write_options(to: Option<&str>) -> PyResult<albedo::io::WriteOptions> {
-    let format = match to {
-        Some(f) => Some(
-            albedo::io::Format::from_name(f)
-                .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
-        ),
-        None => None,
-    };
-    Ok(albedo::io::WriteOptions {
-        format,
-        encoding: None,
     })
 }
 

@@ -334,15 +334,8 @@ pub(crate) fn map_kd_with_noise(
     match (&job.curves, job.model == AUTO) {
         (Some(given), true) => remap_under(scan, &mut first, given, log)?,
         (None, true) => {
-            let (cloud, geometry) = (&scan.cloud, &scan.geometry);
-            let (map, signatures) = remap_under_scene_curves(
-                (cloud, &scan.label()),
-                (&geometry.range, &geometry.incidence_deg),
-                &first.setup.attenuation,
-                (first.map, first.setup.options.clone()),
-                log,
-            );
-            (first.map, first.setup.signatures) = (map, signatures);
+            let own = own_scene_curves(scan, &first, log);
+            remap_under(scan, &mut first, &own, log)?;
         }
         _ => {}
     }
@@ -513,22 +506,19 @@ pub fn check_model(job: &ReflectanceJob) -> Result<&'static dyn ReflectanceModel
     base_model(&job.model)
 }
 
-/// `--model auto`'s second map: the first one's segments' curves as
-/// signatures, each point inverted under the one that fits it best.
-fn remap_under_scene_curves(
-    (cloud, label): (&PointCloud, &str),
-    (range, incidence): (&[f32], &[f32]),
-    attenuation: &crate::reflectance::Attenuation,
-    (first, mut options): (KdMap, KdOptions),
-    log: &mut Log,
-) -> (KdMap, Vec<Signature>) {
+/// `--model auto`'s curves of this scan alone: its first map's
+/// segments' curves as signatures, each point given its segment's (none
+/// found: the first map is kept).
+fn own_scene_curves(scan: &PreparedScan, first: &FirstMap, log: &mut Log) -> GivenCurves {
+    let options = &first.setup.options;
     let curves = super::auto_model::scene_curves(
-        cloud,
-        &first,
-        (range, incidence),
+        &scan.cloud,
+        &first.map,
+        (&scan.geometry.range, &scan.geometry.incidence_deg),
         (&options.basis, options.angle_response.as_ref()),
         &Default::default(),
     );
+    let label = scan.label();
     log.info(format!(
         "{label}: --model auto: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 %, give their own curve; {} touching ones follow one of those",
         curves.segments,
@@ -539,14 +529,12 @@ fn remap_under_scene_curves(
         log.warn(format!(
             "{label}: --model auto found no shiny or rough segment seen over enough angles to fit its own curve: the default model's map is kept"
         ));
-        return (first, Vec::new());
+        return GivenCurves::default();
     }
-    options.signatures = curves.signatures.clone();
-    options.assigned = Some(curves.assigned);
-    let map = log.with_progress("k_d (scene curves)", cloud.len(), |p| {
-        kd_map(cloud, range, incidence, attenuation, &options, p)
-    });
-    (map, curves.signatures)
+    GivenCurves {
+        signatures: curves.signatures,
+        assigned: curves.assigned,
+    }
 }
 
 /// A model by its name, or an error listing the names.
