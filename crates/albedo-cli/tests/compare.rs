@@ -250,6 +250,8 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
         &s("plain"),
     ]);
     let plain = compare_json(&s("plain/station1.ply"), &s("plain/station2.ply"));
+    assert!(d.path().join("joint/auto_curves.png").exists());
+    assert!(!d.path().join("plain/auto_curves.png").exists());
     let surface = label_median;
     let each: Vec<f64> = (1..=5).map(|l| surface(&joint, l)).collect();
     eprintln!("two stations, default (auto): by label {each:.3?}");
@@ -327,6 +329,9 @@ fn a_glossy_sign_seen_at_one_angle_from_each_station_agrees_under_pooled_curves(
     ]);
     let said = String::from_utf8_lossy(&o.stderr);
     assert!(said.contains("--model auto over 2 inputs pooled"), "{said}");
+    // The curves as a picture, beside the outputs.
+    let plot = std::fs::metadata(d.path().join("joint/auto_curves.png")).unwrap();
+    assert!(plot.len() > 10_000, "{plot:?}");
     let joint = compare_json(&s("joint/p1.ply"), &s("joint/p2.ply"));
     // The same calibration, each station's curves found on its own.
     for n in ["p1", "p2"] {

@@ -313,6 +313,79 @@ pub fn map_samples(
         .unzip()
 }
 
+/// The scene's curves as a picture: each curve over its k_d (its shape:
+/// how I/Z falls with the angle on that surface), the samples of the
+/// points that take one (I/Z predicted by the first map, over the curve's
+/// k_d), and the scene's own diffuse term beside them (g(θ) under a
+/// self-calibration, else the default model's cos θ): where a curve
+/// leaves that one, the surface is shiny or rough.
+pub fn plot_scene_curves(
+    path: &std::path::Path,
+    signatures: &[Signature],
+    assigned: &[u16],
+    (theta, y): (&[f64], &[f64]),
+    (basis, angle_response): (&Basis, Option<&AngleResponse>),
+) -> crate::error::Result<()> {
+    let degrees: Vec<f64> = (0..=85).map(f64::from).collect();
+    let mut curves: Vec<(String, Vec<(f64, f64)>)> = signatures
+        .iter()
+        .map(|s| {
+            let kd = s.kd.max(f64::MIN_POSITIVE);
+            let pts = degrees
+                .iter()
+                .map(|&d| (d, s.predict(d.to_radians()) / kd))
+                .collect();
+            (s.name.clone(), pts)
+        })
+        .collect();
+    let scene = degrees
+        .iter()
+        .map(|&d| match angle_response {
+            Some((deg, factor)) => (
+                d,
+                crate::reflectance::attenuation::interpolate(deg, factor, d),
+            ),
+            None => (d, basis.terms(d.to_radians()).0),
+        })
+        .collect();
+    curves.push(("the scene's diffuse term (the default map's)".into(), scene));
+    // A few thousand samples per curve show its spread; drawing every
+    // point of a large scan would cost more than the rest of the plot.
+    let mut per = vec![0usize; signatures.len()];
+    for &a in assigned {
+        if let Some(c) = per.get_mut(a as usize) {
+            *c += 1;
+        }
+    }
+    let stride: Vec<usize> = per.iter().map(|&c| (c / 2_000).max(1)).collect();
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    let mut seen = vec![0usize; signatures.len()];
+    for ((&a, &t), &v) in assigned.iter().zip(theta).zip(y) {
+        let (Some(s), Some(k), Some(&step)) = (
+            signatures.get(a as usize),
+            seen.get_mut(a as usize),
+            stride.get(a as usize),
+        ) else {
+            continue;
+        };
+        *k += 1;
+        if *k % step == 0 {
+            xs.push(t.to_degrees());
+            ys.push(v / s.kd.max(f64::MIN_POSITIVE));
+        }
+    }
+    crate::render::plots::scatter_with_curves(
+        path,
+        "--model auto: each surface's own curve",
+        "incidence θ (°)",
+        "I / Z over the curve's k_d",
+        &xs,
+        &ys,
+        &curves,
+    )
+    .map_err(|e| crate::error::Error::Usage(format!("{}: {e}", path.display())))
+}
+
 /// Each segment's model refitted without the samples its first fit
 /// misses by more than three robust spreads (a least-squares fit bends
 /// its lobe to reach a few outliers), and the robust spread (1.4826 MAD

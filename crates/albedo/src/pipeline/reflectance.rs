@@ -335,6 +335,15 @@ pub(crate) fn map_kd_with_noise(
         (Some(given), true) => remap_under(scan, &mut first, given, log)?,
         (None, true) => {
             let own = own_scene_curves(scan, &first, log);
+            if !own.signatures.is_empty() && !output.as_os_str().is_empty() {
+                plot_own_curves(
+                    &super::beside(output, "auto_curves"),
+                    scan,
+                    &first,
+                    &own,
+                    log,
+                )?;
+            }
             remap_under(scan, &mut first, &own, log)?;
         }
         _ => {}
@@ -535,6 +544,37 @@ fn own_scene_curves(scan: &PreparedScan, first: &FirstMap, log: &mut Log) -> Giv
         signatures: curves.signatures,
         assigned: curves.assigned,
     }
+}
+
+/// [`super::auto_model::plot_scene_curves`] of one scan's own curves.
+fn plot_own_curves(
+    path: &Path,
+    scan: &PreparedScan,
+    first: &FirstMap,
+    own: &GivenCurves,
+    log: &mut Log,
+) -> Result<()> {
+    let o = &first.setup.options;
+    let diffuse = (&o.basis, o.angle_response.as_ref());
+    let samples = super::auto_model::map_samples(
+        &first.map,
+        &scan.geometry.incidence_deg,
+        diffuse,
+        super::auto_model::AutoOptions::default().max_fit_angle_deg,
+    );
+    let (theta, y) = (&samples.0[..], &samples.1[..]);
+    super::auto_model::plot_scene_curves(
+        path,
+        &own.signatures,
+        &own.assigned,
+        (theta, y),
+        diffuse,
+    )?;
+    log.info(format!(
+        "wrote {} (each surface's own curve)",
+        path.display()
+    ));
+    Ok(())
 }
 
 /// A model by its name, or an error listing the names.

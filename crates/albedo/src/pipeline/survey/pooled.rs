@@ -9,7 +9,9 @@
 //! (map), [`pooled_curves`] over all of them (reduce), each input mapped
 //! under its share of the curves (map, [`GivenCurves`]).
 
-use super::super::auto_model::{curves_of_samples, map_samples, AutoOptions, SceneSamples};
+use super::super::auto_model::{
+    curves_of_samples, map_samples, plot_scene_curves, AutoOptions, SceneSamples,
+};
 use super::super::reflectance::{
     finish_map, first_map, remap_under, FirstMap, GivenCurves, PreparedScan, ReflectanceJob,
     ReflectanceSummary,
@@ -39,6 +41,9 @@ pub(super) fn map_with_pooled_curves(
         firsts.push(first);
     }
     let curves = pooled_curves(&samples, log);
+    if let (Some(path), Some(first)) = (plot_path(outputs), firsts.first()) {
+        plot_pooled(&path, (&samples, &curves), first, log)?;
+    }
     drop(samples);
     let mut summaries = Vec::with_capacity(scans.len());
     for (k, ((scan, mut first), given)) in scans.iter_mut().zip(firsts).zip(curves).enumerate() {
@@ -47,6 +52,57 @@ pub(super) fn map_with_pooled_curves(
         summaries.push(finish_map(job, scan, first, out, log)?);
     }
     Ok(summaries)
+}
+
+/// Where the pooled curves are drawn: beside the output when every input
+/// is written to one file (the groups of one input), else in the outputs'
+/// folder; none without outputs.
+fn plot_path(outputs: &[PathBuf]) -> Option<PathBuf> {
+    let first = outputs.first().filter(|p| !p.as_os_str().is_empty())?;
+    if outputs.iter().all(|p| p == first) {
+        return Some(super::super::beside(first, "auto_curves"));
+    }
+    Some(first.with_file_name("auto_curves.png"))
+}
+
+/// The pooled curves (none found: no picture) over every input's samples.
+fn plot_pooled(
+    path: &Path,
+    (samples, curves): (&[CurveSamples], &[GivenCurves]),
+    first: &FirstMap,
+    log: &mut Log,
+) -> Result<()> {
+    let Some(signatures) = curves.first().map(|c| &c.signatures[..]) else {
+        return Ok(());
+    };
+    if signatures.is_empty() {
+        return Ok(());
+    }
+    let assigned: Vec<u16> = curves
+        .iter()
+        .flat_map(|c| c.assigned.iter().copied())
+        .collect();
+    let theta: Vec<f64> = samples
+        .iter()
+        .flat_map(|s| s.theta.iter().copied())
+        .collect();
+    let ratio: Vec<f64> = samples
+        .iter()
+        .flat_map(|s| s.ratio.iter().copied())
+        .collect();
+    let o = &first.setup.options;
+    plot_scene_curves(
+        path,
+        signatures,
+        &assigned,
+        (&theta, &ratio),
+        (&o.basis, o.angle_response.as_ref()),
+    )?;
+    log.info(format!(
+        "wrote {} (each surface's own curve)",
+        path.display()
+    ));
+    Ok(())
 }
 
 /// One input's share of the pooled curve search, per point in its order:
