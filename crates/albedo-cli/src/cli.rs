@@ -467,7 +467,8 @@ pub struct ReflectanceArgs {
     /// The model fitted without --materials: lambertian, blinn-phong, gaussian, beckmann,
     /// oren-nayar, or auto: the scene's own curves, with no library (the default map grown into
     /// segments, each shiny or rough segment seen over 20° or more fitted with its own curve,
-    /// then every point inverted under its segment's; with --self-calibrate it replaces g(θ) where
+    /// then every point inverted under its segment's, the curves drawn in OUT_auto_curves.png or
+    /// DIR/auto_curves.png; with --self-calibrate it replaces g(θ) where
     /// a surface falls unlike the scene; about twice the k_d stage's time; experimental).
     /// Default: blinn-phong; auto where several inputs are self-calibrated together
     /// (--out-dir, not --by): two stations see each surface at other angles, and a glossy or
