@@ -35,6 +35,31 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
+/// Bytes of an RGB canvas of `size`.
+fn pixels((w, h): (u32, u32)) -> usize {
+    w as usize * h as usize * 3
+}
+
+/// The drawn canvas written as a PNG atomically (a temporary file beside
+/// `path`, then renamed): a failure leaves no half-written picture.
+fn save_png(path: &Path, canvas: &[u8], (w, h): (u32, u32)) -> Result<(), PlotError> {
+    crate::io::atomic_write(path, |f| {
+        let mut enc = png::Encoder::new(f, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        // A chart is flat colour and thin lines: the adaptive filter makes
+        // it a seventh of the size without it (80 kB against 540 kB).
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+        enc.set_compression(png::Compression::Default);
+        let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+        writer
+            .write_image_data(canvas)
+            .map_err(std::io::Error::other)?;
+        writer.finish().map_err(std::io::Error::other)
+    })
+    .map_err(e)
+}
+
 /// At most `max` evenly spaced samples, so large scans plot quickly.
 fn thin<'a>(x: &'a [f64], y: &'a [f64], max: usize) -> impl Iterator<Item = (f64, f64)> + 'a {
     let step = (x.len() / max.max(1)).max(1);
@@ -83,7 +108,8 @@ pub fn scatter_with_curves(
             .chain(curves.iter().flat_map(|c| c.1.iter().map(|p| p.1))),
     );
     let pad = (y1 - y0) * 0.05;
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let mut canvas = vec![0u8; pixels(SIZE)];
+    let root = BitMapBackend::with_buffer(&mut canvas, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 26))
@@ -131,7 +157,9 @@ pub fn scatter_with_curves(
         .draw()
         .map_err(e)?;
     root.present().map_err(e)?;
-    Ok(())
+    drop(chart);
+    drop(root);
+    save_png(path, &canvas, SIZE)
 }
 
 /// A bar per label with an error bar (±stderr), as a PNG.
@@ -151,7 +179,8 @@ pub fn bars(
     let n = bars.len().max(1);
     // Room for each label: names like "white foam" need ~100 px.
     let size = (SIZE.0.max(110 * n as u32 + 120), SIZE.1);
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let mut canvas = vec![0u8; pixels(size)];
+    let root = BitMapBackend::with_buffer(&mut canvas, size).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 26))
@@ -206,7 +235,9 @@ pub fn bars(
         )
         .map_err(e)?;
     root.present().map_err(e)?;
-    Ok(())
+    drop(chart);
+    drop(root);
+    save_png(path, &canvas, size)
 }
 
 /// An ROC curve with the chance line and named operating points
@@ -218,7 +249,9 @@ pub fn roc_curve(
     points: &[(String, f64, f64)],
 ) -> Result<(), PlotError> {
     register_font();
-    let root = BitMapBackend::new(path, (760, 720)).into_drawing_area();
+    let size = (760, 720);
+    let mut canvas = vec![0u8; pixels(size)];
+    let root = BitMapBackend::with_buffer(&mut canvas, size).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 24))
@@ -276,7 +309,9 @@ pub fn roc_curve(
         .draw()
         .map_err(e)?;
     root.present().map_err(e)?;
-    Ok(())
+    drop(chart);
+    drop(root);
+    save_png(path, &canvas, size)
 }
 
 #[cfg(test)]
