@@ -649,13 +649,15 @@ pub fn render_rgb(
 /// Encodes an RGB buffer as PNG into `out`.
 pub fn encode_png(
     rgb: &[u8],
-    width: u32,
-    height: u32,
+    (width, height): (u32, u32),
+    (filter, compression): (png::AdaptiveFilterType, png::Compression),
     out: impl std::io::Write,
 ) -> std::io::Result<()> {
     let mut enc = png::Encoder::new(out, width, height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
+    enc.set_adaptive_filter(filter);
+    enc.set_compression(compression);
     let mut writer = enc.write_header().map_err(std::io::Error::other)?;
     writer
         .write_image_data(rgb)
@@ -672,7 +674,9 @@ pub fn render_png(
 ) -> Result<RenderStats, crate::Error> {
     let (rgb, w, h, stats) = render_rgb(cloud, values, options)
         .map_err(|e| crate::Error::Usage(format!("{}: {e}", path.display())))?;
-    crate::io::atomic_write(path, |f| encode_png(&rgb, w, h, f))?;
+    // A render is photo-like and may be large: quick to write.
+    let how = (png::AdaptiveFilterType::NonAdaptive, png::Compression::Fast);
+    crate::io::atomic_write(path, |f| encode_png(&rgb, (w, h), how, f))?;
     Ok(stats)
 }
 

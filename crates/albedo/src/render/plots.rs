@@ -42,22 +42,11 @@ fn pixels((w, h): (u32, u32)) -> usize {
 
 /// The drawn canvas written as a PNG atomically (a temporary file beside
 /// `path`, then renamed): a failure leaves no half-written picture.
-fn save_png(path: &Path, canvas: &[u8], (w, h): (u32, u32)) -> Result<(), PlotError> {
-    crate::io::atomic_write(path, |f| {
-        let mut enc = png::Encoder::new(f, w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        // A chart is flat colour and thin lines: the adaptive filter makes
-        // it a seventh of the size without it (80 kB against 540 kB).
-        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-        enc.set_compression(png::Compression::Default);
-        let mut writer = enc.write_header().map_err(std::io::Error::other)?;
-        writer
-            .write_image_data(canvas)
-            .map_err(std::io::Error::other)?;
-        writer.finish().map_err(std::io::Error::other)
-    })
-    .map_err(e)
+fn save_png(path: &Path, canvas: &[u8], size: (u32, u32)) -> Result<(), PlotError> {
+    // A chart is flat colour and thin lines: the adaptive filter makes it
+    // a seventh of the size without it (80 kB against 540 kB).
+    let how = (png::AdaptiveFilterType::Adaptive, png::Compression::Default);
+    crate::io::atomic_write(path, |f| super::image::encode_png(canvas, size, how, f)).map_err(e)
 }
 
 /// At most `max` evenly spaced samples, so large scans plot quickly.
