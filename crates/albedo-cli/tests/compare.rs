@@ -353,6 +353,62 @@ fn a_glossy_sign_seen_at_one_angle_from_each_station_agrees_under_pooled_curves(
     assert!(median_of(&joint) <= 0.05, "{joint}");
 }
 
+/// A scene built after auto's rules were fixed (`examples/scenes/yard.toml`)
+/// from its two stations, jointly self-calibrated by default: its small
+/// steel bin (a Beckmann lobe on a 0.4 m cylinder, normals ~0.75° off)
+/// gets its own curve only because the gate counts each sample's miss
+/// beyond what 1° of normal error explains, and each station's samples
+/// about their own level; without that it was mapped under the scene's
+/// g(θ) and the stations differed by a factor of 3.4 on it (as they still
+/// do with one model everywhere).
+#[test]
+fn a_small_glossy_bin_whose_normals_are_off_by_a_degree_gets_its_own_curve() {
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes");
+    let scene = std::fs::read_to_string(scenes.join("yard.toml")).unwrap();
+    let second = scene
+        .replacen(
+            "position = [0.0, 0.0, 1.5]",
+            "position = [2.0, 11.0, 1.7]",
+            1,
+        )
+        .replacen(
+            "rotation_deg = [0.0, 0.0, 0.0]",
+            "rotation_deg = [0.0, 0.0, -50.0]",
+            1,
+        )
+        .replacen("seed = 3", "seed = 4", 1);
+    assert_ne!(scene, second);
+    std::fs::write(d.path().join("y2.toml"), &second).unwrap();
+    ok(&[
+        "simulate",
+        &scenes.join("yard.toml").display().to_string(),
+        &s("y1.ply"),
+    ]);
+    ok(&["simulate", &s("y2.toml"), &s("y2.ply")]);
+    for (dir, model) in [("auto", None), ("one", Some("blinn-phong"))] {
+        std::fs::create_dir(d.path().join(dir)).unwrap();
+        let mut args = vec!["reflectance", "--self-calibrate", "--out-dir"];
+        let (out, a, b) = (s(dir), s("y1.ply"), s("y2.ply"));
+        args.extend([out.as_str(), a.as_str(), b.as_str()]);
+        if let Some(m) = model {
+            args.extend(["--model", m]);
+        }
+        ok(&args);
+    }
+    let auto = compare_json(&s("auto/y1.ply"), &s("auto/y2.ply"));
+    let one = compare_json(&s("one/y1.ply"), &s("one/y2.ply"));
+    let (bin, bin_one) = (label_median(&auto, 4), label_median(&one, 4));
+    eprintln!(
+        "yard: bin median |Δ ln k_d| auto {bin:.3}, one model {bin_one:.3}; overall {:.3}",
+        median_of(&auto)
+    );
+    assert!(bin <= 0.10, "bin {bin}");
+    assert!(bin_one > 5.0 * bin, "one model {bin_one}, auto {bin}");
+    assert!(median_of(&auto) <= 0.05, "{auto}");
+}
+
 /// The first target, as a user gets it: the simulator writes its
 /// truth in albedo's formats, and with it (Z_att and each material's
 /// model), on the default normals (taken at the point where the surface

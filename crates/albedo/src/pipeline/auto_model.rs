@@ -25,6 +25,7 @@ use crate::segment::{
     fit_segments, merge_by_model, region_grow, segment_medians, ModelMergeOptions, RegionOptions,
     SegmentModel, NO_SEGMENT, ROUGH,
 };
+use rayon::prelude::*;
 
 /// What makes a segment's model a signature.
 #[derive(Clone, Debug)]
@@ -35,8 +36,14 @@ pub struct AutoOptions {
     /// least: below it k_d and the lobe trade off.
     pub min_span_deg: f64,
     /// The robust relative spread (1.4826 MAD) of the segment's samples
-    /// about its model, at most.
+    /// about its model, at most; each sample's residual counted beyond what
+    /// `normal_error_deg` of error in its angle explains.
     pub max_rms: f64,
+    /// The normals' typical error on a small curved surface (degrees): on
+    /// a steep lobe a sample's θ that far off moves the curve by more than
+    /// the intensity noise (cos³⁰ θ falls 9 % per degree at 10°), so a
+    /// shiny object's curve would be refused for its normals' noise.
+    pub normal_error_deg: f64,
     /// How closely (the same robust spread) a touching segment must follow
     /// a curve, level included, to adopt it. Looser than `max_rms`: each
     /// point's level is fitted again under the curve, so a close material
@@ -60,6 +67,7 @@ impl Default for AutoOptions {
             min_points: 200,
             min_span_deg: 20.0,
             max_rms: 0.05,
+            normal_error_deg: 1.0,
             adopt_spread: 0.10,
             min_lobe: 0.1,
             max_fit_angle_deg: 70.0,
@@ -152,7 +160,8 @@ pub fn curves_of_samples(
     };
     let segment: Vec<i32> = regions.segment.iter().map(|&s| new_id(s)).collect();
     let count = merged.models.len();
-    let (models, spread) = trimmed_models(&segment, count, (theta, y));
+    let models = trimmed_models(&segment, count, (theta, y));
+    let spread = angle_tolerant_spreads(&segment, &models, (theta, y, samples.scan), options);
     let spans = angle_spans(&segment, count, theta, y);
     let depth = depth_spreads(&segment, count, (range, theta), (y, samples.scan));
     // Per segment, its signature's index.
@@ -194,7 +203,7 @@ pub fn curves_of_samples(
         (&segment, theta, y),
         &touching,
         (&signatures, &mut chosen),
-        options.adopt_spread,
+        (options.adopt_spread, options.normal_error_deg),
     );
     let assigned = segment
         .iter()
@@ -216,14 +225,17 @@ pub fn curves_of_samples(
 
 /// A segment without a curve of its own (seen over too few angles: the
 /// highlight's core on a shiny object) takes a touching segment's where
-/// that curve, level included, follows its samples within `max_spread`: the
+/// that curve, level included, follows its samples within `max_spread`
+/// (each residual beyond what its normal's error explains, as for the
+/// own curves): the
 /// best such, in rounds until none changes. Returns how many adopted.
 fn adopt_touching_curves(
     (segment, theta, y): (&[i32], &[f64], &[f64]),
     touching: &[(usize, usize)],
     (signatures, chosen): (&[Signature], &mut [Option<u16>]),
-    max_spread: f64,
+    (max_spread, normal_error_deg): (f64, f64),
 ) -> usize {
+    let sigma_theta = normal_error_deg.to_radians();
     let mut adopted = 0;
     loop {
         // Per (segment without a curve, candidate curve): the samples'
@@ -249,7 +261,8 @@ fn adopt_touching_curves(
                     continue;
                 };
                 let p = sig.predict(t).max(1e-9);
-                acc.push(((v - p) / p).abs() as f32);
+                let tolerance = angle_tolerance(sig, t, sigma_theta, max_spread);
+                acc.push((((v - p) / p) / tolerance).abs() as f32);
             }
         }
         let mut best: std::collections::BTreeMap<usize, (f64, u16)> = Default::default();
@@ -394,7 +407,7 @@ fn trimmed_models(
     segment: &[i32],
     count: usize,
     (theta, y): (&[f64], &[f64]),
-) -> (Vec<SegmentModel>, Vec<f64>) {
+) -> Vec<SegmentModel> {
     let spread_of = |models: &[SegmentModel]| -> (Vec<f64>, Vec<f64>) {
         // Each segment's curve once (a name and a basis table: made per
         // sample they had been a tenth of `--model auto`'s time).
@@ -469,8 +482,90 @@ fn trimmed_models(
             .collect();
         models = fit_segments(segment, count, (theta, y), (&keep, true));
     }
-    let (_, spread) = spread_of(&models);
-    (models, spread)
+    models
+}
+
+/// Per segment, the robust spread (1.4826 MAD) of its samples' relative
+/// residuals about its curve, each divided by √(1 + (σ_θ · d ln f/dθ / s)²)
+/// with σ_θ = `normal_error_deg` and s = `max_rms`: the effective-variance
+/// residual of a fit with errors in both coordinates (Orear 1982), so that
+/// where the curve is steep a sample is not held to account for the part
+/// of its miss that its normal's error explains; where the curve is flat
+/// it is the plain relative residual. The curve is judged by its shape:
+/// each scan's samples are taken about their own level (the median ratio
+/// to the curve), because every point's level is fitted again under the
+/// curve, and two stations see one surface at two ranges, where the
+/// calibration's errors differ. ∞ for a segment with no samples.
+fn angle_tolerant_spreads(
+    segment: &[i32],
+    models: &[SegmentModel],
+    (theta, y, scan): (&[f64], &[f64], Option<&[u16]>),
+    options: &AutoOptions,
+) -> Vec<f64> {
+    let curves: Vec<Signature> = models
+        .iter()
+        .enumerate()
+        .map(|(k, m)| signature_of(k, m))
+        .collect();
+    let sigma_theta = options.normal_error_deg.to_radians();
+    let scans = scan.map_or(1, |s| s.iter().map(|&k| k as usize + 1).max().unwrap_or(1));
+    // Per sample: its (segment, scan) slot, its ratio to the curve, and the
+    // tolerance its curve's slope gives it.
+    let samples: Vec<(usize, f64, f64)> = (0..segment.len())
+        .into_par_iter()
+        .filter_map(|i| {
+            let s = usize::try_from(*segment.get(i)?).ok()?;
+            let (t, v) = (*theta.get(i)?, *y.get(i)?);
+            let c = curves.get(s)?;
+            if !(v.is_finite() && t.is_finite()) {
+                return None;
+            }
+            let p = c.predict(t).max(1e-9);
+            let tolerance = angle_tolerance(c, t, sigma_theta, options.max_rms);
+            let k = scan.and_then(|c| c.get(i)).map_or(0, |&k| k as usize);
+            Some((s * scans + k, v / p, tolerance))
+        })
+        .collect();
+    let mut ratios: Vec<Vec<f32>> = vec![Vec::new(); models.len() * scans];
+    for &(slot, ratio, _) in &samples {
+        if let Some(r) = ratios.get_mut(slot) {
+            r.push(ratio as f32);
+        }
+    }
+    let level: Vec<f64> = ratios
+        .iter_mut()
+        .map(|r| median(r).unwrap_or(1.0))
+        .collect();
+    let mut per: Vec<Vec<f32>> = vec![Vec::new(); models.len()];
+    for (slot, ratio, tolerance) in samples {
+        let l = level.get(slot).copied().filter(|l| *l > 0.0).unwrap_or(1.0);
+        if let Some(p) = per.get_mut(slot / scans) {
+            p.push(((ratio / l - 1.0) / tolerance).abs() as f32);
+        }
+    }
+    per.iter_mut()
+        .map(|v| median(v).map_or(f64::INFINITY, |m| 1.4826 * m))
+        .collect()
+}
+
+/// √(1 + (σ_θ · d ln f/dθ / s)²) for `curve` at θ: how much more a sample
+/// may miss it where it is steep, for its normal's error σ_θ (radians),
+/// against the relative spread s a gate allows.
+fn angle_tolerance(curve: &Signature, t: f64, sigma_theta: f64, scale: f64) -> f64 {
+    let h = 0.25f64.to_radians();
+    let (lo, hi) = ((t - h).max(0.0), t + h);
+    let slope = (curve.predict(hi).max(1e-9).ln() - curve.predict(lo).max(1e-9).ln()) / (hi - lo);
+    (1.0 + (sigma_theta * slope / scale.max(1e-6)).powi(2)).sqrt()
+}
+
+/// The median of `v` (reordered), if any.
+fn median(v: &mut [f32]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(*m as f64)
 }
 
 /// Per segment, the robust relative spread of r cos θ (1.4826 MAD over
@@ -611,5 +706,62 @@ mod tests {
         assert!(d[0] < 1e-6, "{d:?}");
         assert!(d[1] > 0.2, "{d:?}");
         assert!(d[2].is_infinite(), "{d:?}");
+    }
+
+    /// A glossy segment (cos³⁰ lobe) whose normals are 0.75° off and whose
+    /// intensity has 3 % noise, and a matte one with 8 % noise: the lobe's
+    /// plain spread is over the gate only for its normals' error; the matte
+    /// one's is noise wherever its curve is flat, and stays over.
+    #[test]
+    fn a_steep_lobe_is_not_refused_for_its_normals_error() {
+        let lobe = SegmentModel {
+            kd: 0.2,
+            ks: 0.8,
+            shape: 30.0,
+            kd_stderr: 0.0,
+            ks_stderr: 0.0,
+            rms: 0.0,
+            samples: 0,
+        };
+        let matte = SegmentModel {
+            ks: 0.0,
+            ..lobe.clone()
+        };
+        let curve = signature_of(0, &lobe);
+        let flat = signature_of(1, &matte);
+        let (mut segment, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..2000 {
+            // Deterministic ±1 patterns standing in for the noise.
+            let sign = |m: usize| {
+                if (k * 7919 / m).is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                }
+            };
+            let t = (k % 600) as f64 * 0.1;
+            let seen = (t + 0.75 * sign(13)).max(0.0).to_radians();
+            segment.push(0);
+            theta.push(seen);
+            y.push(curve.predict(t.to_radians()) * (1.0 + 0.03 * sign(7)));
+            segment.push(1);
+            theta.push(seen);
+            y.push(flat.predict(t.to_radians()) * (1.0 + 0.08 * sign(7)));
+        }
+        let options = AutoOptions::default();
+        let plain = angle_tolerant_spreads(
+            &segment,
+            &[lobe.clone(), matte.clone()],
+            (&theta, &y, None),
+            &AutoOptions {
+                normal_error_deg: 0.0,
+                ..options.clone()
+            },
+        );
+        let tolerant =
+            angle_tolerant_spreads(&segment, &[lobe, matte], (&theta, &y, None), &options);
+        assert!(plain[0] > options.max_rms, "{plain:?}");
+        assert!(tolerant[0] <= options.max_rms, "{tolerant:?}");
+        assert!(tolerant[1] > options.max_rms, "{tolerant:?}");
     }
 }

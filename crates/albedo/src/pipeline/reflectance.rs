@@ -529,7 +529,7 @@ fn own_scene_curves(scan: &PreparedScan, first: &FirstMap, log: &mut Log) -> Giv
     );
     let label = scan.label();
     log.info(format!(
-        "{label}: --model auto: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 %, give their own curve; {} touching ones follow one of those",
+        "{label}: --model auto: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 % (beyond 1° of normal error), give their own curve; {} touching ones follow one of those",
         curves.segments,
         curves.own,
         curves.adopting

@@ -180,7 +180,7 @@ pub fn pooled_curves(samples: &[CurveSamples], log: &mut Log) -> Vec<GivenCurves
     let pooled = Pooled::of(samples);
     let curves = curves_of_samples(&pooled.cloud, &pooled.samples(), &options);
     log.info(format!(
-        "--model auto over {} inputs pooled: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 %, give their own curve; {} touching ones follow one of those",
+        "--model auto over {} inputs pooled: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 % (beyond 1° of normal error), give their own curve; {} touching ones follow one of those",
         samples.len(),
         curves.segments,
         curves.own,
