@@ -269,12 +269,10 @@ fn adopt_touching_curves(
         for ((s, c), mut misfit) in candidates {
             // Robust (1.4826 × the median): a few wrong normals at an edge
             // must not keep a segment off its surface's curve.
-            if misfit.is_empty() {
+            let Some(m) = median(&mut misfit) else {
                 continue;
-            }
-            let mid = misfit.len() / 2;
-            let (_, m, _) = misfit.select_nth_unstable_by(mid, f32::total_cmp);
-            let spread = 1.4826 * *m as f64;
+            };
+            let spread = 1.4826 * m;
             if spread <= max_spread && best.get(&s).is_none_or(|b| spread < b.0) {
                 best.insert(s, (spread, c));
             }
@@ -439,15 +437,8 @@ fn trimmed_models(
             }
         }
         let spread = per
-            .into_iter()
-            .map(|mut v| {
-                if v.is_empty() {
-                    return f64::INFINITY;
-                }
-                let mid = v.len() / 2;
-                let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
-                1.4826 * *m as f64
-            })
+            .iter_mut()
+            .map(|v| median(v).map_or(f64::INFINITY, |m| 1.4826 * m))
             .collect();
         (residual, spread)
     };
