@@ -152,6 +152,8 @@ fn groups_inside_one_file_and_clean_failures() {
             vec!["compare", f, "--by", "strip", "--control", "blur"],
             "smooth",
         ),
+        (vec!["compare", f, f, "--radius", "0"], "a distance > 0"),
+        (vec!["compare", f, f, "--radius", "nan"], "a distance > 0"),
     ] {
         let o = albedo(&args);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -96,7 +96,9 @@ pub fn match_surfaces(
         .into_par_iter()
         .filter(|&i| a.is_valid(i) && keep_a(i))
         .filter_map(|i| {
-            let (j, d) = index.nearest_to([a.x[i], a.y[i], a.z[i]])?;
+            // A hair beyond the radius, so that the f32 tree misses none
+            // that the check below (in f64, as before) keeps.
+            let (j, d) = index.nearest_within([a.x[i], a.y[i], a.z[i]], radius * (1.0 + 1e-5))?;
             let k = *index.sorted.get(j)? as usize;
             (d <= radius && agree(i, k)).then_some((i as u32, k as u32))
         })

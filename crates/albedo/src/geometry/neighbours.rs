@@ -366,9 +366,16 @@ impl KnnIndex {
     }
 
     /// The indexed point nearest to `p` (a position in the cloud's frame,
-    /// from this cloud or another): its sorted position and distance.
-    pub fn nearest_to(&self, p: [f64; 3]) -> Option<(usize, f64)> {
-        if self.is_empty() || !p.iter().all(|v| v.is_finite()) {
+    /// from this cloud or another) within `radius`: its sorted position and
+    /// distance; None where no indexed point lies that close. Bounded, a
+    /// query whose point has nothing near prunes at once, where an
+    /// unbounded nearest-one search walks on to the nearest point however
+    /// far (the tie search of a joint calibration and `albedo compare` ask
+    /// this of every point, many of them off the other scan's surfaces:
+    /// 8 % of a 500k-point pair's joint run). Streamed, so no result
+    /// vector per call. Of points equally near, the lowest position.
+    pub fn nearest_within(&self, p: [f64; 3], radius: f64) -> Option<(usize, f64)> {
+        if self.is_empty() || radius.is_nan() || radius < 0.0 || !p.iter().all(|v| v.is_finite()) {
             return None;
         }
         let q = [
@@ -376,16 +383,30 @@ impl KnnIndex {
             (p[1] - self.centre[1]) as f32,
             (p[2] - self.centre[2]) as f32,
         ];
-        // The one-nearest query: no result vector per call (a k-nearest
-        // query of one allocates one).
-        let nn = self
-            .tree
+        if radius.is_infinite() {
+            let nn = self
+                .tree
+                .query(&q)
+                .nearest_one::<SquaredEuclidean<f32>>()
+                .execute();
+            return nn
+                .distance
+                .is_finite()
+                .then(|| (nn.item as usize, (nn.distance as f64).sqrt()));
+        }
+        let r2 = (radius * radius) as f32;
+        let mut best: Option<(f32, u32)> = None;
+        self.tree
             .query(&q)
-            .nearest_one::<SquaredEuclidean<f32>>()
-            .execute();
-        nn.distance
-            .is_finite()
-            .then(|| (nn.item as usize, (nn.distance as f64).sqrt()))
+            .within::<SquaredEuclidean<f32>>(r2)
+            .unsorted()
+            .visit(|hit| {
+                let better = best.is_none_or(|(d, i)| (hit.distance, hit.item) < (d, i));
+                if better {
+                    best = Some((hit.distance, hit.item));
+                }
+            });
+        best.map(|(d, i)| (i as usize, (d as f64).sqrt()))
     }
 
     /// Maps every sorted point j, in parallel, through `f(state, j,

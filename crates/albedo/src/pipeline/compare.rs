@@ -120,6 +120,11 @@ pub fn run(job: &CompareJob, log: &mut Log) -> Result<CompareReport> {
         (Some(_), 0) => return Err(Error::Usage("compare needs a cloud".into())),
         _ => {}
     }
+    if let Some(r) = job.matching.radius.filter(|r| r.is_nan() || *r <= 0.0) {
+        return Err(Error::Usage(format!(
+            "--radius {r}: a distance > 0 (metres, in the clouds' frame)"
+        )));
+    }
     if let Some(p) = &job.plot {
         super::check_output(p)?;
     }

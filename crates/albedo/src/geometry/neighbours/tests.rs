@@ -133,3 +133,49 @@ fn runs_are_the_maximal_stretches_of_needed_points() {
     assert_eq!(got, vec![1..3, 5..8, 9..10]);
     assert_eq!(runs(3..5, &need).count(), 0);
 }
+
+/// The bounded nearest query is the brute-force nearest within the radius
+/// (ties by position), and nothing where no point lies that close: for
+/// points of the cloud, points between its clusters, and points far off.
+#[test]
+fn nearest_within_is_the_brute_force_nearest_inside_the_radius() {
+    let c = cloud(2000);
+    let idx = KnnIndex::build(&c, |_| true);
+    let queries: Vec<[f64; 3]> = (0..300)
+        .map(|i| {
+            let t = i as f64;
+            [
+                (t * 0.37) % 75.0 - 2.0,
+                (t * 0.011) % 0.7,
+                (t * 0.029) % 1.1,
+            ]
+        })
+        .chain([[1e6, 0.0, 0.0], [f64::NAN, 0.0, 0.0]])
+        .collect();
+    for radius in [0.0, 0.02, 0.3, 5.0] {
+        for p in &queries {
+            let got = idx.nearest_within(*p, radius);
+            let local = [
+                (p[0] - idx.centre[0]) as f32,
+                (p[1] - idx.centre[1]) as f32,
+                (p[2] - idx.centre[2]) as f32,
+            ];
+            let want = (0..idx.len() as u32)
+                .map(|q| (dist2(&local, &idx.local[q as usize]), q))
+                .filter(|(d, _)| *d <= (radius * radius) as f32)
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            match (got, want) {
+                (None, None) => {}
+                (Some((j, d)), Some((d2, q))) if p.iter().all(|v| v.is_finite()) => {
+                    assert_eq!(j as u32, q, "{p:?} r {radius}");
+                    assert!((d - (d2 as f64).sqrt()).abs() < 1e-6, "{d} {d2}");
+                }
+                other => panic!("{p:?} r {radius}: {other:?}"),
+            }
+        }
+    }
+    assert_eq!(
+        KnnIndex::build(&c, |_| false).nearest_within([0.0; 3], 1.0),
+        None
+    );
+}
