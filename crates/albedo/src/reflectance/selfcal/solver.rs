@@ -97,6 +97,8 @@ struct Design {
     patch_count: usize,
     /// Each point's place on Z's and g's knots.
     cells: Vec<Cell>,
+    /// The design's points (held in patch order) in the samples' order.
+    scan_order: Vec<usize>,
 }
 
 /// AᵀWA (row-major) and AᵀWy, summed into.
@@ -166,10 +168,22 @@ impl Design {
         if used.len() < 100 || patch_count == 0 {
             return None;
         }
+        // Held in patch order: every pass walks the points patch by patch,
+        // and read in the scan's order each patch's rows lay scattered
+        // (the same points in the same sequence, so the same sums).
+        let (by_patch, starts) =
+            grouped_by_patch(&used.iter().map(|&i| patch[i] as usize).collect::<Vec<_>>());
+        let used: Vec<usize> = by_patch.iter().map(|&j| used[j]).collect();
+        let order: Vec<usize> = (0..used.len()).collect();
+        // Where each point of the samples' order now sits: sums over all
+        // points keep that order (the same sums, to the last bit).
+        let mut scan_order = vec![0usize; used.len()];
+        for (d, &j) in by_patch.iter().enumerate() {
+            scan_order[j] = d;
+        }
         let lr: Vec<f64> = used.iter().map(|&i| (range[i] as f64).ln()).collect();
         let th: Vec<f64> = used.iter().map(|&i| incidence_deg[i] as f64).collect();
         let mut y: Vec<f64> = used.iter().map(|&i| log_i[i]).collect();
-        let pid: Vec<usize> = used.iter().map(|&i| patch[i] as usize).collect();
         let column =
             |ids: &[u32]| -> Vec<usize> { used.iter().map(|&i| ids[i] as usize).collect() };
         let count = |c: &Option<Vec<usize>>| {
@@ -195,7 +209,6 @@ impl Design {
         let aknots: Vec<f64> = (0..ka)
             .map(|k| (k as f64 * options.angle_step_deg).min(options.max_incidence_deg))
             .collect();
-        let (order, starts) = grouped_by_patch(&pid);
         let cells = lr
             .iter()
             .zip(&th)
@@ -231,7 +244,13 @@ impl Design {
             starts,
             patch_count,
             cells,
+            scan_order,
         })
+    }
+
+    /// Σ w over the points, summed in the samples' order.
+    fn total_weight(&self, w: &[f64]) -> f64 {
+        self.scan_order.iter().map(|&d| w[d]).sum()
     }
 
     fn points(&self) -> usize {
@@ -450,7 +469,8 @@ impl Design {
         let mut r_mass = vec![0.0; kr];
         let mut a_mass = vec![0.0; ka];
         let mut a_logr: Vec<Vec<f64>> = vec![Vec::new(); ka];
-        for (j, cell) in self.cells.iter().enumerate().take(m) {
+        for &j in self.scan_order.iter().take(m) {
+            let cell = &self.cells[j];
             let (i, f) = cell.range;
             r_mass[i] += 1.0 - f;
             r_mass[i + 1] += f;
@@ -531,7 +551,7 @@ pub(super) fn solve_with(
     let mut sigma = 1.0;
     for _ in 0..options.iterations.max(1) {
         let (ata, atb) = d.normal_equations(&w);
-        let total: f64 = w.iter().sum();
+        let total = d.total_weight(&w);
         let Some(c) = d.solve_penalised((&ata, atb), total, (range_smoothness, options.smoothness))
         else {
             break;
