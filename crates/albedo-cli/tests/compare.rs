@@ -144,6 +144,16 @@ fn groups_inside_one_file_and_clean_failures() {
         .as_f64()
         .unwrap();
     assert!((kd - (0.33f64 / 0.3).ln()).abs() < 1e-4, "{v}");
+    // A cloud of one point has no spacing to take the radius from.
+    let one = d.path().join("one.csv");
+    std::fs::write(&one, "x,y,z,intensity,kd\n0,0,0,0.5,0.3\n").unwrap();
+    let one = one.to_str().unwrap();
+    let o = ok(&["compare", one, one]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        said.contains("too few points to measure its spacing"),
+        "{said}"
+    );
     for (args, says) in [
         (vec!["compare", f], "two clouds"),
         (vec!["compare", f, "--by", "nope"], "no field 'nope'"),

@@ -139,7 +139,12 @@ pub fn run(job: &CompareJob, log: &mut Log) -> Result<CompareReport> {
     for i in 0..sides.len() {
         for j in i + 1..sides.len() {
             let (report, m) = compare_pair(job, &sides[i], &sides[j]);
-            if report.matched == 0 {
+            if report.matched == 0 && report.radius.is_nan() {
+                log.warn(format!(
+                    "{} and {}: {} has too few points to measure its spacing (the default radius is three spacings): give --radius",
+                    report.a, report.b, report.b
+                ));
+            } else if report.matched == 0 {
                 log.warn(format!(
                     "{} and {}: no point of the first lies within {:.3} of the second's surface (different frames, or no overlap)",
                     report.a, report.b, report.radius
