@@ -91,14 +91,13 @@ struct Design {
     /// The log reference range (the median), where Z = 1.
     lref: f64,
     range_held_flat: bool,
-    /// Point indices sorted by patch, and where each patch starts (plus the end).
-    order: Vec<usize>,
+    /// Where each patch starts in the points, held in patch order (plus the end).
     starts: Vec<usize>,
     patch_count: usize,
     /// Each point's place on Z's and g's knots.
     cells: Vec<Cell>,
     /// The design's points (held in patch order) in the samples' order.
-    scan_order: Vec<usize>,
+    in_samples_order: Vec<usize>,
 }
 
 /// AᵀWA (row-major) and AᵀWy, summed into.
@@ -174,12 +173,13 @@ impl Design {
         let (by_patch, starts) =
             grouped_by_patch(&used.iter().map(|&i| patch[i] as usize).collect::<Vec<_>>());
         let used: Vec<usize> = by_patch.iter().map(|&j| used[j]).collect();
-        let order: Vec<usize> = (0..used.len()).collect();
         // Where each point of the samples' order now sits: sums over all
         // points keep that order (the same sums, to the last bit).
-        let mut scan_order = vec![0usize; used.len()];
+        let mut in_samples_order = vec![0usize; used.len()];
         for (d, &j) in by_patch.iter().enumerate() {
-            scan_order[j] = d;
+            if let Some(slot) = in_samples_order.get_mut(j) {
+                *slot = d;
+            }
         }
         let lr: Vec<f64> = used.iter().map(|&i| (range[i] as f64).ln()).collect();
         let th: Vec<f64> = used.iter().map(|&i| incidence_deg[i] as f64).collect();
@@ -240,17 +240,19 @@ impl Design {
             knot_step: (hi - lo) / (kr - 1) as f64,
             lref,
             range_held_flat,
-            order,
             starts,
             patch_count,
             cells,
-            scan_order,
+            in_samples_order,
         })
     }
 
     /// Σ w over the points, summed in the samples' order.
     fn total_weight(&self, w: &[f64]) -> f64 {
-        self.scan_order.iter().map(|&d| w[d]).sum()
+        self.in_samples_order
+            .iter()
+            .map(|&d| w.get(d).copied().unwrap_or(0.0))
+            .sum()
     }
 
     fn points(&self) -> usize {
@@ -286,12 +288,18 @@ impl Design {
 
     /// One patch's share of the weighted normal equations, its means taken
     /// out: Σw(B−B̄)(B−B̄)ᵀ = ΣwBBᵀ − (ΣwB)(ΣwB)ᵀ/Σw, likewise for Bᵀy.
-    fn add_patch(&self, members: &[usize], w: &[f64], sums: &mut ColumnSums, (ata, atb): Sums<'_>) {
+    fn add_patch(
+        &self,
+        members: std::ops::Range<usize>,
+        w: &[f64],
+        sums: &mut ColumnSums,
+        (ata, atb): Sums<'_>,
+    ) {
         let dim = self.dim;
         let mut sw = 0.0;
         let mut swy = 0.0;
         let mut buf = [(0usize, 0.0f64); 6];
-        for &j in members {
+        for j in members {
             let k = self.row(j, &mut buf);
             let wj = w[j];
             sw += wj;
@@ -332,8 +340,7 @@ impl Design {
                 let (mut ata, mut atb) = (vec![0.0f64; dim * dim], vec![0.0f64; dim]);
                 let mut sums = ColumnSums::new(dim);
                 for win in wins {
-                    let members = &self.order[win[0]..win[1]];
-                    self.add_patch(members, w, &mut sums, (&mut ata, &mut atb));
+                    self.add_patch(win[0]..win[1], w, &mut sums, (&mut ata, &mut atb));
                 }
                 (ata, atb)
             })
@@ -437,16 +444,16 @@ impl Design {
     fn reweight(&self, coef: &[f64], w: &mut [f64], huber: f64) -> f64 {
         let mut e = vec![0.0f64; self.points()];
         for win in self.starts.windows(2) {
-            let members = &self.order[win[0]..win[1]];
+            let members = win[0]..win[1];
             let (mut sw, mut s) = (0.0, 0.0);
-            for &j in members {
+            for j in members.clone() {
                 // What the curves leave, kept to take the patch's mean from.
                 e[j] = self.y[j] - self.predict(coef, j);
                 s += w[j] * e[j];
                 sw += w[j];
             }
             let rho = if sw > 0.0 { s / sw } else { 0.0 };
-            for &j in members {
+            for j in members {
                 e[j] -= rho;
             }
         }
@@ -469,8 +476,10 @@ impl Design {
         let mut r_mass = vec![0.0; kr];
         let mut a_mass = vec![0.0; ka];
         let mut a_logr: Vec<Vec<f64>> = vec![Vec::new(); ka];
-        for &j in self.scan_order.iter().take(m) {
-            let cell = &self.cells[j];
+        for &j in self.in_samples_order.iter().take(m) {
+            let Some(cell) = self.cells.get(j) else {
+                continue;
+            };
             let (i, f) = cell.range;
             r_mass[i] += 1.0 - f;
             r_mass[i + 1] += f;
