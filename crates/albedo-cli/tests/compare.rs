@@ -292,34 +292,44 @@ fn two_stations_calibrated_together_agree_where_one_by_one_they_cannot() {
     assert!(median_of(&again) < 1e-6, "{again}");
 }
 
+/// An example scene (`examples/scenes/NAME.toml`) from its own station and
+/// from a second, made by the `edits` of its text (each once: the first
+/// `[scanner]`'s position, rotation, seed), simulated into
+/// DIR/{stem}1.ply and DIR/{stem}2.ply.
+fn scene_from_two_stations(
+    dir: &Path,
+    (name, stem): (&str, &str),
+    edits: &[(&str, &str)],
+) -> (String, String) {
+    let s = |p: &str| dir.join(p).display().to_string();
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes");
+    let scene = std::fs::read_to_string(scenes.join(format!("{name}.toml"))).unwrap();
+    let second = edits
+        .iter()
+        .fold(scene.clone(), |t, (from, to)| t.replacen(from, to, 1));
+    assert_ne!(scene, second);
+    for (k, text) in [(1, &scene), (2, &second)] {
+        let toml = s(&format!("{stem}{k}.toml"));
+        std::fs::write(&toml, text).unwrap();
+        ok(&["simulate", &toml, &s(&format!("{stem}{k}.ply"))]);
+    }
+    (s(&format!("{stem}1.ply")), s(&format!("{stem}2.ply")))
+}
+
 /// The pairs scene from its own station and from one at (5, −6, 1.8)
 /// turned 33.7° (`examples/scenes/pairs.toml`, the `[scanner]` edited).
 fn pairs_from_two_stations(dir: &Path) -> (String, String) {
-    let s = |p: &str| dir.join(p).display().to_string();
-    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes");
-    let scene = std::fs::read_to_string(scenes.join("pairs.toml")).unwrap();
-    let second = scene
-        .replacen(
-            "position = [0.0, 0.0, 1.8]",
-            "position = [5.0, -6.0, 1.8]",
-            1,
-        )
-        .replacen(
-            "rotation_deg = [0.0, 0.0, 0.0]",
-            "rotation_deg = [0.0, 0.0, 33.7]",
-            1,
-        );
-    assert_ne!(scene, second);
-    std::fs::write(dir.join("p1.toml"), &scene).unwrap();
-    std::fs::write(dir.join("p2.toml"), &second).unwrap();
-    for n in ["p1", "p2"] {
-        ok(&[
-            "simulate",
-            &s(&format!("{n}.toml")),
-            &s(&format!("{n}.ply")),
-        ]);
-    }
-    (s("p1.ply"), s("p2.ply"))
+    scene_from_two_stations(
+        dir,
+        ("pairs", "p"),
+        &[
+            ("position = [0.0, 0.0, 1.8]", "position = [5.0, -6.0, 1.8]"),
+            (
+                "rotation_deg = [0.0, 0.0, 0.0]",
+                "rotation_deg = [0.0, 0.0, 33.7]",
+            ),
+        ],
+    )
 }
 
 /// `--model auto` over several inputs finds its curves over them pooled:
@@ -377,28 +387,18 @@ fn a_glossy_sign_seen_at_one_angle_from_each_station_agrees_under_pooled_curves(
 fn a_small_glossy_bin_whose_normals_are_off_by_a_degree_gets_its_own_curve() {
     let d = tempfile::tempdir().unwrap();
     let s = |p: &str| d.path().join(p).display().to_string();
-    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes");
-    let scene = std::fs::read_to_string(scenes.join("yard.toml")).unwrap();
-    let second = scene
-        .replacen(
-            "position = [0.0, 0.0, 1.5]",
-            "position = [2.0, 11.0, 1.7]",
-            1,
-        )
-        .replacen(
-            "rotation_deg = [0.0, 0.0, 0.0]",
-            "rotation_deg = [0.0, 0.0, -50.0]",
-            1,
-        )
-        .replacen("seed = 3", "seed = 4", 1);
-    assert_ne!(scene, second);
-    std::fs::write(d.path().join("y2.toml"), &second).unwrap();
-    ok(&[
-        "simulate",
-        &scenes.join("yard.toml").display().to_string(),
-        &s("y1.ply"),
-    ]);
-    ok(&["simulate", &s("y2.toml"), &s("y2.ply")]);
+    scene_from_two_stations(
+        d.path(),
+        ("yard", "y"),
+        &[
+            ("position = [0.0, 0.0, 1.5]", "position = [2.0, 11.0, 1.7]"),
+            (
+                "rotation_deg = [0.0, 0.0, 0.0]",
+                "rotation_deg = [0.0, 0.0, -50.0]",
+            ),
+            ("seed = 3", "seed = 4"),
+        ],
+    );
     for (dir, model) in [("auto", None), ("one", Some("blinn-phong"))] {
         std::fs::create_dir(d.path().join(dir)).unwrap();
         let mut args = vec!["reflectance", "--self-calibrate", "--out-dir"];
