@@ -253,15 +253,8 @@ pub(crate) fn read_options(
     origin: Option<(f64, f64, f64)>,
     strict: bool,
 ) -> PyResult<albedo::io::ReadOptions> {
-    let format = match format {
-        Some(f) => Some(
-            albedo::io::Format::from_name(f)
-                .ok_or_else(|| UsageError::new_err(format!("format {f}: unknown")))?,
-        ),
-        None => None,
-    };
     Ok(albedo::io::ReadOptions {
-        format,
+        format: format_named(format, |f| format!("format {f}: unknown"))?,
         intensity_field,
         origin: origin.map(|o| [o.0, o.1, o.2]),
         strict,
@@ -271,17 +264,20 @@ pub(crate) fn read_options(
 
 /// The write options of a `to=` format name (None: from the file name).
 pub(crate) fn write_options(to: Option<&str>) -> PyResult<albedo::io::WriteOptions> {
-    let format = match to {
-        Some(f) => Some(
-            albedo::io::Format::from_name(f)
-                .ok_or_else(|| UsageError::new_err(format!("to={f}: unknown format")))?,
-        ),
-        None => None,
-    };
     Ok(albedo::io::WriteOptions {
-        format,
+        format: format_named(to, |f| format!("to={f}: unknown format"))?,
         encoding: None,
     })
+}
+
+/// A format by name (None: from the file name); an unknown name is a
+/// UsageError worded by `unknown`.
+fn format_named(
+    name: Option<&str>,
+    unknown: impl Fn(&str) -> String,
+) -> PyResult<Option<albedo::io::Format>> {
+    name.map(|f| albedo::io::Format::from_name(f).ok_or_else(|| UsageError::new_err(unknown(f))))
+        .transpose()
 }
 
 /// Reads a point cloud (LAS/LAZ, E57, PLY, PCD, KITTI .bin, nuScenes, CSV).
