@@ -421,6 +421,63 @@ fn a_small_glossy_bin_whose_normals_are_off_by_a_degree_gets_its_own_curve() {
     assert!(median_of(&auto) <= 0.05, "{auto}");
 }
 
+/// The street corner at 8 bits (the preset's first station with
+/// `quantisation = "8bit"`, the second where the preset puts it): its matte
+/// plaster wall, seen at 3–13° from one station and 24–39° from the other,
+/// spans 20° only between the two views. A weak lobe fitted there
+/// (k_s / k_d 0.11) took in what the joint calibration's errors along the
+/// wall leave, and the views then differed by a gain (0.075, overall
+/// 0.050); such a lobe is now refused under 0.3 k_d, and the log says so.
+#[test]
+fn a_matte_wall_seen_at_one_angle_from_each_station_gets_no_weak_lobe() {
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    ok(&[
+        "simulate",
+        "--preset",
+        "two-positions",
+        &s("tp"),
+        "--write-scene",
+        &s("tp.toml"),
+    ]);
+    let scene = std::fs::read_to_string(d.path().join("tp.toml")).unwrap();
+    let first = scene.split("# ---- next scan ----").next().unwrap();
+    let first = first.replacen("quantisation = \"16bit\"", "quantisation = \"8bit\"", 1);
+    let second = first
+        .replacen(
+            "position = [0.0, 0.0, 1.6]",
+            "position = [6.0, -12.0, 1.6]",
+            1,
+        )
+        .replacen(
+            "rotation_deg = [0.0, 0.0, 0.0]",
+            "rotation_deg = [0.0, 0.0, 63.0]",
+            1,
+        );
+    assert!(first.contains("8bit") && second != first);
+    for (k, text, seed) in [(1, &first, "5"), (2, &second, "6")] {
+        let toml = s(&format!("q{k}.toml"));
+        std::fs::write(&toml, text).unwrap();
+        ok(&["simulate", &toml, &s(&format!("q{k}.ply")), "--seed", seed]);
+    }
+    std::fs::create_dir(d.path().join("j")).unwrap();
+    let (out, a, b) = (s("j"), s("q1.ply"), s("q2.ply"));
+    let o = ok(&["reflectance", &a, &b, "--self-calibrate", "--out-dir", &out]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        said.contains("follow one of those; 1 seen over enough angles only between the inputs"),
+        "{said}"
+    );
+    let joint = compare_json(&s("j/q1.ply"), &s("j/q2.ply"));
+    let plaster = label_median(&joint, 2);
+    eprintln!(
+        "8-bit corner: plaster median |Δ ln k_d| {plaster:.3}, overall {:.3}",
+        median_of(&joint)
+    );
+    assert!(plaster <= 0.05, "plaster {plaster}");
+    assert!(median_of(&joint) <= 0.04, "{joint}");
+}
+
 /// The first target, as a user gets it: the simulator writes its
 /// truth in albedo's formats, and with it (Z_att and each material's
 /// model), on the default normals (taken at the point where the surface

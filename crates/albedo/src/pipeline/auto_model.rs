@@ -52,6 +52,14 @@ pub struct AutoOptions {
     /// The lobe's peak k_s / k_d, at least: a weaker lobe is what the
     /// default map fits already.
     pub min_lobe: f64,
+    /// The lobe's peak k_s / k_d, at least, where no single scan sees the
+    /// segment over `min_span_deg` (two stations, each at about one angle):
+    /// the curve then rests on the level difference between the views
+    /// alone, which the joint calibration's errors along a plane make too.
+    /// At 8 bits a matte wall seen at 3–13° from one station and 24–39°
+    /// from the other got k_s / k_d = 0.11 and its views then differed by
+    /// a gain; a glossy sign film seen so fits 0.9.
+    pub min_lobe_between_views: f64,
     /// Samples seen above this incidence are left out of the curves: at a
     /// curved surface's limb a 1° error of the normal moves cos θ by 5 %.
     pub max_fit_angle_deg: f64,
@@ -70,6 +78,7 @@ impl Default for AutoOptions {
             normal_error_deg: 1.0,
             adopt_spread: 0.10,
             min_lobe: 0.1,
+            min_lobe_between_views: 0.3,
             max_fit_angle_deg: 70.0,
             min_depth_spread: 0.1,
         }
@@ -87,6 +96,9 @@ pub struct SceneCurves {
     /// Of them, with their own curve and adopting a touching one's.
     pub own: usize,
     pub adopting: usize,
+    /// Segments whose lobe was seen only between views and too weak to
+    /// tell from the calibration's errors (`min_lobe_between_views`).
+    pub weak_between_views: usize,
 }
 
 /// The scene's own curves from a first k_d map (made under `basis`).
@@ -162,11 +174,12 @@ pub fn curves_of_samples(
     let count = merged.models.len();
     let models = trimmed_models(&segment, count, (theta, y));
     let spread = angle_tolerant_spreads(&segment, &models, (theta, y, samples.scan), options);
-    let spans = angle_spans(&segment, count, theta, y);
+    let spans = angle_spans(&segment, count, (theta, y), samples.scan);
     let depth = depth_spreads(&segment, count, (range, theta), (y, samples.scan));
     // Per segment, its signature's index.
     let mut chosen: Vec<Option<u16>> = vec![None; count];
     let mut signatures: Vec<Signature> = Vec::new();
+    let mut weak_between_views = 0;
     for (s, m) in models.iter().enumerate() {
         let lobed = m.kd > 0.0 && m.ks >= options.min_lobe * m.kd;
         // On a plane r cos θ is its distance from the scanner: the angle
@@ -175,9 +188,20 @@ pub fn curves_of_samples(
         // stations then disagrees). A lobe is narrow enough not to.
         let lobed = lobed
             && (m.shape != ROUGH || depth.get(s).is_some_and(|&d| d >= options.min_depth_spread));
-        let wide = spans.get(s).is_some_and(|&d| d >= options.min_span_deg);
+        let wide = spans
+            .get(s)
+            .is_some_and(|d| d.pooled >= options.min_span_deg);
         let close = spread.get(s).is_some_and(|&d| d <= options.max_rms);
         if lobed && wide && close && m.samples >= options.min_points {
+            // Seen over enough angles only between the views: the lobe
+            // must stand out of what the calibration's errors make.
+            let between_views = spans
+                .get(s)
+                .is_some_and(|d| d.widest_view < options.min_span_deg);
+            if between_views && m.ks < options.min_lobe_between_views * m.kd {
+                weak_between_views += 1;
+                continue;
+            }
             if signatures.len() >= MAX_SIGNATURES {
                 break;
             }
@@ -220,6 +244,7 @@ pub fn curves_of_samples(
         segments: count,
         own,
         adopting,
+        weak_between_views,
     }
 }
 
@@ -606,27 +631,72 @@ fn relative_spread(v: &mut [f64]) -> f64 {
     1.4826 * median(&mut dev) / m
 }
 
-/// Per segment, the span of its points' incidence (5th to 95th
-/// percentile, degrees; 0 with fewer than two).
-fn angle_spans(segment: &[i32], count: usize, theta: &[f64], y: &[f64]) -> Vec<f64> {
-    let mut per: Vec<Vec<f32>> = vec![Vec::new(); count];
-    for ((&s, &t), &v) in segment.iter().zip(theta).zip(y) {
-        if let Some(p) = usize::try_from(s).ok().and_then(|s| per.get_mut(s)) {
-            if t.is_finite() && v.is_finite() {
-                p.push(t.to_degrees() as f32);
-            }
+/// A segment's span of incidence angles (5th to 95th percentile,
+/// degrees): over all its samples, and the widest that one scan alone sees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Spans {
+    pooled: f64,
+    widest_view: f64,
+}
+
+/// Each segment's [`Spans`]; without `scan` (one scan) the widest view is
+/// the whole.
+fn angle_spans(
+    segment: &[i32],
+    count: usize,
+    (theta, y): (&[f64], &[f64]),
+    scan: Option<&[u16]>,
+) -> Vec<Spans> {
+    // Degrees per (segment, scan); the pooled span from all of a segment's.
+    let mut per: std::collections::BTreeMap<(usize, u16), Vec<f32>> = Default::default();
+    for (i, ((&s, &t), &v)) in segment.iter().zip(theta).zip(y).enumerate() {
+        let Ok(s) = usize::try_from(s) else { continue };
+        if s < count && t.is_finite() && v.is_finite() {
+            let view = scan.and_then(|k| k.get(i).copied()).unwrap_or(0);
+            per.entry((s, view))
+                .or_default()
+                .push(t.to_degrees() as f32);
         }
     }
-    per.into_iter()
-        .map(|mut v| {
-            if v.len() < 2 {
-                return 0.0;
-            }
-            v.sort_by(f32::total_cmp);
-            let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize] as f64;
-            at(0.95) - at(0.05)
-        })
-        .collect()
+    let mut spans = vec![
+        Spans {
+            pooled: 0.0,
+            widest_view: 0.0
+        };
+        count
+    ];
+    let mut pooled: Vec<f32> = Vec::new();
+    let mut views = per.into_iter().peekable();
+    while let Some(((s, _), mut first)) = views.next() {
+        let mut widest = span_5_95(&mut first);
+        pooled.clear();
+        pooled.extend_from_slice(&first);
+        while let Some(((_, _), mut more)) = views.next_if(|((t, _), _)| *t == s) {
+            widest = widest.max(span_5_95(&mut more));
+            pooled.extend_from_slice(&more);
+        }
+        if let Some(out) = spans.get_mut(s) {
+            *out = Spans {
+                pooled: span_5_95(&mut pooled),
+                widest_view: widest,
+            };
+        }
+    }
+    spans
+}
+
+/// The 5th to 95th percentile span of `v` (sorted in place); 0 for fewer
+/// than two values.
+fn span_5_95(v: &mut [f32]) -> f64 {
+    if v.len() < 2 {
+        return 0.0;
+    }
+    v.sort_by(f32::total_cmp);
+    let at = |q: f64| {
+        v.get(((v.len() - 1) as f64 * q).round() as usize)
+            .map_or(0.0, |&x| x as f64)
+    };
+    at(0.95) - at(0.05)
 }
 
 /// A segment's model as a signature (a lobe-less one with the usual n,
@@ -664,95 +734,4 @@ fn signature_of(segment: usize, m: &SegmentModel) -> Signature {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn spans_are_percentiles_of_each_segment_s_angles() {
-        let theta: Vec<f64> = (0..=100).map(|d| (d as f64).to_radians()).collect();
-        let mut segment = vec![0; 101];
-        segment[50] = 1;
-        segment[0] = NO_SEGMENT;
-        let mut y = vec![1.0; 101];
-        y[100] = f64::NAN;
-        let spans = angle_spans(&segment, 2, &theta, &y);
-        assert!((spans[0] - 89.0).abs() < 1.01, "{spans:?}");
-        assert_eq!(spans[1], 0.0);
-    }
-
-    #[test]
-    fn a_plane_s_depth_does_not_spread_and_a_sphere_s_does() {
-        // A wall 5 m away seen at 0–60°: r = 5 / cos θ. A sphere of radius
-        // 1 m at 6 m: θ from 0 to 80° at a range of about 5 m.
-        let theta: Vec<f64> = (0..60).map(|d| (d as f64).to_radians()).collect();
-        let wall: Vec<f32> = theta.iter().map(|t| (5.0 / t.cos()) as f32).collect();
-        let theta_s: Vec<f64> = (0..80).map(|d| (d as f64).to_radians()).collect();
-        let sphere: Vec<f32> = theta_s.iter().map(|t| (6.0 - t.cos()) as f32).collect();
-        let mut segment = vec![0; 60];
-        segment.extend(vec![1; 80]);
-        let range: Vec<f32> = wall.into_iter().chain(sphere).collect();
-        let angles: Vec<f64> = theta.into_iter().chain(theta_s).collect();
-        let y = vec![1.0; range.len()];
-        let d = depth_spreads(&segment, 3, (&range, &angles), (&y, None));
-        assert!(d[0] < 1e-6, "{d:?}");
-        assert!(d[1] > 0.2, "{d:?}");
-        assert!(d[2].is_infinite(), "{d:?}");
-    }
-
-    /// A glossy segment (cos³⁰ lobe) whose normals are 0.75° off and whose
-    /// intensity has 3 % noise, and a matte one with 8 % noise: the lobe's
-    /// plain spread is over the gate only for its normals' error; the matte
-    /// one's is noise wherever its curve is flat, and stays over.
-    #[test]
-    fn a_steep_lobe_is_not_refused_for_its_normals_error() {
-        let lobe = SegmentModel {
-            kd: 0.2,
-            ks: 0.8,
-            shape: 30.0,
-            kd_stderr: 0.0,
-            ks_stderr: 0.0,
-            rms: 0.0,
-            samples: 0,
-        };
-        let matte = SegmentModel {
-            ks: 0.0,
-            ..lobe.clone()
-        };
-        let curve = signature_of(0, &lobe);
-        let flat = signature_of(1, &matte);
-        let (mut segment, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
-        for k in 0..2000 {
-            // Deterministic ±1 patterns standing in for the noise.
-            let sign = |m: usize| {
-                if (k * 7919 / m).is_multiple_of(2) {
-                    1.0
-                } else {
-                    -1.0
-                }
-            };
-            let t = (k % 600) as f64 * 0.1;
-            let seen = (t + 0.75 * sign(13)).max(0.0).to_radians();
-            segment.push(0);
-            theta.push(seen);
-            y.push(curve.predict(t.to_radians()) * (1.0 + 0.03 * sign(7)));
-            segment.push(1);
-            theta.push(seen);
-            y.push(flat.predict(t.to_radians()) * (1.0 + 0.08 * sign(7)));
-        }
-        let options = AutoOptions::default();
-        let plain = angle_tolerant_spreads(
-            &segment,
-            &[lobe.clone(), matte.clone()],
-            (&theta, &y, None),
-            &AutoOptions {
-                normal_error_deg: 0.0,
-                ..options.clone()
-            },
-        );
-        let tolerant =
-            angle_tolerant_spreads(&segment, &[lobe, matte], (&theta, &y, None), &options);
-        assert!(plain[0] > options.max_rms, "{plain:?}");
-        assert!(tolerant[0] <= options.max_rms, "{tolerant:?}");
-        assert!(tolerant[1] > options.max_rms, "{tolerant:?}");
-    }
-}
+mod tests;

@@ -180,11 +180,12 @@ pub fn pooled_curves(samples: &[CurveSamples], log: &mut Log) -> Vec<GivenCurves
     let pooled = Pooled::of(samples);
     let curves = curves_of_samples(&pooled.cloud, &pooled.samples(), &options);
     log.info(format!(
-        "--model auto over {} inputs pooled: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 % (beyond 1° of normal error), give their own curve; {} touching ones follow one of those",
+        "--model auto over {} inputs pooled: {} segments; {} shiny or rough (and no plane), seen over 20° or more and fitted within 5 % (beyond 1° of normal error), give their own curve; {} touching ones follow one of those; {} seen over enough angles only between the inputs, with a lobe under 0.3 k_d (what the calibration's errors between them also make), keep the scene's",
         samples.len(),
         curves.segments,
         curves.own,
-        curves.adopting
+        curves.adopting,
+        curves.weak_between_views
     ));
     if curves.signatures.is_empty() {
         log.warn(
