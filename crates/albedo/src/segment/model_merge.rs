@@ -300,6 +300,74 @@ fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64, bool)> {
     Some((yd / dd, 0.0, false))
 }
 
+/// A lobe term f_s(θ) tabulated over 0…90° (cosⁿ θ, or sin² θ for
+/// [`ROUGH`]): every shape is evaluated for every sample of every segment,
+/// five times in `--model auto`, and `exp` had been a fifth of its time.
+/// 4096 steps of 0.022° keep linear interpolation within 6e-6 of cos³⁰⁰ θ
+/// (h² n / 8), far below any scan's noise.
+struct LobeTable(Vec<f64>);
+
+/// A sample's place on a [`LobeTable`]: the step below θ and how far
+/// towards the next.
+#[derive(Clone, Copy)]
+struct LobeStep {
+    k: usize,
+    t: f64,
+}
+
+impl LobeStep {
+    const STEPS: usize = 4096;
+    const PER_RADIAN: f64 = Self::STEPS as f64 / std::f64::consts::FRAC_PI_2;
+
+    fn at(theta: f64) -> LobeStep {
+        let x = (theta.max(0.0) * Self::PER_RADIAN).min(Self::STEPS as f64);
+        let k = x as usize;
+        LobeStep { k, t: x - k as f64 }
+    }
+}
+
+impl LobeTable {
+    fn new(n: f64) -> LobeTable {
+        let term = |theta: f64| {
+            let c = theta.min(std::f64::consts::FRAC_PI_2).cos().max(0.0);
+            if n == ROUGH {
+                1.0 - c * c
+            } else {
+                c.powf(n)
+            }
+        };
+        let step = 1.0 / LobeStep::PER_RADIAN;
+        LobeTable(
+            (0..=LobeStep::STEPS + 1)
+                .map(|k| term(k as f64 * step))
+                .collect(),
+        )
+    }
+
+    #[inline]
+    fn at(&self, p: LobeStep) -> f64 {
+        match (self.0.get(p.k), self.0.get(p.k + 1)) {
+            (Some(a), Some(b)) => a + p.t * (b - a),
+            _ => 0.0,
+        }
+    }
+}
+
+/// One usable sample of [`sums_of`]: its segment, weight w, w f_d, w y,
+/// and place on the lobe tables.
+#[derive(Clone, Copy)]
+struct Sample {
+    segment: usize,
+    w: f64,
+    w_fd: f64,
+    w_y: f64,
+    step: LobeStep,
+}
+
+/// Shapes summed in one pass over the samples: independent sums, so the
+/// adds overlap instead of waiting on each other.
+const LANES: usize = 4;
+
 /// Each segment's sums from its points' (θ in radians, y = I/Z), under
 /// eq. 2 with each of the `shapes` (f_d = cos θ, f_s = cosⁿ θ, or sin² θ
 /// for [`ROUGH`]).
@@ -308,59 +376,94 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
     // median: a few samples far below their surface (a wrong normal at an
     // edge, y → 0) would otherwise outweigh the rest and bend the fit.
     let level = medians(segment, count, y);
-    // The usable samples once: (segment, w, f_d, ln f_d, y).
-    let samples: Vec<(usize, f64, f64, f64, f64)> = segment
-        .iter()
-        .zip(theta.iter().zip(y))
-        .filter_map(|(&s, (&t, &v))| {
-            let s = usize::try_from(s).ok().filter(|&s| s < count)?;
-            if !(t.is_finite() && v.is_finite() && v > 0.0) {
-                return None;
-            }
-            let fd = t.cos().max(0.0);
-            let scale = v.max(0.5 * level.get(s).copied().unwrap_or(0.0));
-            Some((s, 1.0 / (scale * scale), fd, fd.max(1e-300).ln(), v))
-        })
-        .collect();
-    // One pass per shape, the shapes in parallel: per shape, per segment.
-    let per_shape: Vec<Vec<[f64; 5]>> = shapes
-        .par_iter()
-        .map(|&n| {
-            let mut acc = vec![[0.0; 5]; count];
-            for &(s, w, fd, ln_c, v) in &samples {
-                let fs = if n == ROUGH {
-                    1.0 - fd * fd
-                } else {
-                    (n * ln_c).exp()
-                };
-                let Some(a) = acc.get_mut(s) else { continue };
-                a[0] += w * fd * fd;
-                a[1] += w * fd * fs;
-                a[2] += w * fs * fs;
-                a[3] += w * v * fd;
-                a[4] += w * v * fs;
-            }
-            acc
-        })
-        .collect();
     let mut sums = vec![Sums::empty(shapes.len()); count];
-    for &(s, w, fd, _, v) in &samples {
-        if let Some(acc) = sums.get_mut(s) {
-            acc.yy += w * v * v;
-            acc.m += 1;
-            let t = fd.acos().to_degrees();
-            acc.theta += t;
-            acc.theta2 += t * t;
+    // Σ w f_d² and Σ w y f_d: the same under every shape.
+    let mut diffuse = vec![(0.0f64, 0.0f64); count];
+    let mut samples = Vec::new();
+    for (&s, (&t, &v)) in segment.iter().zip(theta.iter().zip(y)) {
+        let Ok(s) = usize::try_from(s) else { continue };
+        let (Some(acc), Some(d)) = (sums.get_mut(s), diffuse.get_mut(s)) else {
+            continue;
+        };
+        if !(t.is_finite() && v.is_finite() && v > 0.0) {
+            continue;
         }
+        let fd = t.cos().max(0.0);
+        let scale = v.max(0.5 * level.get(s).copied().unwrap_or(0.0));
+        let w = 1.0 / (scale * scale);
+        // What does not depend on the shape, once.
+        d.0 += w * fd * fd;
+        d.1 += w * v * fd;
+        acc.yy += w * v * v;
+        acc.m += 1;
+        let deg = fd.acos().to_degrees();
+        acc.theta += deg;
+        acc.theta2 += deg * deg;
+        samples.push(Sample {
+            segment: s,
+            w,
+            w_fd: w * fd,
+            w_y: w * v,
+            step: LobeStep::at(t),
+        });
     }
-    for (k, shape) in per_shape.iter().enumerate() {
-        for (acc, a) in sums.iter_mut().zip(shape) {
-            if let Some(slot) = acc.per_shape.get_mut(k) {
-                *slot = *a;
+    let lobes = lobe_sums(&samples, count, shapes);
+    for (s, acc) in sums.iter_mut().enumerate() {
+        let (dd, yd) = diffuse.get(s).copied().unwrap_or((0.0, 0.0));
+        for (slot, lobe) in acc.per_shape.iter_mut().zip(&lobes) {
+            if let Some(&[ds, ss, ys]) = lobe.get(s) {
+                *slot = [dd, ds, ss, yd, ys];
             }
         }
     }
     sums
+}
+
+/// Per shape, per segment: Σ w f_d f_s, Σ w f_s², Σ w y f_s. The shapes
+/// [`LANES`] at a time, in parallel; each segment's samples summed in a
+/// run before they are added to its total (consecutive samples mostly
+/// share a segment, and an add through memory waited on the last).
+fn lobe_sums(samples: &[Sample], count: usize, shapes: &[f64]) -> Vec<Vec<[f64; 3]>> {
+    shapes
+        .par_chunks(LANES)
+        .flat_map_iter(|group| {
+            // The last shape again where the group is short; not kept.
+            let padded: [f64; LANES] =
+                std::array::from_fn(|j| group.get(j).or(group.last()).copied().unwrap_or(ROUGH));
+            let tables: [LobeTable; LANES] = std::array::from_fn(|j| LobeTable::new(padded[j]));
+            let mut total = vec![[[0.0f64; 3]; LANES]; count];
+            let mut run = [[0.0f64; 3]; LANES];
+            let mut current = None;
+            for p in samples {
+                if current != Some(p.segment) {
+                    add_run(&mut total, current, &mut run);
+                    current = Some(p.segment);
+                }
+                for (r, table) in run.iter_mut().zip(&tables) {
+                    let fs = table.at(p.step);
+                    r[0] += p.w_fd * fs;
+                    r[1] += p.w * fs * fs;
+                    r[2] += p.w_y * fs;
+                }
+            }
+            add_run(&mut total, current, &mut run);
+            (0..group.len())
+                .map(|j| total.iter().map(|t| t[j]).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Adds a segment's run of sums to its total and clears the run.
+fn add_run(total: &mut [[[f64; 3]; LANES]], segment: Option<usize>, run: &mut [[f64; 3]; LANES]) {
+    if let Some(t) = segment.and_then(|s| total.get_mut(s)) {
+        for (t, r) in t.iter_mut().zip(run.iter()) {
+            for (t, r) in t.iter_mut().zip(r) {
+                *t += r;
+            }
+        }
+    }
+    *run = [[0.0; 3]; LANES];
 }
 
 /// Per segment, the median of its finite positive values (0 where none).
@@ -520,164 +623,4 @@ fn renumbered(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Samples of y = kd cos θ + ks cos^n θ over `angles` (degrees), 2 %
-    /// deterministic noise.
-    fn samples(kd: f64, ks: f64, n: f64, angles: std::ops::Range<u32>) -> (Vec<f64>, Vec<f64>) {
-        angles
-            .flat_map(|a| (0..10).map(move |j| (a, j)))
-            .map(|(a, j)| {
-                let t = (a as f64 * 0.5).to_radians();
-                let e = 1.0 + 0.02 * (((a * 7 + j * 13) % 11) as f64 / 5.0 - 1.0);
-                (t, (kd * t.cos() + ks * t.cos().powf(n)) * e)
-            })
-            .unzip()
-    }
-
-    fn case(parts: &[(f64, f64, f64, std::ops::Range<u32>)]) -> ModelMerge {
-        case_with(parts, &Default::default())
-    }
-
-    fn case_with(
-        parts: &[(f64, f64, f64, std::ops::Range<u32>)],
-        options: &ModelMergeOptions,
-    ) -> ModelMerge {
-        let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
-        for (s, (kd, ks, n, angles)) in parts.iter().enumerate() {
-            let (t, v) = samples(*kd, *ks, *n, angles.clone());
-            seg.extend(std::iter::repeat_n(s as i32, t.len()));
-            theta.extend(t);
-            y.extend(v);
-        }
-        let adjacency: Vec<(i32, i32, u32)> =
-            (1..parts.len() as i32).map(|b| (b - 1, b, 50)).collect();
-        merge_by_model(&seg, parts.len(), (&theta, &y), &adjacency, options)
-    }
-
-    #[test]
-    fn one_shiny_surface_split_by_angle_becomes_one_segment() {
-        // A glossy surface (n = 30) seen over 0–20°, 20–45° and 45–70°.
-        let m = case(&[
-            (0.3, 0.4, 30.0, 0..40),
-            (0.3, 0.4, 30.0, 40..90),
-            (0.3, 0.4, 30.0, 90..140),
-        ]);
-        assert_eq!(m.merges, 2, "{m:?}");
-        assert_eq!(m.models.len(), 1);
-        let f = &m.models[0];
-        assert!(
-            (f.kd - 0.3).abs() < 0.01 && (f.ks - 0.4).abs() < 0.05,
-            "{f:?}"
-        );
-        assert!(
-            f.shape >= 20.0 && f.shape <= 50.0 && f.kd_stderr > 0.0,
-            "{f:?}"
-        );
-    }
-
-    #[test]
-    fn a_rough_surface_fits_the_rough_term_only_where_asked() {
-        // Oren–Nayar σ = 0.8 (foliage): k_d (A cos θ + B sin² θ), 0–70°.
-        let (a, b) = crate::reflectance::models::OrenNayar::ab(0.8);
-        let theta: Vec<f64> = (0..140).map(|k| (k as f64 * 0.5).to_radians()).collect();
-        let y: Vec<f64> = theta
-            .iter()
-            .map(|t| 0.45 * (a * t.cos() + b * t.sin().powi(2)))
-            .collect();
-        let seg = vec![0; theta.len()];
-        let keep = vec![true; theta.len()];
-        let rough = &fit_segments(&seg, 1, (&theta, &y), (&keep, true))[0];
-        assert_eq!(rough.shape, ROUGH, "{rough:?}");
-        assert!((rough.kd - 0.45 * a).abs() < 1e-6, "{rough:?}");
-        assert!((rough.ks - 0.45 * b).abs() < 1e-6, "{rough:?}");
-        assert!(rough.rms < 1e-6, "{rough:?}");
-        // Without it, a lobe stands in for it, and misses.
-        let lobe = &fit_segments(&seg, 1, (&theta, &y), (&keep, false))[0];
-        assert!(lobe.shape != ROUGH && lobe.rms > 0.01, "{lobe:?}");
-    }
-
-    #[test]
-    fn a_few_samples_far_below_their_surface_do_not_split_it() {
-        // As above, with one sample in 30 at 5 % of its value (a wrong
-        // normal at an edge): under plain 1/y² weights each would count as
-        // 400 others and bend every fit towards it.
-        let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
-        for (s, angles) in [0..40u32, 40..90, 90..140].into_iter().enumerate() {
-            let (t, mut v) = samples(0.3, 0.4, 30.0, angles);
-            for (k, x) in v.iter_mut().enumerate() {
-                if k % 30 == 7 {
-                    *x *= 0.05;
-                }
-            }
-            seg.extend(std::iter::repeat_n(s as i32, t.len()));
-            theta.extend(t);
-            y.extend(v);
-        }
-        let adjacency = [(0, 1, 50), (1, 2, 50)];
-        let m = merge_by_model(&seg, 3, (&theta, &y), &adjacency, &Default::default());
-        assert_eq!(m.merges, 2, "{m:?}");
-        let f = &m.models[0];
-        // The fit itself still leans a little towards them (k_d 0.26).
-        assert!((f.kd - 0.3).abs() < 0.05 && f.ks > 0.25, "{f:?}");
-    }
-
-    #[test]
-    fn parts_closer_than_a_calibration_can_tell_are_one() {
-        // One matte surface whose far part reads 2 % darker (a range or
-        // gain error), 1,200 samples a part: the information criterion
-        // alone keeps them apart, the equivalence merges them.
-        let strict = ModelMergeOptions {
-            equivalent_misfit: 0.0,
-            ..Default::default()
-        };
-        let parts = [(0.300, 0.0, 1.0, 0..120), (0.294, 0.0, 1.0, 0..120)];
-        assert_eq!(case_with(&parts, &strict).merges, 0);
-        let m = case(&parts);
-        assert_eq!(m.merges, 1, "{m:?}");
-        assert!((m.models[0].kd - 0.297).abs() < 0.002, "{:?}", m.models[0]);
-        // A large noisy part does not decide for a small clean one: stone
-        // 0.33 (a few samples) beside a 20 %-noisy bronze of k_d 0.30.
-        let (mut seg, mut theta, mut y) = (Vec::new(), Vec::new(), Vec::new());
-        let (t, v) = samples(0.33, 0.0, 1.0, 0..40);
-        seg.extend(std::iter::repeat_n(0, t.len()));
-        theta.extend(t);
-        y.extend(v);
-        let (t, v) = samples(0.30, 0.4, 30.0, 0..140);
-        for (k, (t, v)) in t.into_iter().zip(v).enumerate() {
-            seg.push(1);
-            theta.push(t);
-            y.push(v * (1.0 + 0.2 * (((k * 37) % 19) as f64 / 9.0 - 1.0)));
-        }
-        let m = merge_by_model(&seg, 2, (&theta, &y), &[(0, 1, 50)], &Default::default());
-        assert_eq!(m.merges, 0, "{m:?}");
-    }
-
-    #[test]
-    fn surfaces_that_share_no_angle_are_not_compared() {
-        // A plinth's face seen at 8–15° (k_d 0.45) beside the ground at
-        // 65–78° (0.25): k_d 0.25 and a broad lobe fit both, so without the
-        // angle limit they merge; with it they stay two.
-        let parts = [(0.45, 0.0, 1.0, 16..30), (0.25, 0.0, 1.0, 130..156)];
-        let unlimited = ModelMergeOptions {
-            max_angle_gap_deg: f64::INFINITY,
-            ..Default::default()
-        };
-        assert_eq!(case_with(&parts, &unlimited).merges, 1);
-        let m = case(&parts);
-        assert_eq!(m.merges, 0, "{m:?}");
-        assert_eq!(m.models.len(), 2);
-    }
-
-    #[test]
-    fn two_materials_of_close_kd_stay_two() {
-        // Matte stone 0.33 beside a bronze of k_d 0.30 with a lobe, seen
-        // over the same angles; and two matte surfaces 10 % apart.
-        let m = case(&[(0.33, 0.0, 1.0, 0..120), (0.30, 0.4, 30.0, 0..120)]);
-        assert_eq!(m.merges, 0, "{m:?}");
-        let m = case(&[(0.30, 0.0, 1.0, 0..120), (0.33, 0.0, 1.0, 0..120)]);
-        assert_eq!(m.merges, 0, "{m:?}");
-        assert_eq!(m.models.len(), 2);
-    }
-}
+mod tests;
