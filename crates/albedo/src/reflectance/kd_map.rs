@@ -20,6 +20,7 @@
 //! k_d is then fitted under that material's model, using only the neighbours
 //! that chose the same material.
 
+use super::angle_table::{AngleStep, AngleTable};
 use super::materials::MaterialEntry;
 use super::{Attenuation, ReflectanceModel};
 use crate::geometry::neighbours::KnnIndex;
@@ -75,43 +76,29 @@ impl Basis {
     }
 }
 
-/// A basis tabulated over 0…90°: the fit evaluates it for every neighbour
-/// of every point, and a lookup is far cheaper than `powf` and `exp`.
-/// 4096 steps of 0.022° keep linear interpolation within 1e-5 of cos⁴⁰ θ.
+/// A basis tabulated over 0…90° ([`AngleTable`]): the fit evaluates it
+/// for every neighbour of every point.
 struct Table {
-    per_radian: f64,
-    fd: Vec<f64>,
-    fs: Vec<f64>,
+    fd: AngleTable,
+    fs: AngleTable,
 }
 
 impl Table {
-    const STEPS: usize = 4096;
-
     fn new(basis: &Basis) -> Table {
         Table::from_fn(|theta| basis.terms(theta))
     }
 
     fn from_fn(f: impl Fn(f64) -> (f64, f64)) -> Table {
-        let step = std::f64::consts::FRAC_PI_2 / Self::STEPS as f64;
-        let (fd, fs) = (0..=Self::STEPS + 1)
-            .map(|k| f((k as f64 * step).min(std::f64::consts::FRAC_PI_2 - 1e-9)))
-            .unzip();
         Table {
-            per_radian: 1.0 / step,
-            fd,
-            fs,
+            fd: AngleTable::from_fn(|t| f(t).0),
+            fs: AngleTable::from_fn(|t| f(t).1),
         }
     }
 
     #[inline]
     fn terms(&self, theta: f64) -> (f64, f64) {
-        let x = (theta.max(0.0) * self.per_radian).min(Self::STEPS as f64);
-        let k = x as usize;
-        let t = x - k as f64;
-        (
-            self.fd[k] + t * (self.fd[k + 1] - self.fd[k]),
-            self.fs[k] + t * (self.fs[k + 1] - self.fs[k]),
-        )
+        let s = AngleStep::at(theta);
+        (self.fd.at(s), self.fs.at(s))
     }
 }
 

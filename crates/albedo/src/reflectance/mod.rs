@@ -7,6 +7,7 @@
 //! micro-facet angle β both equal θ (eq. 3). A model here evaluates the
 //! bracket, `R / Z_att`, as a function of θ; attenuation is separate.
 
+pub mod angle_table;
 pub mod attenuation;
 pub mod calibrate;
 pub mod fit;

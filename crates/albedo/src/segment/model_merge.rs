@@ -22,6 +22,7 @@
 //! within [`EQUIVALENT_MISFIT`] of its signal beyond that part's own model.
 
 use super::{find, touching_roots, NO_SEGMENT};
+use crate::reflectance::angle_table::{AngleStep, AngleTable};
 use rayon::prelude::*;
 
 /// The lobe shapes tried: Blinn–Phong exponents from [`SHAPE_MIN`] to
@@ -300,57 +301,18 @@ fn bounded_solution(s: &[f64; 5]) -> Option<(f64, f64, bool)> {
     Some((yd / dd, 0.0, false))
 }
 
-/// A lobe term f_s(θ) tabulated over 0…90° (cosⁿ θ, or sin² θ for
+/// A lobe term f_s(θ) over 0…90° ([`AngleTable`]: cosⁿ θ, or sin² θ for
 /// [`ROUGH`]): every shape is evaluated for every sample of every segment,
 /// five times in `--model auto`, and `exp` had been a fifth of its time.
-/// 4096 steps of 0.022° keep linear interpolation within 6e-6 of cos³⁰⁰ θ
-/// (h² n / 8), far below any scan's noise.
-struct LobeTable(Vec<f64>);
-
-/// A sample's place on a [`LobeTable`]: the step below θ and how far
-/// towards the next.
-#[derive(Clone, Copy)]
-struct LobeStep {
-    k: usize,
-    t: f64,
-}
-
-impl LobeStep {
-    const STEPS: usize = 4096;
-    const PER_RADIAN: f64 = Self::STEPS as f64 / std::f64::consts::FRAC_PI_2;
-
-    fn at(theta: f64) -> LobeStep {
-        let x = (theta.max(0.0) * Self::PER_RADIAN).min(Self::STEPS as f64);
-        let k = x as usize;
-        LobeStep { k, t: x - k as f64 }
-    }
-}
-
-impl LobeTable {
-    fn new(n: f64) -> LobeTable {
-        let term = |theta: f64| {
-            let c = theta.min(std::f64::consts::FRAC_PI_2).cos().max(0.0);
-            if n == ROUGH {
-                1.0 - c * c
-            } else {
-                c.powf(n)
-            }
-        };
-        let step = 1.0 / LobeStep::PER_RADIAN;
-        LobeTable(
-            (0..=LobeStep::STEPS + 1)
-                .map(|k| term(k as f64 * step))
-                .collect(),
-        )
-    }
-
-    #[inline]
-    fn at(&self, p: LobeStep) -> f64 {
-        match (self.0.get(p.k), self.0.get(p.k + 1)) {
-            (Some(a), Some(b)) => a + p.t * (b - a),
-            _ => 0.0,
+fn lobe_table(n: f64) -> AngleTable {
+    AngleTable::from_fn(|theta| {
+        let c = theta.cos().max(0.0);
+        if n == ROUGH {
+            1.0 - c * c
+        } else {
+            c.powf(n)
         }
-    }
+    })
 }
 
 /// One usable sample of [`sums_of`]: its segment, weight w, w f_d, w y,
@@ -361,7 +323,7 @@ struct Sample {
     w: f64,
     w_fd: f64,
     w_y: f64,
-    step: LobeStep,
+    step: AngleStep,
 }
 
 /// Shapes summed in one pass over the samples: independent sums, so the
@@ -404,7 +366,7 @@ fn sums_of(segment: &[i32], count: usize, theta: &[f64], y: &[f64], shapes: &[f6
             w,
             w_fd: w * fd,
             w_y: w * v,
-            step: LobeStep::at(t),
+            step: AngleStep::at(t),
         });
     }
     let lobes = lobe_sums(&samples, count, shapes);
@@ -430,7 +392,7 @@ fn lobe_sums(samples: &[Sample], count: usize, shapes: &[f64]) -> Vec<Vec<[f64; 
             // The last shape again where the group is short; not kept.
             let padded: [f64; LANES] =
                 std::array::from_fn(|j| group.get(j).or(group.last()).copied().unwrap_or(ROUGH));
-            let tables: [LobeTable; LANES] = std::array::from_fn(|j| LobeTable::new(padded[j]));
+            let tables: [AngleTable; LANES] = std::array::from_fn(|j| lobe_table(padded[j]));
             let mut total = vec![[[0.0f64; 3]; LANES]; count];
             let mut run = [[0.0f64; 3]; LANES];
             let mut current = None;

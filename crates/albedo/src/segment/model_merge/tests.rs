@@ -160,23 +160,16 @@ fn two_materials_of_close_kd_stay_two() {
 #[test]
 fn the_tabulated_lobes_follow_the_curves_they_stand_for() {
     for n in shapes_for(true) {
-        let table = LobeTable::new(n);
+        let table = lobe_table(n);
         for d in 0..=9000 {
             let t = (d as f64 / 100.0).to_radians();
             let c = t.cos();
             let exact = if n == ROUGH { 1.0 - c * c } else { c.powf(n) };
-            let got = table.at(LobeStep::at(t));
+            let got = table.value(t);
             assert!(
                 (got - exact).abs() <= 1e-5,
                 "n {n} at {d} cdeg: {got} against {exact}"
             );
         }
     }
-    // Beyond 90° (a grazing sample) and below 0, the ends.
-    let table = LobeTable::new(20.0);
-    assert_eq!(
-        table.at(LobeStep::at(2.0)),
-        table.at(LobeStep::at(std::f64::consts::FRAC_PI_2))
-    );
-    assert_eq!(table.at(LobeStep::at(-0.1)), 1.0);
 }
