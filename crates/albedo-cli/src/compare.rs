@@ -24,6 +24,9 @@ pub fn run(args: CompareArgs) -> anyhow::Result<()> {
         return print_json(&r);
     }
     let line = |what: &str, g: &Agreement| {
+        if g.pairs == 0 {
+            return format!("  {what:<22} no matched pair has a finite, positive value in both\n");
+        }
         format!(
             "  {what:<22} median |Δ ln| {:.3}  p90 {:.3}  (median Δ ln {:+.3}; scene IQR of ln {:.3}: ratio {:.2})\n",
             g.median_abs_log_diff, g.p90_abs_log_diff, g.median_log_diff, g.iqr_log, g.median_over_iqr

@@ -154,6 +154,28 @@ fn groups_inside_one_file_and_clean_failures() {
         said.contains("too few points to measure its spacing"),
         "{said}"
     );
+    // The same plane with no k_d anywhere (all grazing, say): matched,
+    // but nothing to compare, and it says so instead of printing NaN.
+    let unmapped = d.path().join("unmapped.csv");
+    let blank = std::fs::read_to_string(d.path().join("strips.csv"))
+        .unwrap()
+        .replace(",0.3,", ",nan,")
+        .replace(",0.33,", ",nan,");
+    std::fs::write(&unmapped, blank).unwrap();
+    let o = ok(&["compare", f, unmapped.to_str().unwrap()]);
+    let (said, out) = (
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout),
+    );
+    assert!(
+        said.contains("none has a finite, positive kd in both"),
+        "{said}"
+    );
+    assert!(
+        out.contains("no matched pair has a finite, positive value"),
+        "{out}"
+    );
+    assert!(!out.contains("NaN"), "{out}");
     for (args, says) in [
         (vec!["compare", f], "two clouds"),
         (vec!["compare", f, "--by", "nope"], "no field 'nope'"),

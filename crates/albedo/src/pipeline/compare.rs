@@ -149,6 +149,11 @@ pub fn run(job: &CompareJob, log: &mut Log) -> Result<CompareReport> {
                     "{} and {}: no point of the first lies within {:.3} of the second's surface (different frames, or no overlap)",
                     report.a, report.b, report.radius
                 ));
+            } else if report.field.pairs == 0 {
+                log.warn(format!(
+                    "{} and {}: {} points matched, but none has a finite, positive {} in both (grazing, or not mapped there): nothing to compare",
+                    report.a, report.b, report.matched, job.field
+                ));
             }
             bland_altman_points(&sides[i], &sides[j], &m, &mut plot_points);
             pairs.push(report);
