@@ -34,12 +34,16 @@ pub fn run(args: CompareArgs) -> anyhow::Result<()> {
     };
     let mut out = String::new();
     for p in &r.pairs {
+        let within = if !p.radius.is_nan() {
+            format!("within {:.3}", p.radius)
+        } else {
+            "no radius: too few points to measure the spacing".to_string()
+        };
         out += &format!(
-            "{} vs {}: {} points matched (within {:.3}{})\n",
+            "{} vs {}: {} points matched ({within}{})\n",
             p.a,
             p.b,
             p.matched,
-            p.radius,
             if p.normals_checked {
                 ", normals within the angle"
             } else {

@@ -154,6 +154,8 @@ fn groups_inside_one_file_and_clean_failures() {
         said.contains("too few points to measure its spacing"),
         "{said}"
     );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("no radius") && !out.contains("NaN"), "{out}");
     // The same plane with no k_d anywhere (all grazing, say): matched,
     // but nothing to compare, and it says so instead of printing NaN.
     let unmapped = d.path().join("unmapped.csv");
