@@ -473,7 +473,8 @@ pub struct ReflectanceArgs {
     /// Default: blinn-phong; auto where several inputs are self-calibrated together
     /// (--out-dir, not --by): two stations see each surface at other angles, and a glossy or
     /// very rough surface agrees between them only under its own curve. Over several inputs the
-    /// curves are found over all of them pooled (a surface two stations see is one segment).
+    /// curves are found over all of them pooled (a surface two stations see is one segment; one
+    /// that no single input sees over 20° gets its own curve only for a lobe of 0.3 k_d or more).
     #[arg(long, conflicts_with = "materials")]
     pub model: Option<String>,
     /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.
