@@ -88,7 +88,7 @@ albedo characterize --merge aluminium.toml foam.toml -o materials.toml"
         after_help = "Runs the geometry stage when the input has no range/incidence_deg, then adds kd kd_stderr ks \
 (and the geometry fields) to every input field. k_d is fitted by weighted least squares over each point's \
 neighbours, weighted by distance and intensity similarity; k_s only where the neighbours span enough incidence \
-angles (NaN elsewhere). Points above --grazing-limit get NaN. With --materials, each point is inverted under the \
+angles (NaN elsewhere). Points above --grazing-limit enter no fit: each takes the fit of the mapped points close around it (a curved object's limb, a floor's edge), and gets NaN where none lie close (deeper into a grazing floor). With --materials, each point is inverted under the \
 material whose curve fits it best.\n\n\
 Several inputs (--out-dir): with --self-calibrate one Z(r) and one g(θ) are fitted to all of them, with a gain \
 per input; patches of different inputs on the same surface (within three times the point spacing, normals \
@@ -480,7 +480,7 @@ pub struct ReflectanceArgs {
     /// The model's shape parameter (n, m, B or sigma); default: from --materials, else n = 20, m = B = 0.2, sigma = 0.3.
     #[arg(long)]
     pub shape: Option<f64>,
-    /// Points above this incidence angle (degrees) get NaN.
+    /// Points above this incidence angle (degrees) enter no fit; each takes the fit of the mapped points close around it, or NaN where none lie close.
     #[arg(long, default_value_t = 80.0)]
     pub grazing_limit: f64,
     /// Estimate Z_att(r) and g(θ) from the scan itself (no targets; experimental, see the

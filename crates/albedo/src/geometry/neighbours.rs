@@ -723,6 +723,30 @@ impl KnnIndex {
         }
     }
 
+    /// The `k` indexed points nearest to `p` (a position in the cloud's
+    /// frame, from this cloud or another), as sorted positions, nearest
+    /// first, in `out` (empty where `p` is not finite).
+    pub fn nearest_to(&self, p: [f64; 3], k: usize, out: &mut Vec<u32>) {
+        out.clear();
+        let Some(k) = NonZeroUsize::new(k.min(self.len())) else {
+            return;
+        };
+        if !p.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let q = [
+            (p[0] - self.centre[0]) as f32,
+            (p[1] - self.centre[1]) as f32,
+            (p[2] - self.centre[2]) as f32,
+        ];
+        let found = self
+            .tree
+            .query(&q)
+            .nearest_n::<SquaredEuclidean<f32>>(k)
+            .execute();
+        out.extend(found.iter().map(|r| r.item));
+    }
+
     /// The `k` nearest points to the j-th sorted point (itself included), as
     /// sorted positions, nearest first, appended to `out`.
     pub fn nearest(&self, j: usize, k: usize, out: &mut Vec<u32>) {

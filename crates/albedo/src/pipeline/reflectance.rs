@@ -110,7 +110,11 @@ pub struct ReflectanceSummary {
     pub points: usize,
     pub with_kd: usize,
     pub with_ks: usize,
+    /// Points seen above the grazing limit (they enter no fit)…
     pub grazing: usize,
+    /// …and those of them that took the fit of the mapped points close
+    /// around them (the rest have kd NaN).
+    pub grazing_filled: usize,
     pub no_geometry: usize,
     pub geometry_computed: bool,
     /// Where the sensor positions came from: `the file`, `--origin`,
@@ -432,7 +436,7 @@ pub(crate) fn finish_map(
     warn_of_missing_kd(
         &scan.label(),
         job.grazing_limit_deg,
-        (map.grazing, map.no_geometry),
+        ((map.grazing, map.grazing_filled), map.no_geometry),
         log,
     );
     let (p05, p50, p95) = kd_percentiles(&map.kd);
@@ -444,6 +448,7 @@ pub(crate) fn finish_map(
         with_kd: map.with_kd,
         with_ks: map.with_ks,
         grazing: map.grazing,
+        grazing_filled: map.grazing_filled,
         no_geometry: map.no_geometry,
         geometry_computed: scan.geometry.computed,
         sensor_position: scan.sensor_position.clone(),
@@ -650,16 +655,25 @@ fn assigned_materials(
     ))
 }
 
-/// Says how many points got no k_d, and why: (grazing, without geometry).
+/// Says how many points got no k_d, and why: ((grazing, of them filled
+/// from their neighbours), without geometry).
 pub(crate) fn warn_of_missing_kd(
     input: &str,
     grazing_limit_deg: f64,
-    (grazing, no_geometry): (usize, usize),
+    ((grazing, filled), no_geometry): ((usize, usize), usize),
     log: &mut Log,
 ) {
-    if grazing > 0 {
+    let seen = format!(
+        "{input}: {grazing} points are seen above {grazing_limit_deg}° incidence (grazing) and enter no fit"
+    );
+    let rest = grazing.saturating_sub(filled);
+    if rest > 0 {
         log.warn(format!(
-            "{input}: {grazing} points are seen above {grazing_limit_deg}° incidence (grazing): their kd is NaN"
+            "{seen}; {filled} take the fit of the mapped points close around them, the other {rest} (none mapped close by) have kd NaN"
+        ));
+    } else if grazing > 0 {
+        log.note(format!(
+            "{seen}; each takes the fit of the mapped points close around it"
         ));
     }
     if no_geometry > 0 {

@@ -140,7 +140,9 @@ pub struct KdOptions {
     /// fit's, because at steep angles the curves of several materials come
     /// close and only a wider spread of angles tells them apart.
     pub select_k: usize,
-    /// Points seen at a larger incidence angle get NaN.
+    /// Points seen at a larger incidence angle enter no fit; each takes
+    /// its mapped neighbours' fit where they lie close around it, and is
+    /// NaN elsewhere ([`grazing`]).
     pub grazing_limit_deg: f64,
     /// The model fitted when no signatures are given.
     pub basis: Basis,
@@ -201,8 +203,11 @@ pub struct KdMap {
     /// Index into `signatures` of the material each point was inverted under
     /// (`u16::MAX` where none, or when no signatures were given).
     pub signature: Vec<u16>,
-    /// Points above the grazing limit.
+    /// Points above the grazing limit…
     pub grazing: usize,
+    /// …and those of them that took their mapped neighbours' fit
+    /// ([`grazing`]): the rest have none close around them and stay NaN.
+    pub grazing_filled: usize,
     /// Points without intensity, range or incidence angle (no normal).
     pub no_geometry: usize,
     pub with_kd: usize,
@@ -229,112 +234,17 @@ struct Samples {
 #[derive(Default)]
 struct Scratch {
     tmp: Vec<f32>,
+    ids: Vec<u32>,
 }
 
-/// Weighted sums of one linear fit `y = a f_d + b f_s`.
-#[derive(Default)]
-struct Sums {
-    w: f64,
-    w2: f64,
-    dd: f64,
-    ds: f64,
-    ss: f64,
-    yd: f64,
-    ys: f64,
-    yy: f64,
-    // For the sandwich covariance (weights are reliabilities, not 1/σ²).
-    dd2: f64,
-    ds2: f64,
-    ss2: f64,
-    tmin: f64,
-    tmax: f64,
-}
-
-impl Sums {
-    fn new() -> Sums {
-        Sums {
-            tmin: f64::INFINITY,
-            tmax: f64::NEG_INFINITY,
-            ..Default::default()
-        }
-    }
-
-    fn add(&mut self, w: f64, y: f64, fd: f64, fs: f64, theta: f64) {
-        self.w += w;
-        self.w2 += w * w;
-        self.dd += w * fd * fd;
-        self.ds += w * fd * fs;
-        self.ss += w * fs * fs;
-        self.yd += w * y * fd;
-        self.ys += w * y * fs;
-        self.yy += w * y * y;
-        self.dd2 += w * w * fd * fd;
-        self.ds2 += w * w * fd * fs;
-        self.ss2 += w * w * fs * fs;
-        if w > 0.1 {
-            self.tmin = self.tmin.min(theta);
-            self.tmax = self.tmax.max(theta);
-        }
-    }
-
-    /// Effective number of samples (Kish).
-    fn n_eff(&self) -> f64 {
-        if self.w2 > 0.0 {
-            self.w * self.w / self.w2
-        } else {
-            0.0
-        }
-    }
-
-    /// k_d alone: (k_d, stderr).
-    fn solve_kd(&self) -> Option<(f64, f64)> {
-        if self.dd <= 0.0 || self.n_eff() < 1.5 {
-            return None;
-        }
-        let kd = self.yd / self.dd;
-        let rss = (self.yy - 2.0 * kd * self.yd + kd * kd * self.dd).max(0.0);
-        let sigma2 = rss / self.w * self.n_eff() / (self.n_eff() - 1.0).max(0.5);
-        let var = sigma2 * self.dd2 / (self.dd * self.dd);
-        Some((kd, var.sqrt()))
-    }
-
-    /// k_d and k_s: (k_d, stderr, k_s), or None when f_d and f_s are too alike.
-    fn solve_both(&self, min_spread: f64) -> Option<(f64, f64, f64)> {
-        let det = self.dd * self.ss - self.ds * self.ds;
-        // 1 − ρ² of the two terms over the neighbourhood.
-        let decorrelation = det / (self.dd * self.ss).max(1e-300);
-        // The lobe must also be visible: an RMS specular term of at least
-        // 0.03 of a unit k_s (cos^20 θ falls below that past ~45°).
-        let visible = self.ss >= 1e-3 * self.w;
-        if self.tmax - self.tmin < min_spread
-            || decorrelation < 0.05
-            || !visible
-            || self.n_eff() < 4.0
-        {
-            return None;
-        }
-        let kd = (self.ss * self.yd - self.ds * self.ys) / det;
-        let ks = (self.dd * self.ys - self.ds * self.yd) / det;
-        if ks < 0.0 {
-            // The non-negative solution: the lobe is absent, k_s = 0.
-            let (kd, se) = self.solve_kd()?;
-            return Some((kd, se, 0.0));
-        }
-        let rss = (self.yy - 2.0 * (kd * self.yd + ks * self.ys)
-            + kd * kd * self.dd
-            + 2.0 * kd * ks * self.ds
-            + ks * ks * self.ss)
-            .max(0.0);
-        let n = self.n_eff();
-        let sigma2 = rss / self.w * n / (n - 2.0).max(0.5);
-        // Var = σ² (FᵀWF)⁻¹ FᵀW²F (FᵀWF)⁻¹, first diagonal element.
-        let inv = [self.ss / det, -self.ds / det];
-        let var = sigma2
-            * (inv[0] * inv[0] * self.dd2
-                + 2.0 * inv[0] * inv[1] * self.ds2
-                + inv[1] * inv[1] * self.ss2);
-        Some((kd, var.max(0.0).sqrt(), ks))
-    }
+/// One neighbourhood's fit: k_d, its standard error, k_s (NaN where the
+/// angles cannot tell it), and the distance to the farthest neighbour.
+#[derive(Clone, Copy, Default)]
+struct Fitted {
+    kd: f32,
+    se: f32,
+    ks: f32,
+    reach: f32,
 }
 
 /// Median of `v` (reordered in place); NaN when empty.
@@ -445,19 +355,26 @@ pub fn kd_map(
     out.relative_noise = pass.noise;
     const CHUNK: usize = 4096;
     let m = index.len();
-    let fits: Vec<(f32, f32, f32)> = index.map_knn(pass.k, true, Scratch::default, |s, j, ids| {
+    let fits: Vec<Fitted> = index.map_knn(pass.k, true, Scratch::default, |s, j, ids| {
         if j % CHUNK == 0 {
             progress(CHUNK.min(m - j));
         }
         pass.fit(s, j, ids)
     });
-    for (j, &(kd, se, ks)) in fits.iter().enumerate() {
+    for (j, f) in fits.iter().enumerate() {
         let i = index.sorted[j] as usize;
-        out.kd[i] = kd;
-        out.kd_stderr[i] = se;
-        out.ks[i] = ks;
+        out.kd[i] = f.kd;
+        out.kd_stderr[i] = f.se;
+        out.ks[i] = f.ks;
         out.signature[i] = pass.choice(j);
     }
+    let returns = Returns {
+        range,
+        incidence_deg,
+        intensity: &intensity.values,
+        attenuation,
+    };
+    out.grazing_filled = grazing::fill(&pass, (cloud, &flags, &returns), &fits, &mut out);
     out.with_kd = out.kd.iter().filter(|v| v.is_finite()).count();
     out.with_ks = out.ks.iter().filter(|v| v.is_finite()).count();
     out
@@ -686,11 +603,15 @@ impl Pass<'_> {
             .collect()
     }
 
-    /// Pass 2: the weighted fit of eq. 1 over one neighbourhood: (k_d,
-    /// its standard error, k_s or NaN).
-    fn fit(&self, s: &mut Scratch, j: usize, ids: &[u32]) -> (f32, f32, f32) {
+    /// Pass 2: the weighted fit of eq. 1 over the j-th point's neighbourhood.
+    fn fit(&self, s: &mut Scratch, j: usize, ids: &[u32]) -> Fitted {
+        self.fit_at(s, (self.choice(j), self.index.local[j]), ids)
+    }
+
+    /// The weighted fit of eq. 1 about `p` (index-local coordinates) over
+    /// the neighbours `ids`, under signature `sig`.
+    fn fit_at(&self, s: &mut Scratch, (sig, p): (u16, [f32; 3]), ids: &[u32]) -> Fitted {
         let (options, samples, index) = (self.options, self.samples, self.index);
-        let sig = self.choice(j);
         let table = self.tables.get(sig as usize).unwrap_or(self.default_table);
         // Bilateral centre: the median single-point k_d of the neighbours
         // that chose the same material.
@@ -702,7 +623,6 @@ impl Pass<'_> {
                 .map(|&q| samples.q[q as usize]),
         );
         let centre = median(&mut s.tmp) as f64;
-        let p = index.local[j];
         let far = ids
             .iter()
             .map(|&q| dist(&index.local[q as usize], &p))
@@ -737,7 +657,7 @@ impl Pass<'_> {
         let both = has_specular
             .then(|| sums.solve_both(options.min_ks_spread_deg.to_radians()))
             .flatten();
-        match both {
+        let (kd, se, ks) = match both {
             Some((kd, se, ks)) => (kd as f32, se as f32, ks as f32),
             None => match if signature.is_some() {
                 whole.solve_kd()
@@ -747,6 +667,12 @@ impl Pass<'_> {
                 Some((kd, se)) => (kd as f32, se as f32, f32::NAN),
                 None => (f32::NAN, f32::NAN, f32::NAN),
             },
+        };
+        Fitted {
+            kd,
+            se,
+            ks,
+            reach: far as f32,
         }
     }
 }
@@ -761,8 +687,11 @@ fn dist(a: &[f32; 3], b: &[f32; 3]) -> f64 {
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
 }
 
+mod grazing;
 mod noise;
+mod sums;
 use noise::Prepared;
 pub use noise::{in_noise_sample, noise_of, noise_spreads, noise_stride};
+use sums::Sums;
 #[cfg(test)]
 mod tests;

@@ -33,6 +33,7 @@ struct KdTally {
     with_kd: usize,
     with_ks: usize,
     grazing: usize,
+    grazing_filled: usize,
     no_geometry: usize,
     past_halo: usize,
     kd_sample: Vec<f32>,
@@ -178,7 +179,7 @@ pub fn run_reflectance_tiles(
         .collect::<Result<Vec<_>>>()
         .inspect(|summaries| {
             for s in summaries {
-                let counts = (s.grazing, s.no_geometry);
+                let counts = ((s.grazing, s.grazing_filled), s.no_geometry);
                 let grazing = job.grazing_limit_deg;
                 crate::pipeline::reflectance::warn_of_missing_kd(&s.input, grazing, counts, log);
             }
@@ -545,6 +546,7 @@ fn count_core_point(
         tally.no_geometry += 1;
     } else if incidence as f64 > grazing_limit_deg {
         tally.grazing += 1;
+        tally.grazing_filled += usize::from(kd.is_finite());
     }
 }
 
@@ -592,6 +594,7 @@ fn finish_summary(
     summary.with_kd = t.with_kd;
     summary.with_ks = t.with_ks;
     summary.grazing = t.grazing;
+    summary.grazing_filled = t.grazing_filled;
     // Invalid points are not in any tile: what the inputs' valid points
     // leave is this input's share only when there is one input.
     let invalid = if s.counts.len() == 1 {

@@ -44,7 +44,7 @@ fn sphere(kd: f64, ks: f64) -> (PointCloud, Vec<f32>, Vec<f32>) {
 }
 
 #[test]
-fn lambertian_kd_is_recovered_and_grazing_points_are_nan() {
+fn lambertian_kd_is_recovered_and_limb_points_take_their_neighbours_fit() {
     let (cloud, range, inc) = sphere(0.6, 0.0);
     let att = Attenuation::InverseSquare { a: 4.0, near: 1.0 };
     let options = KdOptions {
@@ -55,16 +55,41 @@ fn lambertian_kd_is_recovered_and_grazing_points_are_nan() {
     let grazing = inc.iter().filter(|t| **t > 80.0).count();
     assert!(grazing > 0);
     assert_eq!(map.grazing, grazing);
-    let mut err: Vec<f64> = map
-        .kd
-        .iter()
-        .filter(|v| v.is_finite())
-        .map(|&v| (v as f64 / 0.6 - 1.0).abs())
-        .collect();
-    assert_eq!(err.len(), cloud.len() - grazing);
-    err.sort_by(f64::total_cmp);
+    // The limb lies beside the mapped sphere: most of its points are
+    // filled (the outermost, whose mapped neighbours all lie to one side
+    // beyond twice their own reach, stay NaN).
+    assert!(
+        3 * map.grazing_filled >= 2 * grazing,
+        "{} of {grazing}",
+        map.grazing_filled
+    );
+    assert_eq!(map.with_kd, cloud.len() - grazing + map.grazing_filled);
+    let errors = |limb: bool| -> Vec<f64> {
+        let mut e: Vec<f64> = map
+            .kd
+            .iter()
+            .zip(&inc)
+            .filter(|(v, t)| (**t > 80.0) == limb && v.is_finite())
+            .map(|(&v, _)| (v as f64 / 0.6 - 1.0).abs())
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e
+    };
+    let err = errors(false);
     let (median, p90) = (err[err.len() / 2], err[err.len() * 9 / 10]);
     assert!(median < 0.005 && p90 < 0.015, "median {median} p90 {p90}");
+    // The limb's k_d comes from its neighbours' returns, not its own.
+    let limb = errors(true);
+    assert!(
+        limb[limb.len() / 2] < 0.01,
+        "limb median {}",
+        limb[limb.len() / 2]
+    );
+    assert!(
+        limb.iter().all(|e| *e < 0.05),
+        "limb worst {:?}",
+        limb.last()
+    );
     // The ripple's typical relative size (±3 %, uniform steps).
     assert!(
         (0.005..0.04).contains(&map.relative_noise),
@@ -72,8 +97,53 @@ fn lambertian_kd_is_recovered_and_grazing_points_are_nan() {
         map.relative_noise
     );
     assert!(map.ks.iter().all(|v| v.is_nan()));
-    for (kd, t) in map.kd.iter().zip(&inc) {
-        assert_eq!(kd.is_nan(), *t > 80.0);
+}
+
+#[test]
+fn a_far_grazing_floor_stays_nan_beyond_its_mapped_edge() {
+    // A Lambertian floor 1.6 m below the scanner, seen 3–40° down: past
+    // 9.2 m it is seen above 80°.
+    let att = Attenuation::InverseSquare { a: 4.0, near: 1.0 };
+    let mut c = PointCloud::default();
+    let (mut range, mut inc, mut raw) = (Vec::new(), Vec::new(), Vec::new());
+    for a in 0..81 {
+        for b in 0..75 {
+            let (az, el) = (
+                (a as f64 * 0.5 - 20.0).to_radians(),
+                (3.0 + b as f64 * 0.5f64).to_radians(),
+            );
+            let t = 1.6 / el.sin();
+            c.x.push(t * el.cos() * az.cos());
+            c.y.push(t * el.cos() * az.sin());
+            c.z.push(-1.6);
+            range.push(t as f32);
+            let theta = 90.0 - el.to_degrees();
+            inc.push(theta as f32);
+            raw.push((att.evaluate(t) * 0.3 * theta.to_radians().cos()) as f32);
+        }
+    }
+    c.intensity = Some(Intensity::from_raw("intensity", &FieldData::F32(raw)));
+    c.origin = SensorOrigin::Single([0.0; 3]);
+    let options = KdOptions {
+        basis: Basis::new(&Lambertian, &[]),
+        ..Default::default()
+    };
+    let map = kd_map(&c, &range, &inc, &att, &options, &|_| {});
+    assert_eq!(map.grazing, inc.iter().filter(|t| **t > 80.0).count());
+    assert!(
+        map.grazing_filled < map.grazing / 4,
+        "{} of {}",
+        map.grazing_filled,
+        map.grazing
+    );
+    for ((kd, &t), &r) in map.kd.iter().zip(&inc).zip(&range) {
+        if t <= 80.0 {
+            assert!((*kd as f64 / 0.3 - 1.0).abs() < 0.01, "{kd} at {t}°");
+        } else if r > 15.0 {
+            assert!(kd.is_nan(), "{kd} at {r} m");
+        } else if kd.is_finite() {
+            assert!((*kd as f64 / 0.3 - 1.0).abs() < 0.02, "{kd} at {t}°");
+        }
     }
 }
 
