@@ -115,8 +115,9 @@ pub fn scene_curves(
         (basis, angle_response),
         options.max_fit_angle_deg,
     );
+    let kd = map.kd_of_own_fits(incidence_deg);
     let samples = SceneSamples {
-        kd: (&map.kd, &map.kd_stderr),
+        kd: (&kd, &map.kd_stderr),
         range,
         theta: &theta,
         y: &y,

@@ -208,12 +208,33 @@ pub struct KdMap {
     /// …and those of them that took their mapped neighbours' fit
     /// ([`grazing`]): the rest have none close around them and stay NaN.
     pub grazing_filled: usize,
+    /// The limit the map was made with (degrees).
+    pub grazing_limit_deg: f64,
     /// Points without intensity, range or incidence angle (no normal).
     pub no_geometry: usize,
     pub with_kd: usize,
     pub with_ks: usize,
     /// The typical relative noise of a single point's k_d (the bilateral scale).
     pub relative_noise: f64,
+}
+
+impl KdMap {
+    /// k_d where the point's own neighbourhood was fitted: NaN where a
+    /// grazing point took its neighbours' fit instead. `--model auto`
+    /// grows its segments from these, so that a band of filled points at
+    /// a floor's edge does not join a segment whose curve, fitted below
+    /// 70°, says nothing of 80° and beyond.
+    pub fn kd_of_own_fits(&self, incidence_deg: &[f32]) -> Vec<f32> {
+        let limit = self.grazing_limit_deg;
+        if self.grazing_filled == 0 {
+            return self.kd.clone();
+        }
+        self.kd
+            .iter()
+            .zip(incidence_deg)
+            .map(|(&kd, &t)| if t as f64 > limit { f32::NAN } else { kd })
+            .collect()
+    }
 }
 
 /// Material signatures a k_d map can choose among.
@@ -302,6 +323,7 @@ pub fn kd_map(
         kd_stderr: vec![f32::NAN; n],
         ks: vec![f32::NAN; n],
         signature: vec![u16::MAX; n],
+        grazing_limit_deg: options.grazing_limit_deg,
         ..Default::default()
     };
     let Some(intensity) = &cloud.intensity else {

@@ -165,7 +165,7 @@ pub(crate) fn curve_samples(scan: &PreparedScan, first: &FirstMap) -> CurveSampl
         x: (0..c.len()).map(|i| at(&c.x, i)).collect(),
         y: (0..c.len()).map(|i| at(&c.y, i)).collect(),
         z: (0..c.len()).map(|i| at(&c.z, i)).collect(),
-        kd: first.map.kd.clone(),
+        kd: first.map.kd_of_own_fits(&scan.geometry.incidence_deg),
         kd_stderr: first.map.kd_stderr.clone(),
         range: scan.geometry.range.clone(),
         theta,

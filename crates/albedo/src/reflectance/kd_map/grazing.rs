@@ -13,7 +13,7 @@
 //! [`SAME_SURFACE_RATIO`] of what its own return says (a floor's edge at a
 //! wall's foot must not take the wall's k_d).
 
-use super::{median, Fitted, KdMap, Pass, Returns, Scratch, UNDER_BASIS};
+use super::{median, Fitted, KdMap, Pass, Returns, Scratch};
 use crate::PointCloud;
 use rayon::prelude::*;
 
@@ -157,7 +157,10 @@ fn close_around(
 }
 
 /// The signature a grazing point is fitted under: the one assigned to it,
-/// or, where signatures are chosen per point, its nearest neighbour's.
+/// else its nearest neighbour's. A grazing point is in no segment of
+/// `--model auto`'s (their k_d came from its own fits,
+/// [`KdMap::kd_of_own_fits`]), so it is assigned the basis even where it
+/// lies on a segment with its own curve: its surface's is the one to fit.
 fn signature_of(pass: &Pass, i: usize, ids: &[u32]) -> u16 {
     let options = pass.options;
     let given = options
@@ -168,7 +171,7 @@ fn signature_of(pass: &Pass, i: usize, ids: &[u32]) -> u16 {
     if (given as usize) < options.signatures.len() {
         return given;
     }
-    if given == UNDER_BASIS || !pass.selecting() {
+    if !pass.selecting() {
         return u16::MAX;
     }
     ids.first().map_or(u16::MAX, |&q| pass.choice(q as usize))
