@@ -137,6 +137,7 @@ def segment(
     merge_by_model: Optional[bool] = None,
     incidence_deg: Optional[npt.ArrayLike] = None,
     ks: Optional[npt.ArrayLike] = None,
+    grazing_limit: float = 80.0,
 ) -> npt.NDArray[np.int32]:
     """Region growing by k_d: a segment id per point, largest first (-1: none).
 
@@ -147,7 +148,9 @@ def segment(
     cloud has ``incidence_deg`` — its own field, or the array given here with
     ``ks`` as ``albedo.reflectance`` returns them. merge_by_model=True
     requires it (else BadInputError); False keeps the grown regions (the
-    CLI's ``--no-merge``)."""
+    CLI's ``--no-merge``). Points seen above ``grazing_limit`` degrees (their
+    kd is their neighbours' fit, ``albedo.reflectance``) grow no region and
+    join their neighbours' segment, as in the CLI."""
 
 def compare(
     *paths: _Path,

@@ -547,9 +547,11 @@ fn reflectance<'py>(
 /// `--neighbours grid`). Touching regions that one fitted reflectance model explains as
 /// well are then merged, as the CLI's `segment --method region` does, where the cloud
 /// has `incidence_deg` (the output of `albedo.reflectance`); `merge_by_model=True`
-/// requires it, `False` keeps the grown regions (`--no-merge`).
+/// requires it, `False` keeps the grown regions (`--no-merge`). Points seen above
+/// `grazing_limit` (degrees; their kd is their neighbours' fit) grow no region and join
+/// their neighbours' segment, as in the CLI.
 #[pyfunction]
-#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn", merge_by_model=None, incidence_deg=None, ks=None))]
+#[pyo3(signature = (cloud, kd, *, tolerance=None, k=10, min_size=50, neighbours="knn", merge_by_model=None, incidence_deg=None, ks=None, grazing_limit=80.0))]
 #[allow(clippy::too_many_arguments)]
 fn segment<'py>(
     py: Python<'py>,
@@ -562,6 +564,7 @@ fn segment<'py>(
     merge_by_model: Option<bool>,
     incidence_deg: Option<PyReadonlyArray1<'py, f64>>,
     ks: Option<PyReadonlyArray1<'py, f64>>,
+    grazing_limit: f64,
 ) -> PyResult<Bound<'py, PyArray1<i32>>> {
     let grid = match neighbours {
         "knn" => false,
@@ -607,6 +610,7 @@ fn segment<'py>(
             .set_field(name, albedo::cloud::FieldData::F32(values));
     }
     let inner = with_fields.as_ref().unwrap_or(&cloud.inner);
+    let kd = pipeline::segment::kd_of_own_fits(inner, kd, grazing_limit);
     let options = albedo::segment::RegionOptions {
         tolerance,
         k,

@@ -414,3 +414,42 @@ fn the_scene_s_own_curves_refuse_a_library_and_tiles() {
         assert!(!d.path().join("out.ply").exists());
     }
 }
+
+/// A floor of k_d 0.3 whose far rows, seen above the grazing limit, carry
+/// another k_d (as a band filled from neighbours of another surface
+/// would): they grow no segment of their own and join the floor's.
+#[test]
+fn points_past_the_grazing_limit_grow_no_segment_and_join_their_neighbours() {
+    let d = tempfile::tempdir().unwrap();
+    let s = |p: &str| d.path().join(p).display().to_string();
+    let mut csv = String::from("x,y,z,incidence_deg,kd\n");
+    for row in 0..20 {
+        for col in 0..60 {
+            let (inc, kd) = if row >= 18 { (82.0, 0.9) } else { (60.0, 0.3) };
+            csv += &format!("{},{},0,{inc},{kd}\n", col as f64 * 0.05, row as f64 * 0.05);
+        }
+    }
+    std::fs::write(d.path().join("floor.csv"), csv).unwrap();
+    let segments = |limit: &str| {
+        ok(&[
+            "segment",
+            &s("floor.csv"),
+            &s("seg.csv"),
+            "--method",
+            "region",
+            "--no-merge",
+            "--grazing-limit",
+            limit,
+        ]);
+        field_of(&s("seg.csv"), "segment")
+    };
+    // With the limit above the band, the band is a segment of its own.
+    let apart = segments("89");
+    assert_ne!(apart[0], apart[19 * 60], "{:?}", &apart[18 * 60..]);
+    let joined = segments("80");
+    assert!(
+        joined.iter().all(|&v| v == joined[0] && v >= 0.0),
+        "{:?}",
+        &joined[17 * 60..]
+    );
+}

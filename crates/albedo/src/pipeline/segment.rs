@@ -203,13 +203,33 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
     match job.method {
         SegmentMethod::Threshold => segment_by_interval(job, &mut cloud, &kd, &mut report, log)?,
         SegmentMethod::Region | SegmentMethod::Materials => {
-            segment_by_regions(job, &mut cloud, &kd, &mut report, log)?
+            let own = kd_of_own_fits(&cloud, kd, job.grazing_limit_deg);
+            segment_by_regions(job, &mut cloud, &own, &mut report, log)?
         }
     }
     crate::timing::mark("segment");
     write_cloud(&job.output, &cloud, &job.write, log)?;
     crate::timing::mark("write");
     Ok(report)
+}
+
+/// k_d where a point's own neighbourhood was fitted: NaN above the
+/// grazing limit, where `albedo reflectance` gives a point its mapped
+/// neighbours' fit. Regions grow and merge from these, as they did
+/// before grazing points were filled, and the grazing points then join
+/// their neighbours' segment (within three graph hops): grown in, a band
+/// of them at a floor's edge had changed the order of the greedy merges
+/// (the pairs scene's gloss sphere split off its highlight, IoU 0.985 →
+/// 0.877).
+pub fn kd_of_own_fits(cloud: &PointCloud, mut kd: Vec<f32>, grazing_limit_deg: f64) -> Vec<f32> {
+    if let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) {
+        for (v, &t) in kd.iter_mut().zip(&inc) {
+            if t as f64 > grazing_limit_deg {
+                *v = f32::NAN;
+            }
+        }
+    }
+    kd
 }
 
 fn kd_of(cloud: &PointCloud, path: &Path) -> Result<Vec<f32>> {
