@@ -120,7 +120,11 @@ def test_normals_segment_roc_and_write(tmp_path):
     # method); False keeps the grown regions (--no-merge).
     mapped = dict(incidence_deg=out["incidence_deg"], ks=out["ks"])
     assert np.array_equal(albedo.segment(cloud, out["kd"], **mapped), merged)
-    assert np.array_equal(albedo.segment(cloud, out["kd"], merge_by_model=False, **mapped), segments)
+    # Given the incidence, points past the grazing limit (their kd is their
+    # mapped neighbours' fit) grow no region but join their neighbours'.
+    own = np.where(out["incidence_deg"] > 80.0, np.nan, out["kd"])
+    assert np.array_equal(albedo.segment(cloud, out["kd"], merge_by_model=False, **mapped), albedo.segment(cloud, own))
+    assert not np.array_equal(albedo.segment(cloud, own), segments)
     with pytest.raises(albedo.BadInputError, match="incidence_deg"):
         albedo.segment(cloud, out["kd"], merge_by_model=True)
     with pytest.raises(albedo.UsageError, match="incidence_deg has 3 values"):
