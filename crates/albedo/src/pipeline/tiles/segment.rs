@@ -23,6 +23,7 @@ use super::*;
 use crate::cloud::names;
 use crate::eval::RegionOverlap;
 use crate::geometry::neighbours::KnnIndex;
+use crate::pipeline::segment::kd_of_own_fits;
 use crate::pipeline::segment::{
     interval_of, merge_samples, merge_segments, positives, write_table, BestSegment, MergeSamples,
     SegmentJob, SegmentMethod, SegmentReport,
@@ -166,6 +167,7 @@ fn merge_samples_of(job: &SegmentJob, src: Source, points: usize) -> Result<Merg
     let mut quiet = Log::new(&quiet);
     src.chunks(&mut quiet, &mut |_, _, c| {
         let kd = crate::pipeline::inputs::field_f32(&c, names::KD).unwrap_or_default();
+        let kd = kd_of_own_fits(&c, kd, job.grazing_limit_deg);
         all.extend(merge_samples(&c, &kd, &job.input)?);
         Ok(())
     })?;
@@ -211,6 +213,7 @@ fn keep_columns(job: &SegmentJob, c: &PointCloud, cols: &mut Columns) -> Result<
             "has no kd field; run `albedo reflectance` first",
         ));
     };
+    let kd = kd_of_own_fits(c, kd, job.grazing_limit_deg);
     cols.incidence &= c.field(names::INCIDENCE_DEG).is_some();
     if let Some((truth, _)) = &job.evaluate {
         if c.field(truth).is_none() {
@@ -405,6 +408,7 @@ fn write_segments(
                 ));
             };
             let kd = crate::pipeline::inputs::field_f32(&c, names::KD).unwrap_or_default();
+            let kd = kd_of_own_fits(&c, kd, job.grazing_limit_deg);
             let ks = crate::pipeline::inputs::field_f32(&c, names::KS);
             sums.add(&c, seg, &kd, ks.as_deref());
             if let (Some(o), Some((truth, ids))) = (overlap.as_mut(), &job.evaluate) {
