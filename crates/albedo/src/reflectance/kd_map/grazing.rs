@@ -43,7 +43,11 @@ pub(super) fn fill(
     fits: &[Fitted],
     out: &mut KdMap,
 ) -> usize {
-    let grazing: Vec<usize> = (0..flags.len()).filter(|&i| flags[i] == 1).collect();
+    let grazing: Vec<usize> = flags
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &f)| (f == 1).then_some(i))
+        .collect();
     if grazing.is_empty() || pass.index.is_empty() {
         return 0;
     }
