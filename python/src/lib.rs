@@ -610,7 +610,7 @@ fn segment<'py>(
             .set_field(name, albedo::cloud::FieldData::F32(values));
     }
     let inner = with_fields.as_ref().unwrap_or(&cloud.inner);
-    let kd = pipeline::segment::kd_of_own_fits(inner, kd, grazing_limit);
+    let (kd, _) = pipeline::segment::kd_of_own_fits(inner, kd, grazing_limit);
     let options = albedo::segment::RegionOptions {
         tolerance,
         k,

@@ -595,7 +595,7 @@ pub struct SegmentArgs {
     #[arg(long, conflicts_with = "no_merge")]
     pub merge_by_model: bool,
 
-    /// region, materials: points above this incidence (degrees), whose kd `albedo reflectance` took from their neighbours, grow no segment and join their neighbours' (within three graph hops); materials: nor are they compared.
+    /// region, materials: points above this incidence (degrees), whose kd `albedo reflectance` took from their neighbours, grow no segment and join their neighbours' (within three graph hops); materials: nor are they compared. Give the limit the map was made with (a warning says when many points lie past it).
     #[arg(long, default_value_t = 80.0)]
     pub grazing_limit: f64,
     /// materials: add a field match_NAME = (d_next − d_NAME) / (d_next + d_NAME), the segment's margin

@@ -452,4 +452,19 @@ fn points_past_the_grazing_limit_grow_no_segment_and_join_their_neighbours() {
         "{:?}",
         &joined[17 * 60..]
     );
+    // A limit below the map's own (every point past it) is said.
+    let out = ok(&[
+        "segment",
+        &s("floor.csv"),
+        &s("seg.csv"),
+        "--method",
+        "region",
+        "--grazing-limit",
+        "59",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("1200 of 1200 points with kd") && err.contains("pass the same here"),
+        "{err}"
+    );
 }

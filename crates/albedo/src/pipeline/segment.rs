@@ -203,7 +203,9 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
     match job.method {
         SegmentMethod::Threshold => segment_by_interval(job, &mut cloud, &kd, &mut report, log)?,
         SegmentMethod::Region | SegmentMethod::Materials => {
-            let own = kd_of_own_fits(&cloud, kd, job.grazing_limit_deg);
+            let finite = kd.iter().filter(|v| v.is_finite()).count();
+            let (own, set_aside) = kd_of_own_fits(&cloud, kd, job.grazing_limit_deg);
+            warn_of_set_aside(job, (set_aside, finite), log);
             segment_by_regions(job, &mut cloud, &own, &mut report, log)?
         }
     }
@@ -220,16 +222,39 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
 /// their neighbours' segment (within three graph hops): grown in, a band
 /// of them at a floor's edge had changed the order of the greedy merges
 /// (the pairs scene's gloss sphere split off its highlight, IoU 0.985 →
-/// 0.877).
-pub fn kd_of_own_fits(cloud: &PointCloud, mut kd: Vec<f32>, grazing_limit_deg: f64) -> Vec<f32> {
+/// 0.877). Also how many finite k_d were set aside so.
+pub fn kd_of_own_fits(
+    cloud: &PointCloud,
+    mut kd: Vec<f32>,
+    grazing_limit_deg: f64,
+) -> (Vec<f32>, usize) {
+    let mut set_aside = 0;
     if let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) {
         for (v, &t) in kd.iter_mut().zip(&inc) {
-            if t as f64 > grazing_limit_deg {
+            if t as f64 > grazing_limit_deg && v.is_finite() {
                 *v = f32::NAN;
+                set_aside += 1;
             }
         }
     }
-    kd
+    (kd, set_aside)
+}
+
+/// Says when many points with k_d lie past the grazing limit: more than
+/// a limb's or a floor edge's share means the map was made with a higher
+/// `--grazing-limit` (KITTI's 89.9°), whose points had their own fits.
+pub(crate) fn warn_of_set_aside(
+    job: &SegmentJob,
+    (set_aside, finite): (usize, usize),
+    log: &mut Log,
+) {
+    if set_aside > 0 && set_aside * 10 > finite {
+        log.warn(format!(
+            "{}: {set_aside} of {finite} points with kd are seen above --grazing-limit {}°: they grow no segment and join their neighbours' (as points whose kd `albedo reflectance` took from their neighbours); if the map was made with a higher --grazing-limit, pass the same here",
+            job.input.display(),
+            job.grazing_limit_deg
+        ));
+    }
 }
 
 fn kd_of(cloud: &PointCloud, path: &Path) -> Result<Vec<f32>> {

@@ -51,6 +51,10 @@ struct Columns {
     normals: Option<[Vec<f32>; 3]>,
     /// Whether every chunk carries incidence_deg (what the merge needs).
     incidence: bool,
+    /// Points with a finite k_d, and those of them set aside as seen past
+    /// the grazing limit.
+    finite: usize,
+    set_aside: usize,
 }
 
 /// Runs the segment job within `budget` bytes (LAS/LAZ out).
@@ -77,6 +81,7 @@ pub fn run_segment(job: &SegmentJob, budget: u64, log: &mut Log) -> Result<Segme
     };
     let mut s = survey_with(src, log, &mut |_, c| keep_columns(job, c, &mut cols))?;
     check_kd(&job.input, &cols.kd)?;
+    crate::pipeline::segment::warn_of_set_aside(job, (cols.set_aside, cols.finite), log);
     let merge = job
         .merge_by_model
         .applies(cols.incidence, &job.input, log)?;
@@ -167,7 +172,7 @@ fn merge_samples_of(job: &SegmentJob, src: Source, points: usize) -> Result<Merg
     let mut quiet = Log::new(&quiet);
     src.chunks(&mut quiet, &mut |_, _, c| {
         let kd = crate::pipeline::inputs::field_f32(&c, names::KD).unwrap_or_default();
-        let kd = kd_of_own_fits(&c, kd, job.grazing_limit_deg);
+        let (kd, _) = kd_of_own_fits(&c, kd, job.grazing_limit_deg);
         all.extend(merge_samples(&c, &kd, &job.input)?);
         Ok(())
     })?;
@@ -213,7 +218,9 @@ fn keep_columns(job: &SegmentJob, c: &PointCloud, cols: &mut Columns) -> Result<
             "has no kd field; run `albedo reflectance` first",
         ));
     };
-    let kd = kd_of_own_fits(c, kd, job.grazing_limit_deg);
+    cols.finite += kd.iter().filter(|v| v.is_finite()).count();
+    let (kd, set_aside) = kd_of_own_fits(c, kd, job.grazing_limit_deg);
+    cols.set_aside += set_aside;
     cols.incidence &= c.field(names::INCIDENCE_DEG).is_some();
     if let Some((truth, _)) = &job.evaluate {
         if c.field(truth).is_none() {
@@ -408,7 +415,7 @@ fn write_segments(
                 ));
             };
             let kd = crate::pipeline::inputs::field_f32(&c, names::KD).unwrap_or_default();
-            let kd = kd_of_own_fits(&c, kd, job.grazing_limit_deg);
+            let (kd, _) = kd_of_own_fits(&c, kd, job.grazing_limit_deg);
             let ks = crate::pipeline::inputs::field_f32(&c, names::KS);
             sums.add(&c, seg, &kd, ks.as_deref());
             if let (Some(o), Some((truth, ids))) = (overlap.as_mut(), &job.evaluate) {
