@@ -225,19 +225,13 @@ pub fn run(job: &SegmentJob, log: &mut Log) -> Result<SegmentReport> {
 /// 0.877). Also how many finite k_d were set aside so.
 pub fn kd_of_own_fits(
     cloud: &PointCloud,
-    mut kd: Vec<f32>,
+    kd: Vec<f32>,
     grazing_limit_deg: f64,
 ) -> (Vec<f32>, usize) {
-    let mut set_aside = 0;
-    if let Some(inc) = field_f32(cloud, names::INCIDENCE_DEG) {
-        for (v, &t) in kd.iter_mut().zip(&inc) {
-            if t as f64 > grazing_limit_deg && v.is_finite() {
-                *v = f32::NAN;
-                set_aside += 1;
-            }
-        }
+    match field_f32(cloud, names::INCIDENCE_DEG) {
+        Some(inc) => crate::reflectance::kd_map::without_grazing(kd, &inc, grazing_limit_deg),
+        None => (kd, 0),
     }
-    (kd, set_aside)
 }
 
 /// Says when many points with k_d lie past the grazing limit: more than

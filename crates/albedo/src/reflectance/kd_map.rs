@@ -225,16 +225,24 @@ impl KdMap {
     /// a floor's edge does not join a segment whose curve, fitted below
     /// 70°, says nothing of 80° and beyond.
     pub fn kd_of_own_fits(&self, incidence_deg: &[f32]) -> Vec<f32> {
-        let limit = self.grazing_limit_deg;
         if self.grazing_filled == 0 {
             return self.kd.clone();
         }
-        self.kd
-            .iter()
-            .zip(incidence_deg)
-            .map(|(&kd, &t)| if t as f64 > limit { f32::NAN } else { kd })
-            .collect()
+        without_grazing(self.kd.clone(), incidence_deg, self.grazing_limit_deg).0
     }
+}
+
+/// `kd` with NaN where the point is seen above `limit` (degrees): the
+/// points' own fits only, and how many finite values were set aside.
+pub fn without_grazing(mut kd: Vec<f32>, incidence_deg: &[f32], limit: f64) -> (Vec<f32>, usize) {
+    let mut set_aside = 0;
+    for (v, &t) in kd.iter_mut().zip(incidence_deg) {
+        if t as f64 > limit && v.is_finite() {
+            *v = f32::NAN;
+            set_aside += 1;
+        }
+    }
+    (kd, set_aside)
 }
 
 /// Material signatures a k_d map can choose among.
