@@ -488,8 +488,10 @@ fn a_matte_wall_seen_at_one_angle_from_each_station_gets_no_weak_lobe() {
     let (out, a, b) = (s("j"), s("q1.ply"), s("q2.ply"));
     let o = ok(&["reflectance", &a, &b, "--self-calibrate", "--out-dir", &out]);
     let said = String::from_utf8_lossy(&o.stderr);
+    // The log counts such surfaces: one here until the wider jet at limbs
+    // (session 27), none since; the wall's agreement below is the test.
     assert!(
-        said.contains("follow one of those; 1 seen over enough angles only between the inputs"),
+        said.contains("seen over enough angles only between the inputs, with a lobe under 0.3 k_d"),
         "{said}"
     );
     let joint = compare_json(&s("j/q1.ply"), &s("j/q2.ply"));

@@ -465,15 +465,20 @@ pub fn estimate_normals(
     let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<Growth>)| {
         let growth = growth.map(|g| g.chosen);
         let bent = growth.is_none_or(|g| g > JET_RATIO);
-        if !(jet && bent) {
-            return plane;
-        }
         // λ0 at the probe size: the noise, before the bend adds to it.
         let noise = growth.map(|g| plane.eigenvalues[0] / g.max(1e-300));
-        Plane {
-            normal: jet::jet_normal(pts, &plane, noise).unwrap_or(plane.normal),
-            ..plane
+        if !jet {
+            return plane;
         }
+        let at_chosen = if bent {
+            jet::jet_normal(pts, &plane, noise)
+        } else {
+            None
+        };
+        let normal = at_chosen
+            .or_else(|| jet::wider_jet(pts, &plane, noise))
+            .unwrap_or(plane.normal);
+        Plane { normal, ..plane }
     };
     let edge = |growth: Option<Growth>| growth.is_some_and(|g| g.unbent > EDGE_RATIO);
     let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {

@@ -16,7 +16,7 @@
 //! the noise; the slope's variance is the same for a neighbourhood
 //! symmetric about the point).
 
-use super::moments::Plane;
+use super::moments::{Moments, Plane};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Fewest neighbours for a quadric (six unknowns, with room for the noise).
@@ -73,6 +73,48 @@ pub(super) fn jet_normal(
     let cos_max = MAX_TURN_DEG.to_radians().cos();
     (jet.dot(&n) >= cos_max).then_some(jet)
 }
+
+/// The jet over ever larger neighbourhoods (2×, 4×, … the chosen size, up
+/// to every point searched) where the chosen size showed no bend it could
+/// trust: the smallest whose bend passes the quadric's tests.
+///
+/// Why: the adaptive rule picks small neighbourhoods where the plane's
+/// bias on a bent surface outweighs its noise — at a limb, where the scan
+/// samples the surface ever more sparsely, 10–30 points spanning two or
+/// three scan columns. Over so few the bend is lost in the range noise
+/// (on a 0.35 m cylinder at 11 m, three columns' sagitta is 1.3 mm against
+/// 1.7 mm of noise along the normal), so the PCA plane stayed, leaning
+/// towards the scanner: at true 80–90° the plaza scene's bronze read 4–8°
+/// less, and its k_d half. The quadric over a wider patch resolves the
+/// bend and is still evaluated at the point: there the error fell from
+/// −3.6° to +0.1° (median), and the 90th percentile of the plaza
+/// bronze's normal error above 70° from 7.8° to 1.8°.
+pub(super) fn wider_jet(
+    pts: &[[f64; 3]],
+    chosen: &Plane,
+    noise: Option<f64>,
+) -> Option<Vector3<f64>> {
+    let cos_max = WIDER_JET_MAX_TURN_DEG.to_radians().cos();
+    let mut k = chosen.k;
+    while k < pts.len() {
+        k = (2 * k).min(pts.len());
+        let mut m = Moments::default();
+        pts.get(..k)?.iter().for_each(|p| m.add_unit(*p));
+        let wide = m.plane(k)?;
+        if let Some(n) = jet_normal(pts, &wide, noise) {
+            let n = if n.dot(&chosen.normal) < 0.0 { -n } else { n };
+            return (n.dot(&chosen.normal) >= cos_max).then_some(n);
+        }
+    }
+    None
+}
+
+/// A wider jet's normal further than this from the chosen plane's is not
+/// taken: a limb's lean is under 10°, while a quadric over a box's two
+/// faces passes the tests at 15–45° (30° let the 90th percentile of the
+/// box faces' normal error above 70° double on the plaza scene; at 15° it
+/// is a little lower than the plane's).
+const WIDER_JET_MAX_TURN_DEG: f64 = 15.0;
 
 /// Whether the quadric fits significantly better than the tilted plane
 /// w = d u + e v + f (its nested sub-model, from the same sums): an F test
@@ -241,5 +283,79 @@ mod tests {
         assert!(jet_normal(&pts, &plane, None).is_none());
         let few = plane_of(&pts[..9]);
         assert!(jet_normal(&pts[..9], &few, None).is_none());
+    }
+
+    /// A limb of a 0.35 m cylinder: the query point on the outermost of
+    /// columns 2 cm apart in arc along the view (as a scan 11 m away
+    /// samples it), rows 2 cm apart, 1.5 mm of noise along the normal;
+    /// nearest first.
+    fn noisy_limb() -> (Vec<[f64; 3]>, Vector3<f64>) {
+        let (r, at) = (0.35f64, 70f64.to_radians());
+        let mut state = 99u64;
+        let mut noise = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.0052
+        };
+        let q = [r * at.cos(), r * at.sin(), 0.0];
+        let mut pts = Vec::new();
+        for c in 0..12 {
+            // Columns evenly spaced across the line of sight (along y).
+            let y = r * at.sin() - c as f64 * 0.021;
+            let a = (y / r).asin();
+            for row in -10i32..=10 {
+                let e = if (c, row) == (0, 0) { 0.0 } else { noise() };
+                let p = [(r + e) * a.cos(), (r + e) * a.sin(), row as f64 * 0.021];
+                pts.push([p[0] - q[0], p[1] - q[1], p[2]]);
+            }
+        }
+        let d = |p: &[f64; 3]| p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+        pts.sort_by(|a, b| d(a).total_cmp(&d(b)));
+        (pts, Vector3::new(at.cos(), at.sin(), 0.0))
+    }
+
+    #[test]
+    fn at_a_noisy_limb_a_wider_jet_finds_the_normal_the_chosen_size_cannot() {
+        let (pts, truth) = noisy_limb();
+        let chosen = plane_of(&pts[..20]);
+        let err = |n: &Vector3<f64>| n.dot(&truth).abs().min(1.0).acos().to_degrees();
+        assert!(
+            err(&chosen.normal) > 3.0,
+            "the plane leans: {}°",
+            err(&chosen.normal)
+        );
+        assert!(
+            jet_normal(&pts, &chosen, Some(1.5e-6)).is_none(),
+            "no bend over 20"
+        );
+        let wide = wider_jet(&pts, &chosen, Some(1.5e-6)).unwrap();
+        assert!(
+            err(&wide) < 2.5 && err(&wide) < err(&chosen.normal) / 3.0,
+            "wider jet {}° (plane {}°)",
+            err(&wide),
+            err(&chosen.normal)
+        );
+        assert!(wide.dot(&chosen.normal) > 0.0, "the plane's sign kept");
+    }
+
+    #[test]
+    fn across_a_box_edge_no_wider_jet_is_taken() {
+        // One face's points nearest, then the other face's beyond the edge.
+        let mut pts = Vec::new();
+        for i in 0..10 {
+            for j in -6..=6 {
+                pts.push([i as f64 * 0.01, j as f64 * 0.01, 0.0]);
+            }
+        }
+        for i in 1..20 {
+            for j in -6..=6 {
+                pts.push([0.09, j as f64 * 0.01, i as f64 * 0.01]);
+            }
+        }
+        let chosen = plane_of(&pts[..60]);
+        let wide = wider_jet(&pts, &chosen, Some(1e-8));
+        let turn = wide.map(|n| n.dot(&chosen.normal).abs().min(1.0).acos().to_degrees());
+        assert!(turn.is_none_or(|t| t <= WIDER_JET_MAX_TURN_DEG), "{turn:?}");
     }
 }

@@ -312,11 +312,11 @@ fn spreads_round(job: &ReflectanceJob, r: &Rounds, log: &mut Log) -> Result<Vec<
         let mut spreads = Vec::new();
         for (k, tile) in r.tiles.iter().enumerate() {
             let t = load_tile(r.stored(k), tile, &r.meta)?;
-            let (range, incidence_deg) = read_cache(r.path(1, k), t.index.len())?;
+            let cached = read_cache(r.path(1, k), t.index.len())?;
             let g = TileGeometry {
                 normals: Default::default(),
-                range,
-                incidence_deg,
+                range: cached.range,
+                incidence_deg: cached.incidence_deg,
                 past_halo: 0,
             };
             let frame = (r.survey.points, r.survey.frame());
@@ -478,14 +478,20 @@ fn tile_spreads(
 /// points' k_d, k_d standard error and k_s to `out`.
 fn kd_of_tile(
     job: &ReflectanceJob,
-    (t, g): (TileCloud, (Vec<f32>, Vec<f32>)),
+    (t, g): (TileCloud, CachedGeometry),
     (noise, frame): (f64, Frame),
     (out, starts): (&Path, &[u64]),
     tallies: &mut [KdTally],
     log: &mut Log,
 ) -> Result<()> {
     let (index, core) = (t.index.clone(), t.core.clone());
-    let mut scan = scan_of(job, t, g, log);
+    let mut scan = scan_of(job, t, (g.range, g.incidence_deg), log);
+    // As in memory, where the geometry stage adds them before the map.
+    use crate::cloud::names::{NX, NY, NZ};
+    let [nx, ny, nz] = g.normal;
+    for (name, v) in [(NX, nx), (NY, ny), (NZ, nz)] {
+        scan.cloud.set_field(name, crate::cloud::FieldData::F32(v));
+    }
     let response = response_of(job, &scan)?;
     let frame = (response.as_ref(), Some(noise), Some(frame));
     let summary = map_kd_with_noise(job, &mut scan, frame, out, log)?;
@@ -550,31 +556,55 @@ fn count_core_point(
     }
 }
 
-/// Range and incidence of every point of a tile, for the second round.
+/// What the k_d round reads of a tile's geometry: range, incidence and the
+/// normal of every point (the grazing fill compares normals, as in memory).
+struct CachedGeometry {
+    range: Vec<f32>,
+    incidence_deg: Vec<f32>,
+    normal: [Vec<f32>; 3],
+}
+
+/// Floats per point in the cache: range, incidence, nx, ny, nz.
+const CACHE_WORDS: usize = 5;
+
+/// Range, incidence and normal of every point of a tile, for the second round.
 fn write_cache(g: &TileGeometry, path: &Path) -> Result<()> {
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut w = BufWriter::with_capacity(1 << 20, file);
-    for (r, t) in g.range.iter().zip(&g.incidence_deg) {
-        w.write_all(&r.to_le_bytes())
-            .and_then(|_| w.write_all(&t.to_le_bytes()))
-            .map_err(|e| Error::io(path, e))?;
+    let n = &g.normals;
+    let normal = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(f32::NAN);
+    for (i, (r, t)) in g.range.iter().zip(&g.incidence_deg).enumerate() {
+        for v in [*r, *t, normal(&n.nx, i), normal(&n.ny, i), normal(&n.nz, i)] {
+            w.write_all(&v.to_le_bytes())
+                .map_err(|e| Error::io(path, e))?;
+        }
     }
     w.flush().map_err(|e| Error::io(path, e))
 }
 
-fn read_cache(path: &Path, n: usize) -> Result<(Vec<f32>, Vec<f32>)> {
+fn read_cache(path: &Path, n: usize) -> Result<CachedGeometry> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if bytes.len() != 8 * n {
+    if bytes.len() != 4 * CACHE_WORDS * n {
         return Err(Error::io(
             path,
             std::io::Error::other("a tile's geometry cache does not match its points"),
         ));
     }
-    let word = |c: &[u8]| f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-    Ok(bytes
-        .chunks_exact(8)
-        .map(|c| (word(&c[..4]), word(&c[4..])))
-        .unzip())
+    let word = |c: &[u8], k: usize| {
+        let b = c.get(4 * k..4 * k + 4).unwrap_or(&[0xff; 4]);
+        f32::from_le_bytes([b[0], b[1], b[2], b[3]])
+    };
+    let column = |k: usize| -> Vec<f32> {
+        bytes
+            .chunks_exact(4 * CACHE_WORDS)
+            .map(|c| word(c, k))
+            .collect()
+    };
+    Ok(CachedGeometry {
+        range: column(0),
+        incidence_deg: column(1),
+        normal: [column(2), column(3), column(4)],
+    })
 }
 
 fn finish_summary(

@@ -7,11 +7,13 @@
 //! its nearest mapped neighbours about its own position, where those lie
 //! about as close around it as they lie around each other; deeper into a
 //! grazing region (a far floor whose mapped points are metres away) it
-//! stays NaN. Only neighbours that may lie on its surface count: seen at
-//! an angle within [`SAME_SURFACE_DEG`] of its own (two normals that far
-//! apart differ by at least that much) and returning a k_d within
-//! [`SAME_SURFACE_RATIO`] of what its own return says (a floor's edge at a
-//! wall's foot must not take the wall's k_d).
+//! stays NaN. Only neighbours that may lie on its surface count: their
+//! normals within [`SAME_SURFACE_DEG`] of its own (where the cloud has
+//! normals; else seen at an incidence that close, which two normals that
+//! far apart differ by at least), so that a floor's edge at a wall's foot
+//! does not take the wall's k_d; and returning a k_d no brighter than
+//! [`SAME_SURFACE_BRIGHTER`] times, no darker than [`SAME_SURFACE_DARKER`]
+//! times what its own return says (another material on the same surface).
 
 use super::{median, Fitted, KdMap, Pass, Returns, Scratch};
 use crate::PointCloud;
@@ -26,11 +28,20 @@ const FILL_REACH: f64 = 2.0;
 /// mapped points beside it are seen 5–25° less obliquely.
 const SAME_SURFACE_DEG: f32 = 30.0;
 
-/// A neighbour whose single-return k_d is further than this factor from
-/// the grazing point's own is on another material. Loose, since the
-/// grazing return's own k_d is poor: a limb's normal that leans 7° off
-/// halves it.
-const SAME_SURFACE_RATIO: f32 = 3.0;
+/// A neighbour whose single-return k_d is more than this many times the
+/// grazing point's own is on another material. Loose, since the grazing
+/// return's own k_d is poor: a limb's normal that leans 7° off halves it.
+const SAME_SURFACE_BRIGHTER: f32 = 3.0;
+
+/// A neighbour whose single-return k_d is less than the grazing point's own
+/// by more than this factor is on another material. Looser than
+/// [`SAME_SURFACE_BRIGHTER`]: a grazing return reads high far more often
+/// than low, since whatever else its footprint meets (the surface behind a
+/// limb, the less oblique side of a curved patch) is seen less obliquely.
+/// On the plaza scene's bronze, where a cylinder's limb lies across the
+/// sphere behind it, the grazing points' own k_d read 5–20× their
+/// neighbours'; at 3× they all stayed NaN.
+const SAME_SURFACE_DARKER: f32 = 10.0;
 
 /// Neighbours on the grazing point's surface needed for its fit.
 const MIN_SAME_SURFACE: usize = 5;
@@ -51,10 +62,11 @@ pub(super) fn fill(
     if grazing.is_empty() || pass.index.is_empty() {
         return 0;
     }
+    let normals = Normals::of(cloud);
     let filled: Vec<Option<(Fitted, u16)>> = grazing
         .par_iter()
         .map_init(Scratch::default, |s, &i| {
-            fill_one(pass, s, (cloud, returns), fits, i)
+            fill_one(pass, s, (cloud, returns, normals.as_ref()), fits, i)
         })
         .collect();
     let mut count = 0;
@@ -78,7 +90,7 @@ pub(super) fn fill(
 fn fill_one(
     pass: &Pass,
     s: &mut Scratch,
-    (cloud, returns): (&PointCloud, &Returns),
+    (cloud, returns, normals): (&PointCloud, &Returns, Option<&Normals>),
     fits: &[Fitted],
     i: usize,
 ) -> Option<(Fitted, u16)> {
@@ -86,7 +98,7 @@ fn fill_one(
     let at = [*cloud.x.get(i)?, *cloud.y.get(i)?, *cloud.z.get(i)?];
     let mut ids = std::mem::take(&mut s.ids);
     index.nearest_to(at, pass.k, &mut ids);
-    same_surface(pass, returns, i, &mut ids);
+    same_surface(pass, (returns, normals), i, &mut ids);
     let result = close_around(index, &ids, at, fits).and_then(|p| {
         let sig = signature_of(pass, i, &ids);
         let f = pass.fit_at(s, (sig, p), &ids);
@@ -98,12 +110,47 @@ fn fill_one(
 
 /// Keeps the neighbours that may lie on the grazing point `i`'s surface;
 /// none where fewer than [`MIN_SAME_SURFACE`] do.
-fn same_surface(pass: &Pass, r: &Returns, i: usize, ids: &mut Vec<u32>) {
+fn same_surface(
+    pass: &Pass,
+    (r, normals): (&Returns, Option<&Normals>),
+    i: usize,
+    ids: &mut Vec<u32>,
+) {
+    let Some(own) = own_kd(pass, r, i) else {
+        ids.clear();
+        return;
+    };
+    let normal = normals.and_then(|n| n.at(i));
+    let cos_max = (SAME_SURFACE_DEG as f64).to_radians().cos();
+    let (samples, sorted) = (pass.samples, &pass.index.sorted);
+    let incidence = r.incidence_deg.get(i).copied().unwrap_or(f32::NAN);
+    ids.retain(|&q| {
+        let q = q as usize;
+        let (Some(tq), Some(kq)) = (samples.theta.get(q), samples.q.get(q)) else {
+            return false;
+        };
+        let along = match (normal, normals, sorted.get(q)) {
+            (Some(n), Some(all), Some(&c)) => {
+                // |cos|: normals read from a file may not be oriented.
+                all.at(c as usize)
+                    .is_some_and(|m| dot(n, m).abs() >= cos_max)
+            }
+            _ => (tq.to_degrees() - incidence).abs() <= SAME_SURFACE_DEG,
+        };
+        let ratio = kq / own;
+        along && (1.0 / SAME_SURFACE_DARKER..=SAME_SURFACE_BRIGHTER).contains(&ratio)
+    });
+    if ids.len() < MIN_SAME_SURFACE {
+        ids.clear();
+    }
+}
+
+/// The grazing point's own single-return k_d under the default basis.
+fn own_kd(pass: &Pass, r: &Returns, i: usize) -> Option<f32> {
     let (Some(&t), Some(&range), Some(&v)) =
         (r.incidence_deg.get(i), r.range.get(i), r.intensity.get(i))
     else {
-        ids.clear();
-        return;
+        return None;
     };
     let theta = (t as f64).to_radians();
     let gain = pass
@@ -113,20 +160,34 @@ fn same_surface(pass: &Pass, r: &Returns, i: usize, ids: &mut Vec<u32>) {
         .and_then(|g| g.get(i))
         .map_or(1.0, |&g| g as f64);
     let y = v as f64 / (r.attenuation.evaluate(range as f64) * gain);
-    let own = (y / pass.default_table.terms(theta).0.max(1e-6)) as f32;
-    let samples = pass.samples;
-    ids.retain(|&q| {
-        let q = q as usize;
-        let (Some(tq), Some(kq)) = (samples.theta.get(q), samples.q.get(q)) else {
-            return false;
-        };
-        let near_angle = (tq.to_degrees() - t).abs() <= SAME_SURFACE_DEG;
-        let ratio = kq / own;
-        near_angle && (1.0 / SAME_SURFACE_RATIO..=SAME_SURFACE_RATIO).contains(&ratio)
-    });
-    if ids.len() < MIN_SAME_SURFACE {
-        ids.clear();
+    Some((y / pass.default_table.terms(theta).0.max(1e-6)) as f32)
+}
+
+/// The cloud's normals (`nx ny nz`, as the geometry stage adds them), read
+/// in place.
+struct Normals<'a>([&'a crate::cloud::FieldData; 3]);
+
+impl<'a> Normals<'a> {
+    fn of(cloud: &'a PointCloud) -> Option<Normals<'a>> {
+        use crate::cloud::names::{NX, NY, NZ};
+        let n = cloud.len();
+        let column = |name| cloud.field(name).map(|f| &f.data).filter(|d| d.len() == n);
+        Some(Normals([column(NX)?, column(NY)?, column(NZ)?]))
     }
+
+    /// Point i's normal, where it has a finite one.
+    fn at(&self, i: usize) -> Option<[f64; 3]> {
+        let [x, y, z] = self.0;
+        if i >= x.len().min(y.len()).min(z.len()) {
+            return None;
+        }
+        let n = [x.get_f64(i), y.get_f64(i), z.get_f64(i)];
+        n.iter().all(|v| v.is_finite()).then_some(n)
+    }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// `at` in the index's local coordinates, where its neighbours `ids` lie
