@@ -462,7 +462,7 @@ pub fn estimate_normals(
     let robust_scales = Scales::new(vec![robust_k]);
     // The jet moves only PCA normals: the robust fit's plane is one side of
     // an edge, which a quadric over every neighbour would bend across.
-    let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<Growth>)| {
+    let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<Growth>), view| {
         let growth = growth.map(|g| g.chosen);
         let bent = growth.is_none_or(|g| g > JET_RATIO);
         // λ0 at the probe size: the noise, before the bend adds to it.
@@ -476,17 +476,20 @@ pub fn estimate_normals(
             None
         };
         let normal = at_chosen
-            .or_else(|| jet::wider_jet(pts, &plane, noise))
+            .or_else(|| jet::wider_jet(pts, &plane, noise, view))
             .unwrap_or(plane.normal);
         Plane { normal, ..plane }
     };
     let edge = |growth: Option<Growth>| growth.is_some_and(|g| g.unbent > EDGE_RATIO);
-    let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>| match options.method {
-        NormalMethod::Pca => fit_pca_checked(pts, &scales, adaptive).map(|f| at_point(pts, f)),
+    // `view`: the sensor's position relative to the point, where known.
+    let fit = |pts: &[[f64; 3]], buf: &mut Vec<f64>, view| match options.method {
+        NormalMethod::Pca => {
+            fit_pca_checked(pts, &scales, adaptive).map(|f| at_point(pts, f, view))
+        }
         NormalMethod::Robust => fit_robust(pts, &scales, adaptive, buf),
         NormalMethod::Auto => match fit_pca_checked(pts, &scales, adaptive)? {
             (_, g) if edge(g) => fit_robust(pts, &robust_scales, false, buf),
-            f => Some(at_point(pts, f)),
+            f => Some(at_point(pts, f, view)),
         },
     };
     let valid: Vec<bool> = (0..cloud.len())
@@ -528,8 +531,15 @@ pub fn estimate_normals(
 
 /// A plane fitted to neighbours relative to the query point (with a
 /// scratch buffer), or None.
-trait PlaneFit: Fn(&[[f64; 3]], &mut Vec<f64>) -> Option<Plane> + Sync {}
-impl<F: Fn(&[[f64; 3]], &mut Vec<f64>) -> Option<Plane> + Sync> PlaneFit for F {}
+trait PlaneFit: Fn(&[[f64; 3]], &mut Vec<f64>, Option<[f64; 3]>) -> Option<Plane> + Sync {}
+impl<F: Fn(&[[f64; 3]], &mut Vec<f64>, Option<[f64; 3]>) -> Option<Plane> + Sync> PlaneFit for F {}
+
+/// The sensor's position relative to point i, where both are known.
+fn view_from(cloud: &PointCloud, i: usize) -> Option<[f64; 3]> {
+    let o = cloud.origin.of_point(i)?;
+    let p = [*cloud.x.get(i)?, *cloud.y.get(i)?, *cloud.z.get(i)?];
+    Some([o[0] - p[0], o[1] - p[1], o[2] - p[2]])
+}
 
 /// Fits over the k nearest neighbours of every valid point, in the
 /// index's Hilbert order: (cloud index of each fit, fits).
@@ -568,7 +578,8 @@ fn fits_over_knn(
             }
             let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
             let plane = if distinct {
-                fit(&s.pts, &mut s.residuals)
+                let i = index.sorted.get(j).map_or(usize::MAX, |&i| i as usize);
+                fit(&s.pts, &mut s.residuals, view_from(cloud, i))
             } else {
                 None
             };
@@ -688,7 +699,7 @@ impl<'a> GridWindow<'a> {
                     }
                     let distinct = s.pts.iter().skip(1).any(|p| *p != s.pts[0]);
                     let plane = if distinct && s.pts.len() >= 3 {
-                        fit(&s.pts, &mut s.residuals)
+                        fit(&s.pts, &mut s.residuals, view_from(cloud, i))
                     } else {
                         None
                     };

@@ -51,6 +51,12 @@ pub(super) fn jet_normal(
     plane: &Plane,
     noise: Option<f64>,
 ) -> Option<Vector3<f64>> {
+    jet_fit(pts, plane, noise).map(|(n, _)| n)
+}
+
+/// [`jet_normal`] and the quadric's bend a + c (twice its mean curvature
+/// in the frame's units, positive where it bends towards `plane.normal`).
+fn jet_fit(pts: &[[f64; 3]], plane: &Plane, noise: Option<f64>) -> Option<(Vector3<f64>, f64)> {
     let pts = pts.get(..plane.k)?;
     if pts.len() < MIN_POINTS {
         return None;
@@ -71,7 +77,7 @@ pub(super) fn jet_normal(
     }
     let jet = (n - t1 * d - t2 * e).normalize();
     let cos_max = MAX_TURN_DEG.to_radians().cos();
-    (jet.dot(&n) >= cos_max).then_some(jet)
+    (jet.dot(&n) >= cos_max).then_some((jet, coef[0] + coef[2]))
 }
 
 /// The jet over ever larger neighbourhoods (2×, 4×, … the chosen size, up
@@ -89,10 +95,17 @@ pub(super) fn jet_normal(
 /// bend and is still evaluated at the point: there the error fell from
 /// −3.6° to +0.1° (median), and the 90th percentile of the plaza
 /// bronze's normal error above 70° from 7.8° to 1.8°.
+///
+/// Only where the patch bends away from the sensor (`view`: the sensor's
+/// position relative to the point, where known), as at a limb: at a
+/// concave junction (a floor at a wall's foot) a quadric over both passes
+/// the tests too, and turned the floor's normals there by 6° → 15°
+/// (median) on the street corner at 8 bits.
 pub(super) fn wider_jet(
     pts: &[[f64; 3]],
     chosen: &Plane,
     noise: Option<f64>,
+    view: Option<[f64; 3]>,
 ) -> Option<Vector3<f64>> {
     let cos_max = WIDER_JET_MAX_TURN_DEG.to_radians().cos();
     let mut k = chosen.k;
@@ -101,7 +114,11 @@ pub(super) fn wider_jet(
         let mut m = Moments::default();
         pts.get(..k)?.iter().for_each(|p| m.add_unit(*p));
         let wide = m.plane(k)?;
-        if let Some(n) = jet_normal(pts, &wide, noise) {
+        if let Some((n, bend)) = jet_fit(pts, &wide, noise) {
+            let towards = view.map(|v| Vector3::from(v).dot(&wide.normal).signum());
+            if towards.is_some_and(|s| bend * s >= 0.0) {
+                return None;
+            }
             let n = if n.dot(&chosen.normal) < 0.0 { -n } else { n };
             return (n.dot(&chosen.normal) >= cos_max).then_some(n);
         }
@@ -329,7 +346,7 @@ mod tests {
             jet_normal(&pts, &chosen, Some(1.5e-6)).is_none(),
             "no bend over 20"
         );
-        let wide = wider_jet(&pts, &chosen, Some(1.5e-6)).unwrap();
+        let wide = wider_jet(&pts, &chosen, Some(1.5e-6), Some([1.0, 0.0, 0.0])).unwrap();
         assert!(
             err(&wide) < 2.5 && err(&wide) < err(&chosen.normal) / 3.0,
             "wider jet {}° (plane {}°)",
@@ -354,7 +371,7 @@ mod tests {
             }
         }
         let chosen = plane_of(&pts[..60]);
-        let wide = wider_jet(&pts, &chosen, Some(1e-8));
+        let wide = wider_jet(&pts, &chosen, Some(1e-8), None);
         let turn = wide.map(|n| n.dot(&chosen.normal).abs().min(1.0).acos().to_degrees());
         assert!(turn.is_none_or(|t| t <= WIDER_JET_MAX_TURN_DEG), "{turn:?}");
     }
