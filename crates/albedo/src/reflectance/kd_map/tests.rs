@@ -183,3 +183,73 @@ fn blinn_phong_ks_is_fitted_only_where_the_angles_allow() {
         }
     }
 }
+
+/// The sphere's true normals as the cloud's `nx ny nz` (outward from it).
+fn with_normals(c: &mut PointCloud, turn_grazing: Option<&[f32]>) {
+    let n = c.len();
+    let (mut nx, mut ny, mut nz) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        let mut v = [c.x[i] - 4.0, c.y[i], c.z[i]];
+        // A normal 90° off its surface's: as if the point lay on another one.
+        if turn_grazing.is_some_and(|inc| inc[i] > 80.0) {
+            v = [v[1], -v[0], 0.0];
+        }
+        let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-12);
+        nx.push((v[0] / len) as f32);
+        ny.push((v[1] / len) as f32);
+        nz.push((v[2] / len) as f32);
+    }
+    c.set_field("nx", FieldData::F32(nx));
+    c.set_field("ny", FieldData::F32(ny));
+    c.set_field("nz", FieldData::F32(nz));
+}
+
+/// The sphere with its grazing returns reading `gain` times high, as a
+/// limb's do where the footprint's other rays meet a surface behind it.
+fn sphere_with_bright_limb(gain: f32) -> (PointCloud, Vec<f32>, Vec<f32>) {
+    let (mut c, range, inc) = sphere(0.6, 0.0);
+    let raw: Vec<f32> = (0..c.len())
+        .map(|i| {
+            let v = c.intensity.as_ref().map_or(0.0, |t| t.values[i]);
+            if inc[i] > 80.0 {
+                v * gain
+            } else {
+                v
+            }
+        })
+        .collect();
+    c.intensity = Some(Intensity::from_raw("intensity", &FieldData::F32(raw)));
+    (c, range, inc)
+}
+
+#[test]
+fn a_limb_reading_high_takes_its_neighbours_fit_but_not_across_normals() {
+    let att = Attenuation::InverseSquare { a: 4.0, near: 1.0 };
+    let options = KdOptions {
+        basis: Basis::new(&Lambertian, &[]),
+        ..Default::default()
+    };
+    // Six times high: its own k_d six times its neighbours', within the
+    // darker bound (10×), beyond the brighter one (3×).
+    let (mut c, range, inc) = sphere_with_bright_limb(6.0);
+    with_normals(&mut c, None);
+    let map = kd_map(&c, &range, &inc, &att, &options, &|_| {});
+    let mut filled: Vec<f32> = (0..c.len())
+        .filter(|&i| inc[i] > 80.0)
+        .filter_map(|i| map.kd.get(i).copied().filter(|v| v.is_finite()))
+        .collect();
+    assert!(
+        filled.len() * 2 >= map.grazing,
+        "{} of {}",
+        filled.len(),
+        map.grazing
+    );
+    let med = median(&mut filled);
+    assert!((med / 0.6 - 1.0).abs() < 0.02, "{med}");
+    // The same points with normals 90° off their neighbours': no neighbour
+    // lies on their surface, so none is filled.
+    let (mut c, range, inc) = sphere_with_bright_limb(6.0);
+    with_normals(&mut c, Some(&inc));
+    let map = kd_map(&c, &range, &inc, &att, &options, &|_| {});
+    assert_eq!(map.grazing_filled, 0);
+}
