@@ -473,7 +473,7 @@ pub fn merge_by_model(
     let shapes = shapes_for(options.rough);
     let mut sums = sums_of(segment, count, theta, y, &shapes);
     let mut parent: Vec<usize> = (0..count).collect();
-    let mut merges = 0;
+    let mut merges = join_unsampled(adjacency, &sums, &mut parent, options.min_edges);
     // Each segment's own residual sum, and last round's costs: a pair whose
     // parts did not change keeps its cost (and its edges).
     let mut own: Vec<f64> = sums.par_iter().map(|s| s.fit(&shapes).0).collect();
@@ -532,6 +532,43 @@ pub fn merge_by_model(
         });
     }
     renumbered(segment, count, &mut parent, (&sums, &shapes), merges)
+}
+
+/// A region with no sample (every point seen past the samples' angle
+/// limit, or without intensity) says nothing of its material, and under
+/// the BIC it merged with whichever neighbour came first, at no cost: on
+/// the street corner at 8 bits a band of asphalt seen at 76–79° joined
+/// the glossy column it touches at its foot and took the column's curve
+/// (its stations then differed by 0.199). It joins instead the neighbour
+/// with samples it touches most, before any merge by model (the band's
+/// border is the asphalt's). Returns how many joined.
+fn join_unsampled(
+    adjacency: &[(i32, i32, u32)],
+    sums: &[Sums],
+    parent: &mut [usize],
+    min_edges: u32,
+) -> usize {
+    let count = sums.len();
+    let sampled = |s: usize| sums.get(s).is_some_and(|v| v.m > 0);
+    // Per unsampled segment: (edges, neighbour) of its strongest contact.
+    let mut best: std::collections::BTreeMap<usize, (u32, usize)> = Default::default();
+    for ((a, b), e) in super::touching_roots(adjacency, count, parent) {
+        for (x, y) in [(a, b), (b, a)] {
+            if sampled(x) || !sampled(y) || e < min_edges {
+                continue;
+            }
+            let slot = best.entry(x).or_insert((e, y));
+            if (e, std::cmp::Reverse(y)) > (slot.0, std::cmp::Reverse(slot.1)) {
+                *slot = (e, y);
+            }
+        }
+    }
+    for (&x, &(_, y)) in &best {
+        if let Some(p) = parent.get_mut(x) {
+            *p = y;
+        }
+    }
+    best.len()
 }
 
 /// Each segment's model from its points' (θ in radians, y = I/Z) where

@@ -173,3 +173,38 @@ fn the_tabulated_lobes_follow_the_curves_they_stand_for() {
         }
     }
 }
+
+#[test]
+fn a_region_without_samples_joins_the_neighbour_it_touches_most() {
+    // A glossy column (0: k_d 0.14, a lobe, 0–60°) and the asphalt (1:
+    // matte 0.05, 20–60°), and a band of asphalt seen past the samples'
+    // angle limit (2: its θ NaN) touching the column at its foot (5 edges)
+    // and the asphalt along its length (40).
+    let (t0, y0) = samples(0.14, 0.3, 30.0, 0..120);
+    let (t1, y1) = samples(0.05, 0.0, 1.0, 40..120);
+    let band = 300;
+    let seg: Vec<i32> = std::iter::repeat_n(0, t0.len())
+        .chain(std::iter::repeat_n(1, t1.len()))
+        .chain(std::iter::repeat_n(2, band))
+        .collect();
+    let theta: Vec<f64> = t0
+        .iter()
+        .chain(&t1)
+        .copied()
+        .chain(std::iter::repeat_n(f64::NAN, band))
+        .collect();
+    let y: Vec<f64> = y0
+        .iter()
+        .chain(&y1)
+        .copied()
+        .chain(std::iter::repeat_n(0.2, band))
+        .collect();
+    let adjacency = [(0, 1, 3), (0, 2, 5), (1, 2, 40)];
+    let m = merge_by_model(&seg, 3, (&theta, &y), &adjacency, &Default::default());
+    assert_eq!(m.remap[2], m.remap[1], "{:?}", m.remap);
+    assert_ne!(m.remap[0], m.remap[1], "{:?}", m.remap);
+    // Touching the column most, it joins the column.
+    let adjacency = [(0, 1, 3), (0, 2, 40), (1, 2, 5)];
+    let m = merge_by_model(&seg, 3, (&theta, &y), &adjacency, &Default::default());
+    assert_eq!(m.remap[2], m.remap[0], "{:?}", m.remap);
+}
