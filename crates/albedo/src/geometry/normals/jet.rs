@@ -277,15 +277,20 @@ mod tests {
         assert!(jet.dot(&plane.normal) > 0.0, "the PCA normal's sign kept");
     }
 
-    #[test]
-    fn on_a_noisy_plane_and_with_too_few_points_the_pca_normal_stays() {
-        let mut state = 12345u64;
-        let mut noise = || {
+    /// Deterministic uniform noise of full width `width` (an LCG).
+    fn uniform_noise(seed: u64, width: f64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.004
-        };
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * width
+        }
+    }
+
+    #[test]
+    fn on_a_noisy_plane_and_with_too_few_points_the_pca_normal_stays() {
+        let mut noise = uniform_noise(12345, 0.004);
         let mut pts = vec![[0.0; 3]];
         for i in 0..12 {
             for j in -6..=6 {
@@ -308,13 +313,7 @@ mod tests {
     /// nearest first.
     fn noisy_limb() -> (Vec<[f64; 3]>, Vector3<f64>) {
         let (r, at) = (0.35f64, 70f64.to_radians());
-        let mut state = 99u64;
-        let mut noise = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.0052
-        };
+        let mut noise = uniform_noise(99, 0.0052);
         let q = [r * at.cos(), r * at.sin(), 0.0];
         let mut pts = Vec::new();
         for c in 0..12 {
