@@ -463,18 +463,14 @@ pub fn estimate_normals(
     // The jet moves only PCA normals: the robust fit's plane is one side of
     // an edge, which a quadric over every neighbour would bend across.
     let at_point = |pts: &[[f64; 3]], (plane, growth): (Plane, Option<Growth>), view| {
+        if !jet {
+            return plane;
+        }
         let growth = growth.map(|g| g.chosen);
         let bent = growth.is_none_or(|g| g > JET_RATIO);
         // λ0 at the probe size: the noise, before the bend adds to it.
         let noise = growth.map(|g| plane.eigenvalues[0] / g.max(1e-300));
-        if !jet {
-            return plane;
-        }
-        let at_chosen = if bent {
-            jet::jet_normal(pts, &plane, noise)
-        } else {
-            None
-        };
+        let at_chosen = bent.then(|| jet::jet_normal(pts, &plane, noise)).flatten();
         let normal = at_chosen
             .or_else(|| jet::wider_jet(pts, &plane, noise, view))
             .unwrap_or(plane.normal);

@@ -108,11 +108,14 @@ pub(super) fn wider_jet(
     view: Option<[f64; 3]>,
 ) -> Option<Vector3<f64>> {
     let cos_max = WIDER_JET_MAX_TURN_DEG.to_radians().cos();
-    let mut k = chosen.k;
+    let mut k = chosen.k.min(pts.len());
+    // Running sums: each size adds only the points beyond the last.
+    let mut m = Moments::default();
+    pts.get(..k)?.iter().for_each(|p| m.add_unit(*p));
     while k < pts.len() {
-        k = (2 * k).min(pts.len());
-        let mut m = Moments::default();
-        pts.get(..k)?.iter().for_each(|p| m.add_unit(*p));
+        let next = (2 * k).min(pts.len());
+        pts.get(k..next)?.iter().for_each(|p| m.add_unit(*p));
+        k = next;
         let wide = m.plane(k)?;
         if let Some((n, bend)) = jet_fit(pts, &wide, noise) {
             let towards = view.map(|v| Vector3::from(v).dot(&wide.normal).signum());
