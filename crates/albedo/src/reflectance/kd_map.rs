@@ -633,9 +633,17 @@ impl Pass<'_> {
             .collect()
     }
 
-    /// Pass 2: the weighted fit of eq. 1 over the j-th point's neighbourhood.
+    /// Pass 2: the weighted fit of eq. 1 over the j-th point's
+    /// neighbourhood; where the default lobe leaves a highlight unfitted,
+    /// a steeper one ([`lobe`]).
     fn fit(&self, s: &mut Scratch, j: usize, ids: &[u32]) -> Fitted {
-        self.fit_at(s, (self.choice(j), self.index.local[j]), ids)
+        let fitted = self.fit_at(s, (self.choice(j), self.index.local[j]), ids);
+        let default_lobe = !self.selecting() && self.options.basis.has_specular();
+        if fitted.kd.is_finite() || !default_lobe || !self.options.bilateral {
+            return fitted;
+        }
+        self.under_steeper_lobe(j, ids, fitted.reach)
+            .unwrap_or(fitted)
     }
 
     /// The weighted fit of eq. 1 about `p` (index-local coordinates) over
@@ -718,6 +726,7 @@ fn dist(a: &[f32; 3], b: &[f32; 3]) -> f64 {
 }
 
 mod grazing;
+mod lobe;
 mod noise;
 mod sums;
 use noise::Prepared;

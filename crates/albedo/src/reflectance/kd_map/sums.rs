@@ -48,7 +48,7 @@ impl Sums {
     }
 
     /// Effective number of samples (Kish).
-    fn n_eff(&self) -> f64 {
+    pub(super) fn n_eff(&self) -> f64 {
         if self.w2 > 0.0 {
             self.w * self.w / self.w2
         } else {

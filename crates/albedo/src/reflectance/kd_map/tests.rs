@@ -253,3 +253,72 @@ fn a_limb_reading_high_takes_its_neighbours_fit_but_not_across_normals() {
     let map = kd_map(&c, &range, &inc, &att, &options, &|_| {});
     assert_eq!(map.grazing_filled, 0);
 }
+
+/// A polished sphere (a Beckmann lobe, B 0.15: far steeper than the
+/// default's n = 20) of radius 0.35 m seen from 9 m, as a terrestrial
+/// scanner samples it (0.09°, 2 % noise), with the simulator's exact
+/// range and incidence.
+fn polished_sphere() -> (PointCloud, Vec<f32>, Vec<f32>) {
+    let scene = r#"
+seed = 5
+[scanner]
+type = "terrestrial"
+position = [0.0, 0.0, 1.0]
+azimuth_deg = [-3.0, 3.0, 0.09]
+elevation_deg = [-3.0, 3.0, 0.09]
+range_noise_m = 0.0
+intensity_noise = 0.02
+quantisation = "16bit"
+max_range_m = 50.0
+dropout = 0.0
+[scanner.attenuation]
+model = "power"
+a = 25.0
+b = 2.0
+[[material]]
+name = "bronze"
+model = "beckmann"
+kd = 0.50
+ks = 0.30
+B = 0.15
+[[object]]
+shape = "sphere"
+material = "bronze"
+position = [9.0, 0.0, 1.0]
+radius = 0.35
+"#;
+    let file = crate::simulate::SceneFile::parse(scene).unwrap();
+    let l = file.load().unwrap();
+    let cloud = crate::simulate::scan(&l.scene, &l.scanner, &l.receiver, 5).cloud;
+    let column = |name: &str| -> Vec<f32> {
+        let f = cloud.field(name).unwrap();
+        (0..cloud.len()).map(|i| f.data.get_f64(i) as f32).collect()
+    };
+    let (range, inc) = (column("range_true"), column("incidence_true_deg"));
+    (cloud, range, inc)
+}
+
+#[test]
+fn a_highlight_steeper_than_the_default_lobe_is_fitted_under_a_steeper_one() {
+    let (cloud, range, inc) = polished_sphere();
+    let att = Attenuation::Power { a: 25.0, b: 2.0 };
+    let map = kd_map(&cloud, &range, &inc, &att, &KdOptions::default(), &|_| {});
+    let core: Vec<usize> = (0..cloud.len()).filter(|&i| inc[i] < 20.0).collect();
+    assert!(core.len() > 100, "{} points below 20°", core.len());
+    // Under the default lobe alone 22 of these 222 points were NaN.
+    let unfitted = core.iter().filter(|&&i| map.kd[i].is_nan()).count();
+    assert!(
+        20 * unfitted <= core.len(),
+        "{unfitted} of {} NaN",
+        core.len()
+    );
+    // The default lobe leaves the highlight in k_d (it reads up to
+    // several times 0.5 there); the steeper lobe takes it out, and no
+    // point reads far below the truth.
+    let lowest = core
+        .iter()
+        .map(|&i| map.kd[i])
+        .filter(|v| v.is_finite())
+        .fold(f32::INFINITY, f32::min);
+    assert!(lowest > 0.4, "lowest k_d {lowest} against 0.5");
+}
