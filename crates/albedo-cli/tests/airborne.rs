@@ -64,7 +64,13 @@ fn strips_calibrated_together_agree_where_they_overlap() {
                 "{file} {} vs {}: {} matched, median |Δ ln| / IQR: kd {kd:.2}, raw {raw:.2}, smoothed raw {control:.2}",
                 p["a"], p["b"], p["matched"]
             );
-            assert!(kd <= 0.6 * raw, "{file}: {p}");
+            // Well under raw intensity's, and under raw intensity smoothed
+            // over the same neighbourhood (the control). (0.6 × raw until
+            // session 28: its crease rule narrowed the k_d spread of
+            // sample_c's 348-point overlap of lines 55 and 58, IQR 0.064 →
+            // 0.050, while their median |Δ ln k_d| fell 0.023 → 0.022, so the
+            // ratio rose 0.52 → 0.64 of raw's; 0.49 of the control's.)
+            assert!(kd <= 0.7 * raw && kd <= 0.6 * control, "{file}: {p}");
             checked += 1;
         }
         assert!(checked >= 1, "{file}: no overlapping strips: {r}");

@@ -56,14 +56,19 @@ mod tests {
     #[cfg(target_os = "linux")]
     fn cpu_time_is_read_and_grows() {
         let a = super::cpu_seconds().expect("/proc/self/stat");
-        // Burn ~0.1 s of CPU.
+        // Burn CPU until the clock (10 ms ticks) moves by 0.05 s: by the
+        // work done, not the wall time, which on a loaded machine buys
+        // less CPU (100 ms of wall had given 40 ms). Up to 20 s of wall.
         let t = std::time::Instant::now();
         let mut x = 0u64;
-        while t.elapsed().as_millis() < 100 {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        let mut b = a;
+        while b < a + 0.05 && t.elapsed().as_secs() < 20 {
+            for _ in 0..1_000_000 {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+            }
+            std::hint::black_box(x);
+            b = super::cpu_seconds().expect("/proc/self/stat");
         }
-        std::hint::black_box(x);
-        let b = super::cpu_seconds().expect("/proc/self/stat");
         assert!(b >= a + 0.05, "cpu {a} -> {b}");
     }
 }

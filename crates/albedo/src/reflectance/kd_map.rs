@@ -257,6 +257,9 @@ struct Samples {
     theta: Vec<f32>,
     /// Single-point k_d under the default basis: y / f_d(θ).
     q: Vec<f32>,
+    /// Whether the point's neighbourhood is no plane (a crease: planarity
+    /// under [`CREASE_PLANARITY`]), so its normal, and its k_d, are poor.
+    crease: Vec<bool>,
 }
 
 /// Per-worker buffers.
@@ -367,6 +370,7 @@ pub fn kd_map(
         pass1: Vec::new(),
         noise: 0.0,
         all_assigned: all_assigned(options, n),
+        normals: grazing::Normals::of(cloud),
     };
     // Each point's misfit to each curve serves only to choose its curve.
     let misfits = if pass.all_assigned {
@@ -460,13 +464,21 @@ fn samples_of(
     r: &Returns,
     options: &KdOptions,
     default_table: &Table,
+    planarity: Option<&crate::cloud::FieldData>,
 ) -> Samples {
     let m = index.len();
     let mut s = Samples {
         y: vec![0.0; m],
         theta: vec![0.0; m],
         q: vec![0.0; m],
+        crease: vec![false; m],
     };
+    if let Some(p) = planarity {
+        s.crease.par_iter_mut().enumerate().for_each(|(j, c)| {
+            let i = index.sorted[j] as usize;
+            *c = i < p.len() && (p.get_f64(i) as f32) < CREASE_PLANARITY;
+        });
+    }
     s.y.par_iter_mut()
         .zip(s.theta.par_iter_mut())
         .zip(s.q.par_iter_mut())
@@ -523,6 +535,9 @@ struct Pass<'a> {
     /// Whether every point's signature is given (one of them, or none:
     /// [`UNDER_BASIS`]), so that none is chosen per point.
     all_assigned: bool,
+    /// The cloud's normals, where it has them (a crease point's centre is
+    /// taken over the neighbours on whose surface it lies).
+    normals: Option<grazing::Normals<'a>>,
 }
 
 impl Pass<'_> {
@@ -637,7 +652,8 @@ impl Pass<'_> {
     /// neighbourhood; where the default lobe leaves a highlight unfitted,
     /// a steeper one ([`lobe`]).
     fn fit(&self, s: &mut Scratch, j: usize, ids: &[u32]) -> Fitted {
-        let fitted = self.fit_at(s, (self.choice(j), self.index.local[j]), ids);
+        let crease = self.samples.crease.get(j).copied().unwrap_or(false);
+        let fitted = self.fit_about(s, (self.choice(j), self.index.local[j]), ids, crease);
         let default_lobe = !self.selecting() && self.options.basis.has_specular();
         if fitted.kd.is_finite() || !default_lobe || !self.options.bilateral {
             return fitted;
@@ -648,19 +664,22 @@ impl Pass<'_> {
 
     /// The weighted fit of eq. 1 about `p` (index-local coordinates) over
     /// the neighbours `ids`, under signature `sig`.
-    fn fit_at(&self, s: &mut Scratch, (sig, p): (u16, [f32; 3]), ids: &[u32]) -> Fitted {
+    fn fit_at(&self, s: &mut Scratch, at: (u16, [f32; 3]), ids: &[u32]) -> Fitted {
+        self.fit_about(s, at, ids, false)
+    }
+
+    /// [`fit_at`](Self::fit_at), the bilateral centre taken over the
+    /// neighbours on a surface where `on_surface` (a crease point's).
+    fn fit_about(
+        &self,
+        s: &mut Scratch,
+        (sig, p): (u16, [f32; 3]),
+        ids: &[u32],
+        on_surface: bool,
+    ) -> Fitted {
         let (options, samples, index) = (self.options, self.samples, self.index);
         let table = self.tables.get(sig as usize).unwrap_or(self.default_table);
-        // Bilateral centre: the median single-point k_d of the neighbours
-        // that chose the same material.
-        s.tmp.clear();
-        s.tmp.extend(
-            ids.iter()
-                .filter(|&&q| self.choice(q as usize) == sig)
-                .take(BILATERAL_CENTRE)
-                .map(|&q| samples.q[q as usize]),
-        );
-        let centre = median(&mut s.tmp) as f64;
+        let centre = self.bilateral_centre(s, (sig, p), ids, on_surface);
         let far = ids
             .iter()
             .map(|&q| dist(&index.local[q as usize], &p))
@@ -725,8 +744,10 @@ fn dist(a: &[f32; 3], b: &[f32; 3]) -> f64 {
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
 }
 
+mod crease;
 mod grazing;
 mod lobe;
+pub use crease::CREASE_PLANARITY;
 mod noise;
 mod sums;
 use noise::Prepared;

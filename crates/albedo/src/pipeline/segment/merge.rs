@@ -114,7 +114,8 @@ pub fn merge_grown_regions(
 /// `bust.toml`, the other five scenes of `scripts/merge_table.sh` staying
 /// at 0.985–0.991 (0.55: the value session 17 had tried, not tuned again;
 /// at 0.4 the near statue splits again, at 0.5 the pairs' gloss sphere).
-pub const CREASE_PLANARITY: f32 = 0.55;
+/// The k_d map's crease rule uses the same threshold.
+pub const CREASE_PLANARITY: f32 = crate::reflectance::kd_map::CREASE_PLANARITY;
 
 /// Each point's sample for the merge by model.
 #[derive(Clone, Debug, Default)]

@@ -487,9 +487,9 @@ fn kd_of_tile(
     let (index, core) = (t.index.clone(), t.core.clone());
     let mut scan = scan_of(job, t, (g.range, g.incidence_deg), log);
     // As in memory, where the geometry stage adds them before the map.
-    use crate::cloud::names::{NX, NY, NZ};
+    use crate::cloud::names::{NX, NY, NZ, PLANARITY};
     let [nx, ny, nz] = g.normal;
-    for (name, v) in [(NX, nx), (NY, ny), (NZ, nz)] {
+    for (name, v) in [(NX, nx), (NY, ny), (NZ, nz), (PLANARITY, g.planarity)] {
         scan.cloud.set_field(name, crate::cloud::FieldData::F32(v));
     }
     let response = response_of(job, &scan)?;
@@ -556,25 +556,37 @@ fn count_core_point(
     }
 }
 
-/// What the k_d round reads of a tile's geometry: range, incidence and the
-/// normal of every point (the grazing fill compares normals, as in memory).
+/// What the k_d round reads of a tile's geometry: range, incidence, the
+/// normal and the planarity of every point (the grazing fill compares
+/// normals, and a crease point's fit takes its centre from its neighbours
+/// on a surface, as in memory).
 struct CachedGeometry {
     range: Vec<f32>,
     incidence_deg: Vec<f32>,
     normal: [Vec<f32>; 3],
+    planarity: Vec<f32>,
 }
 
-/// Floats per point in the cache: range, incidence, nx, ny, nz.
-const CACHE_WORDS: usize = 5;
+/// Floats per point in the cache: range, incidence, nx, ny, nz, planarity.
+const CACHE_WORDS: usize = 6;
 
-/// Range, incidence and normal of every point of a tile, for the second round.
+/// Range, incidence, normal and planarity of every point of a tile, for
+/// the second round.
 fn write_cache(g: &TileGeometry, path: &Path) -> Result<()> {
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut w = BufWriter::with_capacity(1 << 20, file);
     let n = &g.normals;
     let normal = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(f32::NAN);
     for (i, (r, t)) in g.range.iter().zip(&g.incidence_deg).enumerate() {
-        for v in [*r, *t, normal(&n.nx, i), normal(&n.ny, i), normal(&n.nz, i)] {
+        let planarity = normal(&n.planarity, i);
+        for v in [
+            *r,
+            *t,
+            normal(&n.nx, i),
+            normal(&n.ny, i),
+            normal(&n.nz, i),
+            planarity,
+        ] {
             w.write_all(&v.to_le_bytes())
                 .map_err(|e| Error::io(path, e))?;
         }
@@ -604,6 +616,7 @@ fn read_cache(path: &Path, n: usize) -> Result<CachedGeometry> {
         range: column(0),
         incidence_deg: column(1),
         normal: [column(2), column(3), column(4)],
+        planarity: column(5),
     })
 }
 

@@ -165,10 +165,10 @@ fn own_kd(pass: &Pass, r: &Returns, i: usize) -> Option<f32> {
 
 /// The cloud's normals (`nx ny nz`, as the geometry stage adds them), read
 /// in place.
-struct Normals<'a>([&'a crate::cloud::FieldData; 3]);
+pub(super) struct Normals<'a>([&'a crate::cloud::FieldData; 3]);
 
 impl<'a> Normals<'a> {
-    fn of(cloud: &'a PointCloud) -> Option<Normals<'a>> {
+    pub(super) fn of(cloud: &'a PointCloud) -> Option<Normals<'a>> {
         use crate::cloud::names::{NX, NY, NZ};
         let n = cloud.len();
         let column = |name| cloud.field(name).map(|f| &f.data).filter(|d| d.len() == n);
@@ -176,7 +176,7 @@ impl<'a> Normals<'a> {
     }
 
     /// Point i's normal, where it has a finite one.
-    fn at(&self, i: usize) -> Option<[f64; 3]> {
+    pub(super) fn at(&self, i: usize) -> Option<[f64; 3]> {
         let [x, y, z] = self.0;
         if i >= x.len().min(y.len()).min(z.len()) {
             return None;

@@ -68,7 +68,11 @@ impl Prepared {
             intensity,
             attenuation,
         };
-        let samples = samples_of(&index, &returns, options, &default_table);
+        let planarity = cloud
+            .field(crate::cloud::names::PLANARITY)
+            .map(|f| &f.data)
+            .filter(|d| d.len() == cloud.len());
+        let samples = samples_of(&index, &returns, options, &default_table, planarity);
         Prepared {
             flags,
             index,
@@ -109,6 +113,7 @@ pub fn noise_spreads(
         pass1: Vec::new(),
         noise: 0.0,
         all_assigned: super::all_assigned(options, cloud.len()),
+        normals: None,
     };
     pass.first_pass(&[], sampled)
         .into_iter()

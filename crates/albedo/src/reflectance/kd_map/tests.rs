@@ -322,3 +322,50 @@ fn a_highlight_steeper_than_the_default_lobe_is_fitted_under_a_steeper_one() {
         .fold(f32::INFINITY, f32::min);
     assert!(lowest > 0.4, "lowest k_d {lowest} against 0.5");
 }
+
+#[test]
+fn a_crease_takes_its_bilateral_centre_from_its_neighbours_on_a_surface() {
+    // A band across the sphere where two surfaces would meet: its normals,
+    // fitted across both, lean 12° off (its incidence reads 12° too
+    // large), and its neighbourhoods are no plane (planarity 0.3).
+    let (mut c, range, mut inc) = sphere(0.6, 0.0);
+    let band: Vec<usize> = (0..c.len())
+        .filter(|&i| c.y[i].abs() < 0.025 && inc[i] < 50.0)
+        .collect();
+    let core: Vec<usize> = band
+        .iter()
+        .copied()
+        .filter(|&i| c.y[i].abs() < 0.01)
+        .collect();
+    for &i in &band {
+        inc[i] += 12.0;
+    }
+    let att = Attenuation::InverseSquare { a: 4.0, near: 1.0 };
+    let options = KdOptions {
+        basis: Basis::new(&Lambertian, &[]),
+        ..Default::default()
+    };
+    let median_error = |map: &KdMap| {
+        let mut e: Vec<f64> = core
+            .iter()
+            .filter_map(|&i| map.kd.get(i).copied().filter(|v| v.is_finite()))
+            .map(|v| (v as f64 / 0.6 - 1.0).abs())
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e.get(e.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    // Without planarity the band's own wrong incidence sets its centre.
+    let before = median_error(&kd_map(&c, &range, &inc, &att, &options, &|_| {}));
+    let planarity: Vec<f32> = (0..c.len())
+        .map(|i| if band.contains(&i) { 0.3 } else { 0.95 })
+        .collect();
+    c.set_field("planarity", FieldData::F32(planarity));
+    let after = median_error(&kd_map(&c, &range, &inc, &att, &options, &|_| {}));
+    assert!(core.len() > 50, "{} core points", core.len());
+    assert!(before > 0.05, "without planarity the band reads {before}");
+    // Its own return still counts a little (12 % → about 4 %).
+    assert!(
+        after < 0.06 && after < before / 2.0,
+        "with it {after} (before {before})"
+    );
+}
