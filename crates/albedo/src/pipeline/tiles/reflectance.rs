@@ -123,7 +123,13 @@ pub fn run_reflectance_tiles(
         output: outputs.first().cloned().unwrap_or_default(),
         ..job.clone()
     };
-    let (survey, rects) = survey_and_plan(src, (outputs, &job.write), budget, true, log)?;
+    // A self-calibration pools its patches' points from every tile, within
+    // a quarter of the budget (`geometry_round`): the tiles get the rest.
+    let tile_budget = match job.calibration {
+        CalibrationSource::SelfCalibrate(_) => budget - budget / POOL_SHARE,
+        _ => budget,
+    };
+    let (survey, rects) = survey_and_plan(src, (outputs, &job.write), tile_budget, true, log)?;
     let first_output = job.output.as_path();
     let spill = Spill(
         ["geometry", "cache", "kd", "tile"]
@@ -186,6 +192,10 @@ pub fn run_reflectance_tiles(
         })
 }
 
+/// The self-calibration's pool of patched points holds at most
+/// 1 / POOL_SHARE of the budget.
+const POOL_SHARE: u64 = 4;
+
 /// Round 1: each tile's geometry (to its spill files), and the spreads of
 /// the noise sample around its core points; with a self-calibration, the
 /// patched points of its core instead (the spreads wait for the response).
@@ -205,7 +215,7 @@ fn geometry_round(
         _ => None,
     };
     // The pooled points stay within a quarter of the budget (24 bytes each).
-    let thin = noise_stride_for(r.survey.points, (budget / 4 / 24) as usize);
+    let thin = noise_stride_for(r.survey.points, (budget / POOL_SHARE / 24) as usize);
     let label = format!("geometry in {} tiles", r.tiles.len());
     let n = r.tiles.len();
     log.with_progress(&label, n, |p| -> Result<_> {
