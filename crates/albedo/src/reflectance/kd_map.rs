@@ -8,7 +8,13 @@
 //! - intensity similarity (bilateral): `exp(−½ (δ_j / 2.5 s)²)` with `δ_j` the
 //!   relative difference of neighbour j's single-point k_d estimate from the
 //!   neighbourhood's median and `s` the scan's typical relative k_d noise,
-//!   so a neighbour across a material boundary gets almost no weight.
+//!   so a neighbour across a material boundary gets almost no weight (for
+//!   a crease point, whose normal is poor, the median of its neighbours
+//!   on a surface through which it passes: [`crease`]).
+//!
+//! Where those weights leave a highlight steeper than the default lobe
+//! unfitted, the neighbours are fitted once more under a steeper one
+//! ([`lobe`]).
 //!
 //! The model is `y = I / Z_att(r) = k_d f_d(θ) + k_s f_s(θ)` (eq. 1–5), linear
 //! in (k_d, k_s) once the shape parameter (n, m, B or σ) is fixed. k_s is
