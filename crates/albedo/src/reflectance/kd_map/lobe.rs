@@ -44,16 +44,6 @@ impl Pass<'_> {
         let (samples, index) = (self.samples, self.index);
         let p = *index.local.get(j)?;
         let sig = self.choice(j);
-        let mut ys: Vec<f64> = ids
-            .iter()
-            .filter(|&&q| self.choice(q as usize) == sig)
-            .filter_map(|&q| samples.y.get(q as usize).map(|&y| y as f64))
-            .collect();
-        ys.sort_by(f64::total_cmp);
-        let floor = Y_FLOOR * *ys.get(ys.len() / 2)?;
-        if floor.is_nan() || floor <= 0.0 {
-            return None;
-        }
         let h = (reach as f64 / 2.0).max(1e-6);
         // (distance weight, y, f_d, cos θ, θ) per neighbour.
         let near: Vec<[f64; 5]> = ids
@@ -68,6 +58,12 @@ impl Pass<'_> {
                 Some([(-0.5 * d * d).exp(), y, fd, theta.cos(), theta])
             })
             .collect();
+        let mut ys: Vec<f64> = near.iter().map(|v| v[1]).collect();
+        ys.sort_by(f64::total_cmp);
+        let floor = Y_FLOOR * *ys.get(ys.len() / 2)?;
+        if floor.is_nan() || floor <= 0.0 {
+            return None;
+        }
         let best = LOBE_EXPONENTS
             .iter()
             .filter_map(|&n| fit_lobe(&near, n, floor, self.options.min_ks_spread_deg))
